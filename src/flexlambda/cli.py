@@ -1,0 +1,71 @@
+"""The ``flexlambda`` command line.
+
+Each sub-command lives in its own module, which provides ``configure(parser)``
+and ``run(args) -> int``; the modules are imported only when their command
+runs, so ``flexlambda --help`` stays fast.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import UserError
+
+# command name -> (module, one-line help)
+COMMANDS = {
+    "model": ("flexlambda.study.model_info", "key data of the robot model at the start pose"),
+    "reference": ("flexlambda.study.reference_command", "the closed loop as one monolithic simulation (no FMUs)"),
+    "build": ("flexlambda.fmu.build_command", "build the FMUs and the .ssp archive"),
+    "validate": ("flexlambda.fmu.validate_command", "check FMUs and SSP files"),
+    "run": ("flexlambda.cosim.run_command", "one co-simulation of an SSP system"),
+    "paper": ("flexlambda.study.paper_command", "the paper's study: every scenario x controller, figures and table"),
+    "serve": ("flexlambda.cosim.serve_command", "host an FMU in this process for a remote master"),
+    "hil-emulator": ("flexlambda.cosim.hil_command", "a real-time stand-in for the robot hardware"),
+    "sweep": ("flexlambda.sweep.command", "parameter studies on Dask"),
+}
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict]:
+    parser = argparse.ArgumentParser(prog="flexlambda", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    modules = {}
+    wanted = sys.argv[1] if len(sys.argv) > 1 else None
+    for name, (module_name, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        # Import only the module of the command being run (and all for --help).
+        if wanted in (name, None, "-h", "--help"):
+            try:
+                module = importlib.import_module(module_name)
+            except ModuleNotFoundError as exc:
+                if exc.name and exc.name.startswith(module_name.rsplit(".", 1)[0]):
+                    continue  # command not available in this build
+                raise
+            module.configure(p)
+            modules[name] = module
+    return parser, modules
+
+
+def main(argv: list[str] | None = None) -> int:
+    if argv is not None:
+        sys.argv = [sys.argv[0], *argv]
+    parser, modules = build_parser()
+    args = parser.parse_args(sys.argv[1:])
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if args.command not in modules:
+        print(f"flexlambda: error: command '{args.command}' is not available yet", file=sys.stderr)
+        return 2
+    try:
+        return int(modules[args.command].run(args) or 0)
+    except UserError as exc:
+        print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"flexlambda {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""The one interface behind which every co-simulation component sits.
+
+A component is anything the master can step: a local FMU loaded through
+fmpy, an FMU served by another process (``remote://HOST:PORT``), a hardware
+stand-in. The master only ever talks to this interface, so it knows nothing
+about where a component runs or what it models.
+
+Values travel in batches: one ``get_real``/``set_real`` call per component
+and step, with value references resolved once up front.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One model variable as the master needs to know it."""
+
+    name: str
+    value_reference: int
+    type: str  # 'Real', 'Integer', 'Boolean', 'String', 'Enumeration'
+    causality: str  # 'input', 'output', 'parameter', 'calculatedParameter', 'local', 'independent'
+    variability: str = "continuous"
+    unit: str | None = None
+    start: Any = None
+
+
+@dataclass
+class Capabilities:
+    can_get_and_set_state: bool = False
+    can_serialize_state: bool = False
+    can_handle_variable_step: bool = True
+    fmi_version: str = "2.0"
+    # output name -> names of the inputs it depends on directly (feedthrough);
+    # None for an output that declares nothing (treated as full feedthrough).
+    output_dependencies: dict[str, list[str] | None] = field(default_factory=dict)
+
+
+class ComponentError(RuntimeError):
+    """A component refused a call or returned an error status."""
+
+
+class Component(ABC):
+    """A steppable co-simulation unit with FMI 2.0 co-simulation semantics."""
+
+    name: str
+    variables: dict[str, Variable]
+    capabilities: Capabilities
+
+    # -- life cycle ---------------------------------------------------------
+    @abstractmethod
+    def instantiate(self) -> None: ...
+
+    @abstractmethod
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None: ...
+
+    @abstractmethod
+    def enter_initialization_mode(self) -> None: ...
+
+    @abstractmethod
+    def exit_initialization_mode(self) -> None: ...
+
+    @abstractmethod
+    def do_step(self, current_time: float, step_size: float) -> None:
+        """Advance from ``current_time`` by ``step_size``; raise ComponentError on failure."""
+
+    @abstractmethod
+    def terminate(self) -> None: ...
+
+    @abstractmethod
+    def free(self) -> None: ...
+
+    # -- values (batched) ---------------------------------------------------
+    @abstractmethod
+    def get_real(self, vrs: Sequence[int]) -> list[float]: ...
+
+    @abstractmethod
+    def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None: ...
+
+    @abstractmethod
+    def get_integer(self, vrs: Sequence[int]) -> list[int]: ...
+
+    @abstractmethod
+    def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None: ...
+
+    @abstractmethod
+    def get_boolean(self, vrs: Sequence[int]) -> list[bool]: ...
+
+    @abstractmethod
+    def set_boolean(self, vrs: Sequence[int], values: Sequence[bool]) -> None: ...
+
+    @abstractmethod
+    def get_string(self, vrs: Sequence[int]) -> list[str]: ...
+
+    @abstractmethod
+    def set_string(self, vrs: Sequence[int], values: Sequence[str]) -> None: ...
+
+    # -- state (rollback) ---------------------------------------------------
+    def get_state(self) -> Any:
+        raise ComponentError(f"{self.name}: cannot get its state (canGetAndSetFMUstate is false)")
+
+    def set_state(self, state: Any) -> None:
+        raise ComponentError(f"{self.name}: cannot set its state (canGetAndSetFMUstate is false)")
+
+    def free_state(self, state: Any) -> None:
+        pass
+
+    def serialize_state(self, state: Any) -> bytes:
+        raise ComponentError(f"{self.name}: cannot serialize its state (canSerializeFMUstate is false)")
+
+    def deserialize_state(self, data: bytes) -> Any:
+        raise ComponentError(f"{self.name}: cannot deserialize a state (canSerializeFMUstate is false)")
