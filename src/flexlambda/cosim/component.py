@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,20 @@ class Component(ABC):
 
     @abstractmethod
     def set_string(self, vrs: Sequence[int], values: Sequence[str]) -> None: ...
+
+    # -- prepared batches (the step loop's path) ----------------------------
+    # The master asks once per connection set for a reader/writer over fixed
+    # value references and then calls it every step. These defaults go through
+    # get_real/set_real; a component can override them with something cheaper
+    # (LocalFMU calls the C function with buffers built once).
+    def real_reader(self, vrs: Sequence[int]) -> Callable[[], "np.ndarray"]:
+        import numpy as np
+        vrs = list(vrs)
+        return lambda: np.asarray(self.get_real(vrs), dtype=float)
+
+    def real_writer(self, vrs: Sequence[int]) -> Callable[["np.ndarray"], None]:
+        vrs = list(vrs)
+        return lambda values: self.set_real(vrs, [float(v) for v in values])
 
     # -- state (rollback) ---------------------------------------------------
     def get_state(self) -> Any:

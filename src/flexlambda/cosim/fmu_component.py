@@ -1,0 +1,284 @@
+"""A local FMU (FMI 2.0 or 3.0 co-simulation) behind the ``Component`` interface, over fmpy.
+
+The hot calls of the step loop (doStep, the batched real get/set) go straight
+to the ctypes function pointers with value-reference and value buffers built
+once, so a step costs a few C calls and no Python list building. Every other
+call goes through fmpy's wrappers. A status worse than warning becomes a
+``ComponentError`` naming the FMU, the call and the FMU's last log message.
+"""
+from __future__ import annotations
+
+import collections
+import ctypes
+import shutil
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .component import Capabilities, Component, ComponentError, Variable
+
+# FMI 3.0 type names folded onto the FMI 2.0 names the master works with.
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
+               "Enumeration": "Enumeration"}
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+def _status_label(status: int) -> str:
+    return _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
+
+
+def read_interface(filename: str | Path):
+    """(model description, variables by name, capabilities) of an FMU file or extracted directory."""
+    import fmpy
+
+    try:
+        md = fmpy.read_model_description(str(filename), validate=False)
+    except Exception as exc:  # fmpy raises plain Exceptions for unreadable archives
+        raise ComponentError(f"{filename}: cannot read modelDescription.xml: {exc}") from None
+    if md.coSimulation is None:
+        raise ComponentError(f"{filename}: not a co-simulation FMU")
+    fmi3 = md.fmiVersion.startswith("3")
+    units = {}
+    variables: dict[str, Variable] = {}
+    for v in md.modelVariables:
+        type_name = _FMI3_TYPES.get(v.type, v.type) if fmi3 else v.type
+        unit = v.unit if getattr(v, "unit", None) else (v.declaredType.unit if v.declaredType is not None
+                                                        and getattr(v.declaredType, "unit", None) else None)
+        variables[v.name] = Variable(name=v.name, value_reference=v.valueReference, type=type_name,
+                                     causality=v.causality or "local", variability=v.variability or "continuous",
+                                     unit=unit, start=v.start)
+    dependencies: dict[str, list[str] | None] = {}
+    for unknown in md.outputs:
+        deps = unknown.dependencies
+        dependencies[unknown.variable.name] = (None if deps is None else
+                                               [d.name for d in deps if d.causality == "input"])
+    for v in variables.values():
+        if v.causality == "output" and v.name not in dependencies:
+            dependencies[v.name] = None
+    cs = md.coSimulation
+    capabilities = Capabilities(can_get_and_set_state=bool(cs.canGetAndSetFMUstate),
+                                can_serialize_state=bool(cs.canSerializeFMUstate),
+                                can_handle_variable_step=bool(cs.canHandleVariableCommunicationStepSize),
+                                fmi_version=md.fmiVersion, output_dependencies=dependencies)
+    for unit in md.unitDefinitions:
+        units[unit.name] = unit
+    return md, variables, capabilities, units
+
+
+class LocalFMU(Component):
+    """One FMU instance in this process."""
+
+    def __init__(self, name: str, filename: str | Path, unzip_dir: str | Path | None = None):
+        self.name = name
+        self.filename = str(filename)
+        self.model_description, self.variables, self.capabilities, self.unit_definitions = \
+            read_interface(filename)
+        self._fmi3 = self.model_description.fmiVersion.startswith("3")
+        self._unzip_dir = unzip_dir
+        self._owns_unzip_dir = False
+        self._fmu = None
+        self._instance = None
+        self._messages: collections.deque[str] = collections.deque(maxlen=4)
+        self._keepalive: list[Any] = []  # ctypes buffers and callbacks the C side points into
+
+    # -- errors -----------------------------------------------------------------
+    def _fail(self, call: str, detail: str) -> ComponentError:
+        last = f" ({self._messages[-1]})" if self._messages else ""
+        return ComponentError(f"{self.name}: {call} {detail}{last}")
+
+    def _call(self, call: str, function: Callable, *args):
+        try:
+            return function(*args)
+        except ComponentError:
+            raise
+        except Exception as exc:
+            status = getattr(exc, "status", None)
+            detail = (f"failed with status {_status_label(status)}" if status is not None else f"failed: {exc}")
+            raise self._fail(call, detail) from None
+
+    def _log(self, status: int, message: bytes) -> None:
+        if status >= 1:
+            text = message.decode("utf-8", "replace").strip().replace("\n", " ")
+            self._messages.append(text)
+
+    # -- life cycle -------------------------------------------------------------
+    def instantiate(self) -> None:
+        import fmpy
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        if self._unzip_dir is None:
+            self._unzip_dir = fmpy.extract(self.filename)
+            self._owns_unzip_dir = True
+        md = self.model_description
+        kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        try:
+            self._fmu = (FMU3Slave if self._fmi3 else FMU2Slave)(**kwargs)
+        except Exception as exc:
+            raise ComponentError(f"{self.name}: cannot load the FMU's binary: {exc}") from None
+        if self._fmi3:
+            def log3(env, status, category, message):
+                self._log(status, message)
+            self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, False, False, False, False, log3)
+        else:
+            from fmpy import calloc, free
+            from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+            def log2(env, instance, status, category, message):
+                self._log(status, message)
+            callbacks = fmi2CallbackFunctions()
+            callbacks.logger = fmi2CallbackLoggerTYPE(log2)
+            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            try:  # fmpy's proxy formats the printf-style arguments of FMI 2.0 log messages
+                from fmpy.logging import addLoggerProxy
+                addLoggerProxy(ctypes.byref(callbacks))
+            except Exception:
+                pass
+            self._keepalive.append(callbacks)
+            self._call("fmi2Instantiate", self._fmu.instantiate, False, callbacks, False)
+        self._instance = self._fmu.component
+        prefix = "fmi3" if self._fmi3 else "fmi2"
+        self._do_step_c = self._fmu._functions[f"{prefix}DoStep"]
+        self._get_real_c = self._fmu._functions["fmi3GetFloat64" if self._fmi3 else "fmi2GetReal"]
+        self._set_real_c = self._fmu._functions["fmi3SetFloat64" if self._fmi3 else "fmi2SetReal"]
+        if self._fmi3:
+            self._step_flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
+            self._step_refs = [ctypes.byref(f) for f in self._step_flags]
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        # FMI 3.0 takes these at enterInitializationMode.
+        self._experiment = (start_time, stop_time, tolerance)
+        if not self._fmi3:
+            self._call("fmi2SetupExperiment", self._fmu.setupExperiment, tolerance, start_time, stop_time)
+
+    def enter_initialization_mode(self) -> None:
+        if self._fmi3:
+            start, stop, tolerance = getattr(self, "_experiment", (0.0, None, None))
+            self._call("fmi3EnterInitializationMode", self._fmu.enterInitializationMode, tolerance, start, stop)
+        else:
+            self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
+    def exit_initialization_mode(self) -> None:
+        self._call("exitInitializationMode", self._fmu.exitInitializationMode)
+
+    def do_step(self, current_time: float, step_size: float) -> None:
+        if self._fmi3:
+            status = self._do_step_c(self._instance, current_time, step_size, True, *self._step_refs)
+            if status <= 1 and self._step_flags[1].value:
+                raise self._fail("fmi3DoStep", f"at t={current_time:g} asked to terminate the simulation")
+        else:
+            status = self._do_step_c(self._instance, current_time, step_size, 1)
+        if status > 1:
+            raise self._fail("doStep", f"at t={current_time:g} (step {step_size:g}) failed with status "
+                                       f"{_status_label(status)}")
+
+    def terminate(self) -> None:
+        if self._instance is not None:
+            self._call("terminate", self._fmu.terminate)
+
+    def free(self) -> None:
+        """freeInstance, then unload the library, then remove the extracted files; safe to call twice."""
+        fmu, self._fmu, self._instance = self._fmu, None, None
+        if fmu is not None:
+            try:
+                fmu.freeInstance()  # fmpy: fmiXFreeInstance, then freeLibrary
+            finally:
+                self._keepalive.clear()
+        if self._owns_unzip_dir and self._unzip_dir is not None:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            self._unzip_dir = None
+
+    # -- batched real values (the step loop's path) -------------------------------
+    def real_reader(self, vrs: Sequence[int]) -> Callable[[], np.ndarray]:
+        n = len(vrs)
+        vr_array = (ctypes.c_uint * n)(*vrs)
+        values = np.zeros(n)
+        pointer = values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        function, instance, fail = self._get_real_c, self._instance, self._fail
+        extra = (n,) if self._fmi3 else ()
+        self._keepalive.append(vr_array)
+
+        def read() -> np.ndarray:
+            status = function(instance, vr_array, n, pointer, *extra)
+            if status > 1:
+                raise fail("getReal", f"failed with status {_status_label(status)}")
+            return values
+        return read
+
+    def real_writer(self, vrs: Sequence[int]) -> Callable[[np.ndarray], None]:
+        n = len(vrs)
+        vr_array = (ctypes.c_uint * n)(*vrs)
+        values = np.zeros(n)
+        pointer = values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        function, instance, fail = self._set_real_c, self._instance, self._fail
+        extra = (n,) if self._fmi3 else ()
+        self._keepalive.append(vr_array)
+
+        def write(new_values: np.ndarray) -> None:
+            values[:] = new_values
+            status = function(instance, vr_array, n, pointer, *extra)
+            if status > 1:
+                raise fail("setReal", f"failed with status {_status_label(status)}")
+        return write
+
+    # -- values -----------------------------------------------------------------
+    def get_real(self, vrs: Sequence[int]) -> list[float]:
+        return self._call("getReal", self._fmu.getFloat64 if self._fmi3 else self._fmu.getReal, list(vrs))
+
+    def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        self._call("setReal", self._fmu.setFloat64 if self._fmi3 else self._fmu.setReal, list(vrs),
+                   [float(v) for v in values])
+
+    def get_integer(self, vrs: Sequence[int]) -> list[int]:
+        return self._call("getInteger", self._fmu.getInt32 if self._fmi3 else self._fmu.getInteger, list(vrs))
+
+    def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None:
+        self._call("setInteger", self._fmu.setInt32 if self._fmi3 else self._fmu.setInteger, list(vrs),
+                   [int(v) for v in values])
+
+    def get_boolean(self, vrs: Sequence[int]) -> list[bool]:
+        return [bool(v) for v in self._call("getBoolean", self._fmu.getBoolean, list(vrs))]
+
+    def set_boolean(self, vrs: Sequence[int], values: Sequence[bool]) -> None:
+        self._call("setBoolean", self._fmu.setBoolean, list(vrs), [bool(v) for v in values])
+
+    def get_string(self, vrs: Sequence[int]) -> list[str]:
+        values = self._call("getString", self._fmu.getString, list(vrs))
+        return [v.decode("utf-8") if isinstance(v, bytes) else v for v in values]
+
+    def set_string(self, vrs: Sequence[int], values: Sequence[str]) -> None:
+        self._call("setString", self._fmu.setString, list(vrs), [str(v) for v in values])
+
+    # -- state ------------------------------------------------------------------
+    def _require_state(self, call: str) -> None:
+        if not self.capabilities.can_get_and_set_state:
+            raise ComponentError(f"{self.name}: cannot {call} (canGetAndSetFMUstate is false)")
+
+    def get_state(self) -> Any:
+        self._require_state("get its state")
+        return self._call("getFMUstate", self._fmu.getFMUState if self._fmi3 else self._fmu.getFMUstate)
+
+    def set_state(self, state: Any) -> None:
+        self._require_state("set its state")
+        self._call("setFMUstate", self._fmu.setFMUState if self._fmi3 else self._fmu.setFMUstate, state)
+
+    def free_state(self, state: Any) -> None:
+        if self._fmu is not None and state is not None:
+            self._call("freeFMUstate", self._fmu.freeFMUState if self._fmi3 else self._fmu.freeFMUstate, state)
+
+    def serialize_state(self, state: Any) -> bytes:
+        if not self.capabilities.can_serialize_state:
+            return super().serialize_state(state)
+        return self._call("serializeFMUstate",
+                          self._fmu.serializeFMUState if self._fmi3 else self._fmu.serializeFMUstate, state)
+
+    def deserialize_state(self, data: bytes) -> Any:
+        if not self.capabilities.can_serialize_state:
+            return super().deserialize_state(data)
+        return self._call("deserializeFMUstate",
+                          self._fmu.deserializeFMUState if self._fmi3 else self._fmu.deSerializeFMUstate, data)

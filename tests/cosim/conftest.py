@@ -1,0 +1,56 @@
+"""Test FMUs written in C (tests/data/c_fmus), compiled once per source version with fmpy's builder."""
+import hashlib
+import shutil
+import zipfile
+from pathlib import Path
+
+import pytest
+
+C_FMUS = Path(__file__).resolve().parents[1] / "data" / "c_fmus"
+MODELS = {"Mass": "mass.c", "SpringDamper": "spring_damper.c", "Gain": "gain.c"}
+
+
+def _build(model: str, out: Path, patch: dict[str, str] | None = None) -> Path:
+    from fmpy.build import build_platform_binary
+
+    source_dir = C_FMUS / model
+    description = (source_dir / "modelDescription.xml").read_text()
+    for old, new in (patch or {}).items():
+        assert old in description, f"patch target {old!r} not in {model}"
+        description = description.replace(old, new)
+    unzip = out.with_suffix(".src")
+    shutil.rmtree(unzip, ignore_errors=True)
+    (unzip / "sources").mkdir(parents=True)
+    (unzip / "modelDescription.xml").write_text(description)
+    shutil.copy(source_dir / MODELS[model], unzip / "sources")
+    shutil.copy(C_FMUS / "common" / "fmu_common.h", unzip / "sources")
+    build_platform_binary(unzip, build_dir=None)
+    with zipfile.ZipFile(out, "w") as archive:
+        for file in sorted(unzip.rglob("*")):
+            if file.is_file():
+                archive.write(file, file.relative_to(unzip).as_posix())
+    shutil.rmtree(unzip)
+    return out
+
+
+class CFMUs:
+    """Builds (or finds in the pytest cache) a C test FMU, optionally with its modelDescription patched."""
+
+    def __init__(self, cache_dir: Path):
+        self.cache_dir = cache_dir
+
+    def __call__(self, model: str, patch: dict[str, str] | None = None) -> Path:
+        digest = hashlib.sha1()
+        for file in (C_FMUS / model / "modelDescription.xml", C_FMUS / model / MODELS[model],
+                     C_FMUS / "common" / "fmu_common.h"):
+            digest.update(file.read_bytes())
+        digest.update(repr(sorted((patch or {}).items())).encode())
+        out = self.cache_dir / f"{model}-{digest.hexdigest()[:12]}.fmu"
+        if not out.exists():
+            _build(model, out.with_suffix(".tmp.fmu"), patch).rename(out)
+        return out
+
+
+@pytest.fixture(scope="session")
+def c_fmu(request):
+    return CFMUs(Path(request.config.cache.mkdir("flexlambda_c_fmus")))
