@@ -1,0 +1,480 @@
+/*
+ * Compiled kernel of the flexible lambda robot model.
+ *
+ * Coordinates q = [s1, s2, alpha1, alpha2, qe_1..qe_n] (nq = 4 + n).
+ * The long link is a floating-frame flexible body in the chord frame
+ * (origin at the cart-1 joint, x-axis through the mid joint); the short link
+ * is a rigid rod; both carts move along x.  The equations are written in
+ * closed form from the link's shape integrals (see model/dynamics.py for the
+ * derivation), so one evaluation costs well under a microsecond.
+ *
+ * This is a plain C library without the Python C-API: it is loaded with
+ * ctypes, and the same shared object travels inside the FMUs.
+ *
+ * Parameter vector p (layout mirrored in model/native.py):
+ *   p[0] n           p[1] m_cart1   p[2] m_cart2   p[3] L1 (EE on the link)
+ *   p[4] a (mid joint on the link)  p[5] L2        p[6] m2 (short link)
+ *   p[7] J2 (short link about its cart joint)      p[8] g_y
+ *   p[9] mL (long link mass)        p[10] c0       p[11] I0
+ *   then, NMAX entries each: S1, S2, phi_tip, strain_gauge; then NMAX*NMAX
+ *   each: Mee, Kee, Dee.
+ */
+#include <math.h>
+#include <string.h>
+
+#define NMAX 8
+#define PI 3.14159265358979323846
+#define NQMAX (4 + NMAX)
+#define OFF_S1 16
+#define OFF_S2 (OFF_S1 + NMAX)
+#define OFF_PHI (OFF_S2 + NMAX)
+#define OFF_GAUGE (OFF_PHI + NMAX)
+#define OFF_MEE (OFF_GAUGE + NMAX)
+#define OFF_KEE (OFF_MEE + NMAX * NMAX)
+#define OFF_DEE (OFF_KEE + NMAX * NMAX)
+#define NPARAM (OFF_DEE + NMAX * NMAX)
+
+int lr_nparam(void) { return NPARAM; }
+int lr_nmax(void) { return NMAX; }
+
+/* ---- small dense linear algebra ------------------------------------- */
+
+/* In-place Cholesky of the SPD matrix A (n x n, row-major); 0 on success. */
+static int chol(double *A, int n) {
+    for (int j = 0; j < n; ++j) {
+        double d = A[j * n + j];
+        for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+        if (d <= 0.0) return -1;
+        d = sqrt(d);
+        A[j * n + j] = d;
+        for (int i = j + 1; i < n; ++i) {
+            double s = A[i * n + j];
+            for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s / d;
+        }
+    }
+    return 0;
+}
+
+/* Solve L L^T x = b in place (L from chol). */
+static void chol_solve(const double *L, int n, double *b) {
+    for (int i = 0; i < n; ++i) {
+        double s = b[i];
+        for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+        double s = b[i];
+        for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+}
+
+/* Solve the dense system A x = b (n x n, row-major) by Gaussian elimination
+ * with partial pivoting; A and b are overwritten, x returned in b. */
+static int gauss_solve(double *A, double *b, int n) {
+    for (int c = 0; c < n; ++c) {
+        int piv = c;
+        double best = fabs(A[c * n + c]);
+        for (int r = c + 1; r < n; ++r)
+            if (fabs(A[r * n + c]) > best) { best = fabs(A[r * n + c]); piv = r; }
+        if (best < 1e-300) return -1;
+        if (piv != c) {
+            for (int k = 0; k < n; ++k) { double t = A[c * n + k]; A[c * n + k] = A[piv * n + k]; A[piv * n + k] = t; }
+            double t = b[c]; b[c] = b[piv]; b[piv] = t;
+        }
+        for (int r = c + 1; r < n; ++r) {
+            double f = A[r * n + c] / A[c * n + c];
+            if (f == 0.0) continue;
+            for (int k = c; k < n; ++k) A[r * n + k] -= f * A[c * n + k];
+            b[r] -= f * b[c];
+        }
+    }
+    for (int r = n - 1; r >= 0; --r) {
+        double s = b[r];
+        for (int k = r + 1; k < n; ++k) s -= A[r * n + k] * b[k];
+        b[r] = s / A[r * n + r];
+    }
+    return 0;
+}
+
+/* ---- kinematics ------------------------------------------------------ */
+
+/* Loop closure: alpha1, alpha2 from s1, s2 on the branch below the rails
+ * (mid joint at y < 0).  Returns -1 where the triangle cannot close. */
+int lr_assemble(const double *p, double s1, double s2, double *alpha) {
+    const double a = p[4], L2 = p[5];
+    const double d = s1 - s2;
+    if (fabs(d) < 1e-300) return -1;
+    double ca = (L2 * L2 - a * a - d * d) / (2.0 * a * d);
+    if (ca < -1.0 || ca > 1.0) return -1;
+    double sa = -sqrt(1.0 - ca * ca);
+    alpha[0] = atan2(sa, ca);
+    alpha[1] = atan2(a * sa, d + a * ca);
+    return 0;
+}
+
+/* c(q), its Jacobian C (2 x nq) and gamma = -dC/dt qd (acceleration level). */
+int lr_constraint(const double *p, const double *q, const double *qd, double *c, double *C, double *gamma) {
+    const int n = (int)p[0], nq = 4 + n;
+    const double a = p[4], L2 = p[5];
+    const double c1 = cos(q[2]), s1 = sin(q[2]), c2 = cos(q[3]), s2 = sin(q[3]);
+    if (c) {
+        c[0] = q[0] + a * c1 - q[1] - L2 * c2;
+        c[1] = a * s1 - L2 * s2;
+    }
+    if (C) {
+        memset(C, 0, sizeof(double) * 2 * nq);
+        C[0] = 1.0; C[1] = -1.0; C[2] = -a * s1; C[3] = L2 * s2;
+        C[nq + 2] = a * c1; C[nq + 3] = -L2 * c2;
+    }
+    if (gamma && qd) {
+        const double w1 = qd[2] * qd[2], w2 = qd[3] * qd[3];
+        gamma[0] = a * c1 * w1 - L2 * c2 * w2;
+        gamma[1] = a * s1 * w1 - L2 * s2 * w2;
+    }
+    return 0;
+}
+
+/* EE position r (2), Jacobian J (2 x nq) and the velocity-product term
+ * Jd_qd = dJ/dt qd (2), any of them may be NULL. */
+int lr_ee(const double *p, const double *q, const double *qd, double *r, double *J, double *Jd_qd) {
+    const int n = (int)p[0], nq = 4 + n;
+    const double L1 = p[3];
+    const double *phi = p + OFF_PHI;
+    const double ca = cos(q[2]), sa = sin(q[2]);
+    double w = 0.0, wd = 0.0;
+    for (int i = 0; i < n; ++i) {
+        w += phi[i] * q[4 + i];
+        if (qd) wd += phi[i] * qd[4 + i];
+    }
+    if (r) {
+        r[0] = q[0] + L1 * ca - w * sa;
+        r[1] = L1 * sa + w * ca;
+    }
+    if (J) {
+        memset(J, 0, sizeof(double) * 2 * nq);
+        J[0] = 1.0;
+        J[2] = -L1 * sa - w * ca;
+        J[nq + 2] = L1 * ca - w * sa;
+        for (int i = 0; i < n; ++i) {
+            J[4 + i] = -sa * phi[i];
+            J[nq + 4 + i] = ca * phi[i];
+        }
+    }
+    if (Jd_qd && qd) {
+        const double ad = qd[2];
+        /* d/dt of J qd: -ad^2 * A [L1, w] - 2 ad * A e_x wd */
+        Jd_qd[0] = -ad * ad * (L1 * ca - w * sa) - 2.0 * ad * ca * wd;
+        Jd_qd[1] = -ad * ad * (L1 * sa + w * ca) - 2.0 * ad * sa * wd;
+    }
+    return 0;
+}
+
+/* Surface strain at the gauge. */
+double lr_strain(const double *p, const double *q) {
+    const int n = (int)p[0];
+    double eps = 0.0;
+    for (int i = 0; i < n; ++i) eps += p[OFF_GAUGE + i] * q[4 + i];
+    return eps;
+}
+
+/* ---- dynamics -------------------------------------------------------- */
+
+/* Mass matrix M (nq x nq) and f' = applied + elastic - quadratic velocity
+ * forces (eq. 1 without B u and C^T lambda). */
+int lr_mass_force(const double *p, const double *q, const double *qd, double *M, double *fp) {
+    const int n = (int)p[0], nq = 4 + n;
+    const double mc1 = p[1], mc2 = p[2], L2 = p[5], m2 = p[6], J2 = p[7], gy = p[8];
+    const double mL = p[9], c0 = p[10], I0 = p[11];
+    const double *S1 = p + OFF_S1, *S2 = p + OFF_S2;
+    const double *Mee = p + OFF_MEE, *Kee = p + OFF_KEE, *Dee = p + OFF_DEE;
+    const double ca = cos(q[2]), sa = sin(q[2]), c2 = cos(q[3]), s2 = sin(q[3]);
+    const double *qe = q + 4, *qed = qd + 4;
+    double S1q = 0.0, S1qd = 0.0, Mq[NMAX], qMq = 0.0, qMqd = 0.0;
+    for (int i = 0; i < n; ++i) {
+        S1q += S1[i] * qe[i];
+        S1qd += S1[i] * qed[i];
+        double s = 0.0;
+        for (int j = 0; j < n; ++j) s += Mee[i * NMAX + j] * qe[j];
+        Mq[i] = s;
+        qMq += qe[i] * s;
+        qMqd += qed[i] * s;
+    }
+    if (M) {
+        memset(M, 0, sizeof(double) * nq * nq);
+        M[0] = mc1 + mL;
+        M[2] = M[2 * nq] = -(c0 * sa + S1q * ca);
+        M[nq + 1] = mc2 + m2;
+        M[nq + 3] = M[3 * nq + 1] = -0.5 * m2 * L2 * s2;
+        M[2 * nq + 2] = I0 + qMq;
+        M[3 * nq + 3] = J2;
+        for (int i = 0; i < n; ++i) {
+            M[4 + i] = M[(4 + i) * nq] = -sa * S1[i];
+            M[2 * nq + 4 + i] = M[(4 + i) * nq + 2] = S2[i];
+            for (int j = 0; j < n; ++j) M[(4 + i) * nq + 4 + j] = Mee[i * NMAX + j];
+        }
+    }
+    if (fp) {
+        const double ad = qd[2], a2d = qd[3];
+        /* quadratic velocity terms k = int J^T (dJ/dt qd) dm, moved to the right */
+        fp[0] = ad * ad * (c0 * ca - S1q * sa) + 2.0 * ad * ca * S1qd;
+        fp[1] = 0.5 * m2 * L2 * c2 * a2d * a2d;
+        fp[2] = -2.0 * ad * qMqd;
+        fp[3] = 0.0;
+        for (int i = 0; i < n; ++i) {
+            double el = 0.0;
+            for (int j = 0; j < n; ++j) el -= Kee[i * NMAX + j] * qe[j] + Dee[i * NMAX + j] * qed[j];
+            fp[4 + i] = ad * ad * Mq[i] + el;
+        }
+        if (gy != 0.0) { /* in-plane gravity [0, g_y] */
+            fp[2] += gy * (c0 * ca - S1q * sa);
+            fp[3] += gy * 0.5 * m2 * L2 * c2;
+            for (int i = 0; i < n; ++i) fp[4 + i] += gy * ca * S1[i];
+        }
+    }
+    return 0;
+}
+
+/* The paper's eq. (3)-(4): with lambda = lambda_q + lambda_u u eliminated,
+ * M qdd = f + B_u u.  Outputs M (nq x nq), f (nq), Bu (nq x 2), and if not
+ * NULL lam_q (2) and lam_u (2 x 2). */
+int lr_reduced(const double *p, const double *q, const double *qd, double *M, double *f, double *Bu,
+               double *lam_q, double *lam_u) {
+    const int n = (int)p[0], nq = 4 + n;
+    double Mloc[NQMAX * NQMAX], L[NQMAX * NQMAX], fp[NQMAX], C[2 * NQMAX], gamma[2];
+    lr_mass_force(p, q, qd, Mloc, fp);
+    lr_constraint(p, q, qd, NULL, C, gamma);
+    memcpy(L, Mloc, sizeof(double) * nq * nq);
+    if (chol(L, nq)) return -1;
+    /* X = M^-1 [f', C^T, B] */
+    double Mf[NQMAX], MCt[2][NQMAX], MB[2][NQMAX];
+    memcpy(Mf, fp, sizeof(double) * nq);
+    chol_solve(L, nq, Mf);
+    for (int k = 0; k < 2; ++k) {
+        for (int i = 0; i < nq; ++i) { MCt[k][i] = C[k * nq + i]; MB[k][i] = (i == k) ? 1.0 : 0.0; }
+        chol_solve(L, nq, MCt[k]);
+        chol_solve(L, nq, MB[k]);
+    }
+    /* W = C M^-1 C^T (2 x 2) */
+    double W[4];
+    for (int r = 0; r < 2; ++r)
+        for (int k = 0; k < 2; ++k) {
+            double s = 0.0;
+            for (int i = 0; i < nq; ++i) s += C[r * nq + i] * MCt[k][i];
+            W[r * 2 + k] = s;
+        }
+    const double det = W[0] * W[3] - W[1] * W[2];
+    if (fabs(det) < 1e-300) return -2;
+    const double Wi[4] = {W[3] / det, -W[1] / det, -W[2] / det, W[0] / det};
+    double rq[2], lq[2], lu[4];
+    for (int r = 0; r < 2; ++r) {
+        double s = gamma[r];
+        for (int i = 0; i < nq; ++i) s -= C[r * nq + i] * Mf[i];
+        rq[r] = s;
+    }
+    lq[0] = Wi[0] * rq[0] + Wi[1] * rq[1];
+    lq[1] = Wi[2] * rq[0] + Wi[3] * rq[1];
+    for (int k = 0; k < 2; ++k) { /* column k of lambda_u = -W^-1 C M^-1 B e_k */
+        double cb0 = 0.0, cb1 = 0.0;
+        for (int i = 0; i < nq; ++i) { cb0 += C[i] * MB[k][i]; cb1 += C[nq + i] * MB[k][i]; }
+        lu[0 * 2 + k] = -(Wi[0] * cb0 + Wi[1] * cb1);
+        lu[1 * 2 + k] = -(Wi[2] * cb0 + Wi[3] * cb1);
+    }
+    if (M) memcpy(M, Mloc, sizeof(double) * nq * nq);
+    if (f)
+        for (int i = 0; i < nq; ++i) f[i] = fp[i] + C[i] * lq[0] + C[nq + i] * lq[1];
+    if (Bu)
+        for (int i = 0; i < nq; ++i)
+            for (int k = 0; k < 2; ++k)
+                Bu[i * 2 + k] = (i == k ? 1.0 : 0.0) + C[i] * lu[k] + C[nq + i] * lu[2 + k];
+    if (lam_q) { lam_q[0] = lq[0]; lam_q[1] = lq[1]; }
+    if (lam_u) memcpy(lam_u, lu, sizeof(double) * 4);
+    return 0;
+}
+
+/* Accelerations under applied generalized forces Q (nq) besides f':
+ * solves M qdd = f' + Q + C^T lambda, C qdd = gamma.  lambda may be NULL. */
+int lr_accel(const double *p, const double *q, const double *qd, const double *Q, double *qdd, double *lambda) {
+    const int n = (int)p[0], nq = 4 + n;
+    double M[NQMAX * NQMAX], fp[NQMAX], C[2 * NQMAX], gamma[2];
+    lr_mass_force(p, q, qd, M, fp);
+    lr_constraint(p, q, qd, NULL, C, gamma);
+    if (chol(M, nq)) return -1;
+    double a0[NQMAX], X[2][NQMAX];
+    for (int i = 0; i < nq; ++i) a0[i] = fp[i] + (Q ? Q[i] : 0.0);
+    chol_solve(M, nq, a0);
+    for (int k = 0; k < 2; ++k) {
+        memcpy(X[k], C + k * nq, sizeof(double) * nq);
+        chol_solve(M, nq, X[k]);
+    }
+    double W[4], r[2];
+    for (int i = 0; i < 2; ++i) {
+        r[i] = gamma[i];
+        for (int j = 0; j < nq; ++j) r[i] -= C[i * nq + j] * a0[j];
+        for (int k = 0; k < 2; ++k) {
+            double s = 0.0;
+            for (int j = 0; j < nq; ++j) s += C[i * nq + j] * X[k][j];
+            W[i * 2 + k] = s;
+        }
+    }
+    const double det = W[0] * W[3] - W[1] * W[2];
+    if (fabs(det) < 1e-300) return -2;
+    const double l0 = (W[3] * r[0] - W[1] * r[1]) / det, l1 = (-W[2] * r[0] + W[0] * r[1]) / det;
+    for (int i = 0; i < nq; ++i) qdd[i] = a0[i] + X[0][i] * l0 + X[1][i] * l1;
+    if (lambda) { lambda[0] = l0; lambda[1] = l1; }
+    return 0;
+}
+
+/* ---- the plant in independent coordinates ---------------------------- */
+/*
+ * The plant integrates the independent coordinates x = [s1, s2, qe, s1d, s2d,
+ * qed] (dimension 2 * (2 + n)); alpha1, alpha2 and their rates follow from the
+ * loop closure in closed form, so the constraint holds to round-off at every
+ * step (coordinate partitioning instead of stabilization).
+ */
+
+/* Full q, qd from the independent state. */
+int lr_expand(const double *p, const double *x, double *q, double *qd) {
+    const int n = (int)p[0], m = 2 + n;
+    const double a = p[4], L2 = p[5];
+    q[0] = x[0]; q[1] = x[1];
+    if (lr_assemble(p, x[0], x[1], q + 2)) return -1;
+    for (int i = 0; i < n; ++i) q[4 + i] = x[2 + i];
+    if (qd) {
+        const double *v = x + m;
+        /* C qd = 0 for the angle rates: [-a s1, L2 s2; a c1, -L2 c2] [a1d a2d] = [s2d - s1d, 0] */
+        const double A11 = -a * sin(q[2]), A12 = L2 * sin(q[3]), A21 = a * cos(q[2]), A22 = -L2 * cos(q[3]);
+        const double det = A11 * A22 - A12 * A21;
+        if (fabs(det) < 1e-300) return -2;
+        const double r0 = v[1] - v[0];
+        qd[0] = v[0]; qd[1] = v[1];
+        qd[2] = A22 * r0 / det;
+        qd[3] = -A21 * r0 / det;
+        for (int i = 0; i < n; ++i) qd[4 + i] = v[2 + i];
+    }
+    return 0;
+}
+
+/* dx/dt of the independent state under cart forces F (2: drive + friction)
+ * and an EE force fee (2). */
+int lr_plant_rhs(const double *p, const double *x, const double *F, const double *fee, double *dx) {
+    const int n = (int)p[0], m = 2 + n, nq = 4 + n;
+    double q[NQMAX], qd[NQMAX], Q[NQMAX], J[2 * NQMAX], qdd[NQMAX];
+    if (lr_expand(p, x, q, qd)) return -1;
+    memset(Q, 0, sizeof(double) * nq);
+    Q[0] = F[0]; Q[1] = F[1];
+    if (fee && (fee[0] != 0.0 || fee[1] != 0.0)) {
+        lr_ee(p, q, NULL, NULL, J, NULL);
+        for (int i = 0; i < nq; ++i) Q[i] += J[i] * fee[0] + J[nq + i] * fee[1];
+    }
+    if (lr_accel(p, q, qd, Q, qdd, NULL)) return -2;
+    for (int i = 0; i < m; ++i) dx[i] = x[m + i];
+    dx[m] = qdd[0]; dx[m + 1] = qdd[1];
+    for (int i = 0; i < n; ++i) dx[m + 2 + i] = qdd[4 + i];
+    return 0;
+}
+
+/* Advance x over h with nsub classical Runge-Kutta substeps, the inputs held.
+ * Returns 0, or a negative code where the mechanism cannot assemble. */
+int lr_plant_step(const double *p, double *x, const double *F, const double *fee, double h, int nsub) {
+    const int n = (int)p[0], dim = 2 * (2 + n);
+    double k1[2 * NQMAX], k2[2 * NQMAX], k3[2 * NQMAX], k4[2 * NQMAX], xt[2 * NQMAX];
+    const double dt = h / nsub;
+    for (int s = 0; s < nsub; ++s) {
+        int err = lr_plant_rhs(p, x, F, fee, k1);
+        for (int i = 0; i < dim; ++i) xt[i] = x[i] + 0.5 * dt * k1[i];
+        err |= lr_plant_rhs(p, xt, F, fee, k2);
+        for (int i = 0; i < dim; ++i) xt[i] = x[i] + 0.5 * dt * k2[i];
+        err |= lr_plant_rhs(p, xt, F, fee, k3);
+        for (int i = 0; i < dim; ++i) xt[i] = x[i] + dt * k3[i];
+        err |= lr_plant_rhs(p, xt, F, fee, k4);
+        if (err) return -1;
+        for (int i = 0; i < dim; ++i) x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    return 0;
+}
+
+/* Outputs of the plant for the independent state x: q (nq), qd (nq),
+ * r_ee (2), strain (1), in one call. */
+int lr_plant_outputs(const double *p, const double *x, double *q, double *qd, double *ree, double *strain) {
+    if (lr_expand(p, x, q, qd)) return -1;
+    lr_ee(p, q, NULL, ree, NULL, NULL);
+    *strain = lr_strain(p, q);
+    return 0;
+}
+
+/* ---- output inversion (servo-constraints) ----------------------------- */
+/*
+ * Given the elastic state (qe, qed) and the desired EE position, velocity and
+ * acceleration (yd, yd_d, yd_dd), find the configuration q, qd consistent with
+ * c = 0 and r_ee(q) = yd, then solve the square system
+ *     M qdd - B u - C^T lambda = f',   C qdd = gamma,   J qdd = yd_dd - Jd qd
+ * for qdd, u, lambda.  Returns 0, or negative where the output is unreachable.
+ */
+int lr_servo(const double *p, const double *qe, const double *qed, const double *yd, const double *yd_d,
+             const double *yd_dd, double *q, double *qd, double *qdd, double *u) {
+    const int n = (int)p[0], nq = 4 + n, N = nq + 4;
+    const double L1 = p[3], a = p[4], L2 = p[5];
+    const double *phi = p + OFF_PHI;
+    double w = 0.0;
+    for (int i = 0; i < n; ++i) { w += phi[i] * qe[i]; q[4 + i] = qe[i]; qd[4 + i] = qed[i]; }
+    /* EE = [s1,0] + A(alpha1)[L1, w]: its y-coordinate fixes alpha1 + beta. */
+    const double rho = sqrt(L1 * L1 + w * w), beta = atan2(w, L1);
+    const double sy = yd[1] / rho;
+    if (sy < -1.0 || sy > 1.0) return -1;
+    /* branch: the EE below the rails, link pointing to -x (cos(alpha1+beta) < 0);
+     * the angle in (-pi, 0) as lr_assemble's atan2 gives it */
+    const double th = -PI - asin(sy);
+    q[2] = th - beta;
+    q[0] = yd[0] - rho * cos(th);
+    /* cart 2 from the triangle: mid joint at s1 + a e(alpha1) at distance L2 from (s2, 0) */
+    const double my = a * sin(q[2]);
+    const double ratio = my / L2;
+    if (ratio < -1.0 || ratio > 1.0) return -2;
+    const double mx = q[0] + a * cos(q[2]);
+    const double dx = sqrt(L2 * L2 - my * my); /* cart 2 at mid.x - dx: the s1 > s2 branch */
+    q[1] = mx - dx;
+    q[3] = atan2(my, dx);
+    /* velocities: C qd = 0, J qd = yd_d with qed given -> 4 equations for s1d, s2d, a1d, a2d */
+    double C[2 * NQMAX], J[2 * NQMAX], A[16], b[4];
+    lr_constraint(p, q, NULL, NULL, C, NULL);
+    lr_ee(p, q, NULL, NULL, J, NULL);
+    for (int r = 0; r < 2; ++r) {
+        double sc = 0.0, sj = 0.0;
+        for (int i = 0; i < n; ++i) { sc += C[r * nq + 4 + i] * qed[i]; sj += J[r * nq + 4 + i] * qed[i]; }
+        for (int k = 0; k < 4; ++k) { A[r * 4 + k] = C[r * nq + k]; A[(2 + r) * 4 + k] = J[r * nq + k]; }
+        b[r] = -sc;
+        b[2 + r] = yd_d[r] - sj;
+    }
+    if (gauss_solve(A, b, 4)) return -3;
+    for (int k = 0; k < 4; ++k) qd[k] = b[k];
+    /* accelerations and inputs */
+    double M[NQMAX * NQMAX], fp[NQMAX], gamma[2], Jd[2];
+    double K[(NQMAX + 4) * (NQMAX + 4)], rhs[NQMAX + 4];
+    lr_mass_force(p, q, qd, M, fp);
+    lr_constraint(p, q, qd, NULL, C, gamma);
+    lr_ee(p, q, qd, NULL, J, Jd);
+    memset(K, 0, sizeof(double) * N * N);
+    /* unknowns: [qdd (nq), u (2), lambda (2)] */
+    for (int i = 0; i < nq; ++i) {
+        for (int j = 0; j < nq; ++j) K[i * N + j] = M[i * nq + j];
+        if (i < 2) K[i * N + nq + i] = -1.0;
+        K[i * N + nq + 2] = -C[i];
+        K[i * N + nq + 3] = -C[nq + i];
+        rhs[i] = fp[i];
+    }
+    for (int r = 0; r < 2; ++r) {
+        for (int j = 0; j < nq; ++j) {
+            K[(nq + r) * N + j] = C[r * nq + j];
+            K[(nq + 2 + r) * N + j] = J[r * nq + j];
+        }
+        rhs[nq + r] = gamma[r];
+        rhs[nq + 2 + r] = yd_dd[r] - Jd[r];
+    }
+    if (gauss_solve(K, rhs, N)) return -4;
+    for (int i = 0; i < nq; ++i) qdd[i] = rhs[i];
+    u[0] = rhs[nq];
+    u[1] = rhs[nq + 1];
+    return 0;
+}

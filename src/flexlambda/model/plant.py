@@ -1,0 +1,103 @@
+"""The plant: the robot's dynamics advanced over a step with its inputs held.
+
+This is what the LambdaRobot FMU, the monolithic reference and the hardware
+stand-in step. The state is the independent set x = [s1, s2, qe, s1', s2',
+qe']; the angles follow from the loop closure in closed form, so the
+constraint holds to round-off however long the run (no drift to stabilize).
+Inside a step the compiled kernel takes fixed classical Runge-Kutta substeps:
+deterministic (a replay after a state rollback is bit-identical) and, for the
+robot's low modal frequencies, accurate far beyond what tracking needs (see
+bench/bench_model.py for the error against a tight adaptive reference).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import fsolve
+
+from . import native
+from .robot import RobotModel
+
+
+def equilibrium_state(model: RobotModel, x_ee: float, y_ee: float) -> np.ndarray:
+    """At rest in static equilibrium with the EE at (x_ee, y_ee), the drives holding.
+
+    With no in-plane gravity the strip is straight (qe = 0); otherwise the
+    elastic coordinates balance the weight of the link.
+    """
+    zeros = np.zeros(model.n)
+
+    def elastic_residual(qe):
+        q, _, qdd, _ = model.servo(qe, zeros, [x_ee, y_ee], [0.0, 0.0], [0.0, 0.0])
+        return qdd[4:]
+
+    qe = zeros
+    if model.params["g_y"] != 0.0:
+        qe = fsolve(elastic_residual, zeros, xtol=1e-14)
+    q, qd, _, _ = model.servo(qe, zeros, [x_ee, y_ee], [0.0, 0.0], [0.0, 0.0])
+    return model.state_from(q, np.zeros(model.nq))
+
+
+def holding_forces(model: RobotModel, x: np.ndarray) -> np.ndarray:
+    """Drive forces that keep the state x at rest (zero unless gravity acts)."""
+    q, qd = model.expand(x)
+    _, _, _, u = model.servo(q[4:], qd[4:], model.ee(q)[0], [0.0, 0.0], [0.0, 0.0])
+    return u
+
+
+class Plant:
+    """The robot advanced step by step with held inputs.
+
+    Parameters
+    ----------
+    model : RobotModel
+    x0 : initial independent state
+    internal_step : the largest Runge-Kutta substep [s]; a step of h takes
+        ceil(h / internal_step) equal substeps.
+    """
+
+    def __init__(self, model: RobotModel, x0, internal_step: float = 2.5e-4):
+        if not internal_step > 0:
+            raise ValueError("internal_step must be positive")
+        self.model = model
+        self.internal_step = float(internal_step)
+        self.x = np.array(x0, float)
+        self.time = 0.0
+        self._F = np.zeros(2)
+        self._fee = np.zeros(2)
+        nq = model.nq
+        self.q, self.qd, self.r_ee, self._strain = np.zeros(nq), np.zeros(nq), np.zeros(2), np.zeros(1)
+        a = native.address
+        self._step_fn = model._lib.lr_plant_step
+        self._step_args = (model._pa, a(self.x), a(self._F), a(self._fee))
+        self._out_fn = model._lib.lr_plant_outputs
+        self._out_args = (model._pa, a(self.x), a(self.q), a(self.qd), a(self.r_ee), a(self._strain))
+        self.update_outputs()
+
+    def advance(self, h: float, F_cart, f_ee=(0.0, 0.0)) -> None:
+        """Advance by h with the cart forces (drive + friction) and the EE force held."""
+        self._F[:] = F_cart
+        self._fee[:] = f_ee
+        nsub = max(1, math.ceil(h / self.internal_step - 1e-9))
+        if self._step_fn(*self._step_args, float(h), nsub):
+            raise RuntimeError(f"the mechanism cannot close at t = {self.time + h:.6g} s")
+        self.time += h
+        self.update_outputs()
+
+    def update_outputs(self) -> None:
+        if self._out_fn(*self._out_args):
+            raise RuntimeError("the mechanism cannot close")
+
+    @property
+    def strain(self) -> float:
+        return float(self._strain[0])
+
+    def get_state(self) -> tuple:
+        return self.x.copy(), self.time
+
+    def set_state(self, state) -> None:
+        x, t = state
+        self.x[:] = x
+        self.time = float(t)
+        self.update_outputs()

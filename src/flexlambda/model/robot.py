@@ -1,0 +1,225 @@
+"""The flexible lambda robot: kinematics and dynamics, eq. (1)-(4) of the paper.
+
+Coordinates q = [s1, s2, alpha1, alpha2, qe_1..qe_n]: the cart positions, the
+angles of the long link's chord and of the short link from the +x rail
+direction, and the amplitudes of the long link's modes (tip-normalized, see
+model/beam.py). The mechanism closes through the mid joint: c(q) = 0 (eq. 2).
+
+The numbers are computed by the compiled kernel (model/kernel/robot_kernel.c);
+this class builds its parameter vector from a parameter set and gives the
+kernel a numpy face. The closed-form terms are derived in docs/model.md.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import native
+from .beam import ModalLink, Strip, reduce_link
+
+# Offsets of the kernel's parameter vector (must match robot_kernel.c).
+_OFF_S1 = 16
+
+
+class RobotModel:
+    """Kinematics and dynamics of the robot for one parameter set."""
+
+    def __init__(self, params: dict, n_modes: int | None = None, n_elements: int | None = None):
+        self.params = dict(params)
+        self.n = int(n_modes if n_modes is not None else params["n_modes"])
+        self.n_elements = int(n_elements if n_elements is not None else params["n_elements"])
+        lib = native.load()
+        self._lib = lib
+        nmax = lib.lr_nmax()
+        if not 1 <= self.n <= nmax:
+            raise ValueError(f"n_modes must be between 1 and {nmax}, got {self.n}")
+        self.nq = 4 + self.n
+        self.strip = Strip.from_parameters(params)
+        self.link: ModalLink = reduce_link(self.strip, self.n_elements, self.n, params["zeta"],
+                                           params["xi_gauge"])
+        self.p = self._parameter_vector(nmax, lib.lr_nparam())
+        self._pa = native.address(self.p)
+
+    def _parameter_vector(self, nmax: int, size: int) -> np.ndarray:
+        prm, link, n = self.params, self.link, self.n
+        m2, L2 = prm["m_short"], prm["L2"]
+        p = np.zeros(size)
+        p[:12] = [n, prm["m_cart1"], prm["m_cart2"], prm["L1"], prm["xi_mid"], L2, m2,
+                  m2 * L2**2 / 3.0, prm["g_y"], link.mass, link.c0, link.I0]
+        o = _OFF_S1
+        for k, vec in enumerate((link.S1, link.S2, link.phi_tip, link.strain_gauge)):
+            p[o + k * nmax:o + k * nmax + n] = vec
+        o += 4 * nmax
+        for k, mat in enumerate((link.Mee, link.Kee, link.Dee)):
+            block = np.zeros((nmax, nmax))
+            block[:n, :n] = mat
+            p[o + k * nmax**2:o + (k + 1) * nmax**2] = block.ravel()
+        return p
+
+    def with_stiffness_factor(self, factor: float) -> "RobotModel":
+        """The same robot with a strip ``factor`` times stiffer (a check of the kinematics)."""
+        prm = dict(self.params, E=self.params["E"] * factor)
+        return RobotModel(prm, self.n, self.n_elements)
+
+    # -- kinematics ---------------------------------------------------------
+    def assemble(self, s1: float, s2: float) -> tuple[float, float]:
+        """alpha1, alpha2 closing the loop for the carts at s1, s2 (branch below the rails)."""
+        out = np.empty(2)
+        if self._lib.lr_assemble(self._pa, float(s1), float(s2), out.ctypes.data):
+            raise ValueError(f"the mechanism cannot close for s1={s1}, s2={s2}")
+        return float(out[0]), float(out[1])
+
+    def constraint(self, q, qd=None):
+        """c(q), its Jacobian C (2 x nq) and gamma = -(dC/dt) qd."""
+        q = np.ascontiguousarray(q, float)
+        qd = np.zeros(self.nq) if qd is None else np.ascontiguousarray(qd, float)
+        c, C, g = np.empty(2), np.empty((2, self.nq)), np.empty(2)
+        self._lib.lr_constraint(self._pa, q.ctypes.data, qd.ctypes.data, c.ctypes.data, C.ctypes.data,
+                                g.ctypes.data)
+        return c, C, g
+
+    def ee(self, q, qd=None):
+        """EE position r (2), Jacobian J = dr/dq (2 x nq), and (dJ/dt) qd (2)."""
+        q = np.ascontiguousarray(q, float)
+        qd = np.zeros(self.nq) if qd is None else np.ascontiguousarray(qd, float)
+        r, J, jd = np.empty(2), np.empty((2, self.nq)), np.empty(2)
+        self._lib.lr_ee(self._pa, q.ctypes.data, qd.ctypes.data, r.ctypes.data, J.ctypes.data,
+                        jd.ctypes.data)
+        return r, J, jd
+
+    def strain(self, q) -> float:
+        q = np.ascontiguousarray(q, float)
+        return float(self._lib.lr_strain(self._pa, q.ctypes.data))
+
+    def rigid_inverse_kinematics(self, x_ee: float, y_ee: float) -> np.ndarray:
+        """q of the rigid mechanism (qe = 0) with the EE at (x_ee, y_ee)."""
+        q, _, _, _ = self.servo(np.zeros(self.n), np.zeros(self.n), [x_ee, y_ee], [0, 0], [0, 0])
+        return q
+
+    # -- dynamics -------------------------------------------------------------
+    def mass_force(self, q, qd):
+        """M(q) and f'(q, qd) of eq. (1)."""
+        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
+        M, fp = np.empty((self.nq, self.nq)), np.empty(self.nq)
+        self._lib.lr_mass_force(self._pa, q.ctypes.data, qd.ctypes.data, M.ctypes.data, fp.ctypes.data)
+        return M, fp
+
+    def reduced(self, q, qd, with_multipliers: bool = False):
+        """M, f, B_u of eq. (4), lambda = lambda_q + lambda_u u eliminated (eq. 3)."""
+        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
+        M, f, Bu = np.empty((self.nq, self.nq)), np.empty(self.nq), np.empty((self.nq, 2))
+        lq, lu = np.empty(2), np.empty((2, 2))
+        if self._lib.lr_reduced(self._pa, q.ctypes.data, qd.ctypes.data, M.ctypes.data, f.ctypes.data,
+                                Bu.ctypes.data, lq.ctypes.data, lu.ctypes.data):
+            raise ValueError("singular configuration")
+        return (M, f, Bu, lq, lu) if with_multipliers else (M, f, Bu)
+
+    def accel(self, q, qd, Q=None):
+        """q'' under applied generalized forces Q besides f' (constraint forces included)."""
+        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
+        Q = np.zeros(self.nq) if Q is None else np.ascontiguousarray(Q, float)
+        qdd, lam = np.empty(self.nq), np.empty(2)
+        if self._lib.lr_accel(self._pa, q.ctypes.data, qd.ctypes.data, Q.ctypes.data, qdd.ctypes.data,
+                              lam.ctypes.data):
+            raise ValueError("singular configuration")
+        return qdd
+
+    def applied_forces(self, q, u=(0.0, 0.0), f_ee=(0.0, 0.0)):
+        """Generalized force of cart forces u (drive + friction) and an EE force: B u + J^T f_ee."""
+        _, J, _ = self.ee(q)
+        Q = J.T @ np.asarray(f_ee, float)
+        Q[:2] += u
+        return Q
+
+    def energy(self, q, qd) -> float:
+        """Kinetic + elastic energy (+ in-plane gravity potential)."""
+        M, _ = self.mass_force(q, qd)
+        qe = np.asarray(q[4:])
+        energy = 0.5 * qd @ M @ qd + 0.5 * qe @ self.link.Kee @ qe
+        gy = self.params["g_y"]
+        if gy:
+            link, prm = self.link, self.params
+            ca, sa = np.cos(q[2]), np.sin(q[2])
+            y_link = link.c0 * sa + (link.S1 @ qe) * ca  # int y dm of the long link
+            y_short = prm["m_short"] * 0.5 * prm["L2"] * np.sin(q[3])
+            energy -= gy * (y_link + y_short)
+        return float(energy)
+
+    # -- independent coordinates (the plant's state) ------------------------------
+    @property
+    def state_size(self) -> int:
+        return 2 * (2 + self.n)
+
+    def state_from(self, q, qd) -> np.ndarray:
+        """The independent state x = [s1, s2, qe, s1', s2', qe'] of a full (q, qd)."""
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        return np.concatenate([q[:2], q[4:], qd[:2], qd[4:]])
+
+    def expand(self, x):
+        """q, qd of the independent state x (loop closed in closed form)."""
+        x = np.ascontiguousarray(x, float)
+        q, qd = np.empty(self.nq), np.empty(self.nq)
+        if self._lib.lr_expand(self._pa, x.ctypes.data, q.ctypes.data, qd.ctypes.data):
+            raise ValueError("the mechanism cannot close")
+        return q, qd
+
+    def state_derivative(self, x, F=(0.0, 0.0), f_ee=(0.0, 0.0)) -> np.ndarray:
+        """dx/dt under cart forces F (drive + friction) and an EE force f_ee."""
+        x = np.ascontiguousarray(x, float)
+        F, f_ee = np.ascontiguousarray(F, float), np.ascontiguousarray(f_ee, float)
+        dx = np.empty(self.state_size)
+        if self._lib.lr_plant_rhs(self._pa, x.ctypes.data, F.ctypes.data, f_ee.ctypes.data, dx.ctypes.data):
+            raise ValueError("the mechanism cannot close")
+        return dx
+
+    # -- output inversion -------------------------------------------------------
+    def servo(self, qe, qed, yd, yd_d, yd_dd):
+        """Configuration, rates, accelerations and drive forces that put the EE on
+        (yd, yd_d, yd_dd) for the given elastic state (servo-constraints)."""
+        qe, qed = np.ascontiguousarray(qe, float), np.ascontiguousarray(qed, float)
+        yd, yd_d, yd_dd = (np.ascontiguousarray(v, float) for v in (yd, yd_d, yd_dd))
+        q, qd, qdd, u = np.empty(self.nq), np.empty(self.nq), np.empty(self.nq), np.empty(2)
+        code = self._lib.lr_servo(self._pa, qe.ctypes.data, qed.ctypes.data, yd.ctypes.data,
+                                  yd_d.ctypes.data, yd_dd.ctypes.data, q.ctypes.data, qd.ctypes.data,
+                                  qdd.ctypes.data, u.ctypes.data)
+        if code:
+            raise ValueError(f"EE position {tuple(yd)} is out of reach (code {code})")
+        return q, qd, qdd, u
+
+
+class DynamicsBuffers:
+    """Allocation-free evaluation of eq. (4) for loops that run every sample.
+
+    The arrays it returns are its own buffers, overwritten by the next call:
+    copy what you keep.
+    """
+
+    def __init__(self, model: RobotModel):
+        nq = model.nq
+        self.model = model
+        self.q, self.qd, self.Q = np.zeros(nq), np.zeros(nq), np.zeros(nq)
+        self.M, self.f, self.Bu = np.zeros((nq, nq)), np.zeros(nq), np.zeros((nq, 2))
+        self.lam_q, self.lam_u = np.zeros(2), np.zeros((2, 2))
+        self.qdd, self.lam = np.zeros(nq), np.zeros(2)
+        a = native.address
+        self._reduced_args = (model._pa, a(self.q), a(self.qd), a(self.M), a(self.f), a(self.Bu),
+                              a(self.lam_q), a(self.lam_u))
+        self._accel_args = (model._pa, a(self.q), a(self.qd), a(self.Q), a(self.qdd), a(self.lam))
+        self._reduced_fn = model._lib.lr_reduced
+        self._accel_fn = model._lib.lr_accel
+
+    def reduced(self, q, qd):
+        """M, f, B_u at (q, qd)."""
+        self.q[:] = q
+        self.qd[:] = qd
+        if self._reduced_fn(*self._reduced_args):
+            raise ValueError("singular configuration")
+        return self.M, self.f, self.Bu
+
+    def accel(self, q, qd, Q):
+        """q'' under the applied generalized force Q."""
+        self.q[:] = q
+        self.qd[:] = qd
+        self.Q[:] = Q
+        if self._accel_fn(*self._accel_args):
+            raise ValueError("singular configuration")
+        return self.qdd
