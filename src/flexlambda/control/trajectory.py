@@ -82,6 +82,7 @@ class Trajectory:
     def __init__(self, p: TrajectoryParameters) -> None:
         self.parameters = p
         self.start = np.array([p.x_start, p.y_start])
+        self.end = np.array([p.x_end, p.y_end])
         self.delta = np.array([p.x_end - p.x_start, p.y_end - p.y_start])
         # d^k/dt^k = (1/T)^k d^k/dτ^k
         self._scale = (1.0 / p.T) ** np.arange(5)
@@ -99,5 +100,5 @@ class Trajectory:
     def evaluate(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration, jerk, snap), each shape(t) + (2,) [m, m/s, …]."""
         s = self.path_parameter(t)[..., None]  # (5, ..., 1)
-        pos = self.start + s[0] * self.delta
+        pos = (1.0 - s[0]) * self.start + s[0] * self.end  # exactly the end points when held
         return (pos, s[1] * self.delta, s[2] * self.delta, s[3] * self.delta, s[4] * self.delta)

@@ -67,7 +67,8 @@ def ee_force_magnitude(t: float, p: EEForceParameters) -> float:
     tau = t - p.t_m
     if not p.enabled or tau < 0.0:
         return 0.0
-    window = p.A_step if p.t_on <= tau <= p.t_off else 0.0
+    # The window edges compared on the simulation's axis: t = t_m + t_on is then exactly on it.
+    window = p.A_step if p.t_m + p.t_on <= t <= p.t_m + p.t_off else 0.0
     return p.A_sin * math.sin(p.omega * tau) + window
 
 
