@@ -1,0 +1,215 @@
+"""A pythonfmu slave base class that saves its complete state and never lets an exception escape.
+
+pythonfmu's own ``Fmi2Slave`` saves only the registered variables as its FMU
+state (and serializes it as JSON, which cannot hold numpy arrays). A plant
+that integrates its dynamics inside ``do_step`` has more state than that: the
+integrator, observer and bristle states, time, the held inputs. A subclass of
+``StatefulSlave`` names that state in ``state_attributes``; get/set state then
+deep-copies every registered variable and every such attribute, and
+serialization pickles the lot (numpy arrays and floats only on the way back).
+
+The class also carries the declarations the builder writes into
+modelDescription.xml: ``units``, ``output_dependencies`` and the capability
+flags, so one place says what the FMU is.
+
+Exceptions: pythonfmu 0.7.0's C wrapper releases the slave's Python objects
+when a call raises and releases them again in fmi2FreeInstance (a double
+``Py_DECREF`` of the instance, its class and its log queue), which corrupts
+the heap and aborts the host later, often at exit. So inside an FMU every FMI
+entry point of a ``StatefulSlave`` catches the exception, logs it with status
+error through the FMU's logger and reports the failure the only way the
+wrapper allows without raising: ``do_step`` returns False (fmi2Discard), and
+after any failure every later ``do_step`` does too. Outside an FMU (at build
+time, in tests) exceptions propagate as usual.
+"""
+from __future__ import annotations
+
+import copy
+import functools
+import io
+import pickle
+import traceback
+from typing import Any, Callable, ClassVar
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status, Fmi2Variability
+
+# FMI entry points that the C wrapper calls on the instance, with the value
+# each returns when it failed.
+_ENTRY_POINTS: dict[str, Callable[..., Any]] = {
+    "setup_experiment": lambda *a: None,
+    "enter_initialization_mode": lambda *a: None,
+    "exit_initialization_mode": lambda *a: None,
+    "do_step": lambda *a: False,
+    "terminate": lambda *a: None,
+    "get_real": lambda vrs: [0.0] * len(vrs),
+    "get_integer": lambda vrs: [0] * len(vrs),
+    "get_boolean": lambda vrs: [False] * len(vrs),
+    "get_string": lambda vrs: [""] * len(vrs),
+    "set_real": lambda *a: None,
+    "set_integer": lambda *a: None,
+    "set_boolean": lambda *a: None,
+    "set_string": lambda *a: None,
+    "_get_fmu_state": lambda *a: None,
+    "_set_fmu_state": lambda *a: None,
+}
+
+
+def _guard(name: str, method: Callable) -> Callable:
+    failed_result = _ENTRY_POINTS[name]
+
+    @functools.wraps(method)
+    def guarded(self, *args):
+        if not self._hosted:
+            return method(self, *args)
+        if name == "do_step" and self._failure is not None:
+            self.log(f"{self.instance_name}: cannot step after an earlier failure: {self._failure}",
+                     Fmi2Status.error)
+            return False
+        try:
+            return method(self, *args)
+        except Exception as exc:  # everything: nothing may reach the C wrapper (see module doc)
+            self._record_failure(name, exc)
+            return failed_result(*args)
+
+    guarded.__fmi_guarded__ = True
+    return guarded
+
+
+def _attribute(owner: Any, path: str) -> Any:
+    for part in path.split("."):
+        owner = getattr(owner, part)
+    return owner
+
+
+def _set_attribute(owner: Any, path: str, value: Any) -> None:
+    *parents, last = path.split(".")
+    for part in parents:
+        owner = getattr(owner, part)
+    setattr(owner, last, value)
+
+
+class _StateUnpickler(pickle.Unpickler):
+    """Unpickles plain data and numpy arrays only: a state blob is data, never code."""
+
+    _BUILTINS = {"complex", "float", "int", "bool", "str", "bytes", "list", "tuple", "dict", "set",
+                 "frozenset", "slice", "range"}
+
+    def find_class(self, module: str, name: str):
+        if module == "builtins" and name in self._BUILTINS:
+            return super().find_class(module, name)
+        if module == "collections" and name == "OrderedDict":
+            return super().find_class(module, name)
+        if module.split(".")[0] == "numpy" and name in {"_reconstruct", "ndarray", "dtype", "scalar",
+                                                       "_frombuffer"}:
+            return super().find_class(module, name)
+        raise pickle.UnpicklingError(f"a saved FMU state may not contain {module}.{name}")
+
+
+class StatefulSlave(Fmi2Slave):
+    """Fmi2Slave with complete get/set/serialize state and FMI declarations for the builder."""
+
+    # -- declarations read by flexlambda.fmu.builder ------------------------
+    # variable name -> unit (every Real needs one; see flexlambda.fmu.units)
+    units: ClassVar[dict[str, str]] = {}
+    # output name -> the inputs it depends on directly; [] = no direct feedthrough.
+    # An output left out is written without `dependencies` (FMI: depends on all inputs).
+    output_dependencies: ClassVar[dict[str, list[str]]] = {}
+    # output name -> knowns it depends on during initialization; when an output is
+    # left out, its output dependencies plus every parameter are written.
+    initial_dependencies: ClassVar[dict[str, list[str]]] = {}
+    # attributes (dotted paths allowed) holding internal state that is not a registered variable
+    state_attributes: ClassVar[tuple[str, ...]] = ()
+    can_handle_variable_step: ClassVar[bool] = True
+    can_get_and_set_state: ClassVar[bool] = True
+    can_serialize_state: ClassVar[bool] = True
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # Guard the entry points a subclass redefines, so no adapter can forget it.
+        for name in _ENTRY_POINTS:
+            method = cls.__dict__.get(name)
+            if callable(method) and not getattr(method, "__fmi_guarded__", False):
+                setattr(cls, name, _guard(name, method))
+        step = cls.__dict__.get("do_step")
+        if step is not None and not getattr(step, "__tracks_time__", False):
+            setattr(cls, "do_step", _tracking_time(step))
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        # Only pythonfmu's C wrapper passes `logger`; the builder and tests do not.
+        self._hosted = "logger" in kwargs
+        self._failure: str | None = None
+        self.time = 0.0
+
+    def _record_failure(self, entry_point: str, exc: BaseException) -> None:
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        self._failure = f"{entry_point}: {type(exc).__name__}: {exc} ({where.filename}:{where.lineno})"
+        self.log(f"{self.instance_name}: {self._failure}", Fmi2Status.error)
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None):
+        self.time = start_time
+
+    # -- state ----------------------------------------------------------------
+    def _get_fmu_state(self) -> dict[str, Any]:
+        state: dict[str, Any] = {"time": float(self.time)}
+        for var in self.vars.values():
+            if var.setter is not None and var.variability != Fmi2Variability.constant:
+                state["var:" + var.name] = copy.deepcopy(var.getter())
+        for path in self.state_attributes:
+            state["attr:" + path] = copy.deepcopy(_attribute(self, path))
+        return state
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        if not isinstance(state, dict) or "time" not in state:
+            raise ValueError("not an FMU state of this slave")
+        by_name = {var.name: var for var in self.vars.values()}
+        # Variables first (their setters may rebuild objects), then the internal
+        # state, which has the last word.
+        for key, value in state.items():
+            if key.startswith("var:"):
+                by_name[key[4:]].setter(copy.deepcopy(value))
+        for key, value in state.items():
+            if key.startswith("attr:"):
+                _set_attribute(self, key[5:], copy.deepcopy(value))
+        self.time = state["time"]
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        try:
+            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # see the module doc: an exception here would reach the C wrapper
+            return b""
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any] | None:
+        try:
+            return _StateUnpickler(io.BytesIO(data)).load()
+        except Exception:  # set state then fails with a logged reason
+            return None
+
+
+# The base class's own entry points are guarded too (do_step is the subclass's).
+for _name in _ENTRY_POINTS:
+    if _name == "do_step":
+        continue
+    if _name in StatefulSlave.__dict__:
+        setattr(StatefulSlave, _name, _guard(_name, StatefulSlave.__dict__[_name]))
+    else:
+        setattr(StatefulSlave, _name, _guard(_name, getattr(Fmi2Slave, _name)))
+
+
+def _tracking_time(step: Callable) -> Callable:
+    """Keep ``self.time`` at the end of the last successful step (it is part of the state)."""
+
+    @functools.wraps(step)
+    def do_step(self, current_time: float, step_size: float):
+        ok = step(self, current_time, step_size)
+        if ok:
+            self.time = current_time + step_size
+        return ok
+
+    do_step.__tracks_time__ = True
+    do_step.__fmi_guarded__ = getattr(step, "__fmi_guarded__", False)
+    return do_step
