@@ -185,6 +185,21 @@ class RobotModel:
             raise ValueError(f"EE position {tuple(yd)} is out of reach (code {code})")
         return q, qd, qdd, u
 
+    def servo_batch(self, qe, qed, yd, yd_d, yd_dd):
+        """:meth:`servo` at many points at once: inputs have one row per point."""
+        qe, qed = (np.ascontiguousarray(np.reshape(v, (-1, self.n)), float) for v in (qe, qed))
+        yd, yd_d, yd_dd = (np.ascontiguousarray(np.reshape(v, (-1, 2)), float) for v in (yd, yd_d, yd_dd))
+        N = qe.shape[0]
+        q, qd, qdd = (np.empty((N, self.nq)) for _ in range(3))
+        u = np.empty((N, 2))
+        code = self._lib.lr_servo_batch(self._pa, N, qe.ctypes.data, qed.ctypes.data, yd.ctypes.data,
+                                        yd_d.ctypes.data, yd_dd.ctypes.data, q.ctypes.data, qd.ctypes.data,
+                                        qdd.ctypes.data, u.ctypes.data)
+        if code:
+            k = -code - 1
+            raise ValueError(f"EE position {tuple(yd[k])} is out of reach")
+        return q, qd, qdd, u
+
 
 class DynamicsBuffers:
     """Allocation-free evaluation of eq. (4) for loops that run every sample.

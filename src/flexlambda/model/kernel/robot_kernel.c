@@ -478,3 +478,16 @@ int lr_servo(const double *p, const double *qe, const double *qed, const double 
     u[1] = rhs[nq + 1];
     return 0;
 }
+
+/* lr_servo over N points stored row by row; returns 0 or -(1 + index) of the
+ * first point that is out of reach. */
+int lr_servo_batch(const double *p, int N, const double *qe, const double *qed, const double *yd,
+                   const double *yd_d, const double *yd_dd, double *q, double *qd, double *qdd, double *u) {
+    const int n = (int)p[0], nq = 4 + n;
+    for (int k = 0; k < N; ++k) {
+        if (lr_servo(p, qe + k * n, qed + k * n, yd + 2 * k, yd_d + 2 * k, yd_dd + 2 * k, q + k * nq,
+                     qd + k * nq, qdd + k * nq, u + 2 * k))
+            return -(1 + k);
+    }
+    return 0;
+}
