@@ -34,6 +34,10 @@ class Capabilities:
     can_serialize_state: bool = False
     can_handle_variable_step: bool = True
     fmi_version: str = "2.0"
+    # A step the FMU insists on (FMI 3.0 fixedInternalStepSize, or an FMI 2.0
+    # DefaultExperiment stepSize of an FMU that cannot vary its step): every
+    # communication step must be a whole multiple of it. None: any step.
+    fixed_step: float | None = None
     # output name -> names of the inputs it depends on directly (feedthrough);
     # None for an output that declares nothing (treated as full feedthrough).
     output_dependencies: dict[str, list[str] | None] = field(default_factory=dict)

@@ -57,7 +57,11 @@ def read_interface(filename: str | Path):
         if v.causality == "output" and v.name not in dependencies:
             dependencies[v.name] = None
     cs = md.coSimulation
-    capabilities = Capabilities(can_get_and_set_state=bool(cs.canGetAndSetFMUstate),
+    fixed_step = cs.fixedInternalStepSize if fmi3 else None
+    if fixed_step is None and not cs.canHandleVariableCommunicationStepSize and md.defaultExperiment is not None:
+        fixed_step = md.defaultExperiment.stepSize
+    capabilities = Capabilities(fixed_step=float(fixed_step) if fixed_step else None,
+                                can_get_and_set_state=bool(cs.canGetAndSetFMUstate),
                                 can_serialize_state=bool(cs.canSerializeFMUstate),
                                 can_handle_variable_step=bool(cs.canHandleVariableCommunicationStepSize),
                                 fmi_version=md.fmiVersion, output_dependencies=dependencies)
@@ -194,36 +198,43 @@ class LocalFMU(Component):
             self._unzip_dir = None
 
     # -- batched real values (the step loop's path) -------------------------------
-    def real_reader(self, vrs: Sequence[int]) -> Callable[[], np.ndarray]:
+    def _raw(self, function) -> Callable:
+        """The C function without ctypes argument conversion: called with ready-made ctypes arguments."""
+        return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+
+    def _batch_args(self, vrs: Sequence[int]) -> tuple[np.ndarray, tuple]:
         n = len(vrs)
         vr_array = (ctypes.c_uint * n)(*vrs)
         values = np.zeros(n)
-        pointer = values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        function, instance, fail = self._get_real_c, self._instance, self._fail
-        extra = (n,) if self._fmi3 else ()
-        self._keepalive.append(vr_array)
+        args = (ctypes.c_void_p(self._instance), vr_array, ctypes.c_size_t(n),
+                ctypes.c_void_p(values.ctypes.data))
+        if self._fmi3:
+            args += (ctypes.c_size_t(n),)
+        self._keepalive.append((vr_array, values, args))
+        return values, args
+
+    def real_reader(self, vrs: Sequence[int]) -> Callable[[], np.ndarray]:
+        values, args = self._batch_args(vrs)
+        function, fail = self._raw(self._get_real_c), self._fail
 
         def read() -> np.ndarray:
-            status = function(instance, vr_array, n, pointer, *extra)
+            status = function(*args)
             if status > 1:
                 raise fail("getReal", f"failed with status {_status_label(status)}")
             return values
         return read
 
     def real_writer(self, vrs: Sequence[int]) -> Callable[[np.ndarray], None]:
-        n = len(vrs)
-        vr_array = (ctypes.c_uint * n)(*vrs)
-        values = np.zeros(n)
-        pointer = values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        function, instance, fail = self._set_real_c, self._instance, self._fail
-        extra = (n,) if self._fmi3 else ()
-        self._keepalive.append(vr_array)
+        values, args = self._batch_args(vrs)
+        function, fail = self._raw(self._set_real_c), self._fail
 
         def write(new_values: np.ndarray) -> None:
-            values[:] = new_values
-            status = function(instance, vr_array, n, pointer, *extra)
+            if new_values is not values:
+                values[:] = new_values
+            status = function(*args)
             if status > 1:
                 raise fail("setReal", f"failed with status {_status_label(status)}")
+        write.buffer = values  # the loop may fill this in place and pass it back
         return write
 
     # -- values -----------------------------------------------------------------

@@ -252,14 +252,18 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
 
 
 def read_system(path: str | Path) -> SystemStructure:
-    """Read a directory holding SystemStructure.ssd, an .ssd file or an .ssp archive.
+    """Read a directory holding SystemStructure.ssd (or a single .ssd), an .ssd file or an .ssp archive.
 
     An archive is extracted to a temporary directory that lives as long as the
     returned object (``close()`` or a ``with`` block removes it earlier).
     """
     path = Path(path)
     if path.is_dir():
-        return _read_ssd(path / "SystemStructure.ssd")
+        ssd = path / "SystemStructure.ssd"
+        others = sorted(path.glob("*.ssd"))
+        if not ssd.is_file() and len(others) == 1:  # e.g. a source folder holding only LambdaRobot.ssd
+            ssd = others[0]
+        return _read_ssd(ssd)
     if not path.exists():
         raise UserError(f"{path}: no such SSP, SSD or directory")
     if zipfile.is_zipfile(path):

@@ -1,0 +1,179 @@
+"""One co-simulation as a Python call: ``cosimulate(ssp, ...) -> Result``.
+
+``flexlambda run`` is a thin layer over this; a parameter sweep calls it
+directly. The function owns the whole life cycle: whatever happens, every FMU
+instance is terminated and freed and an extracted .ssp removed before it
+returns or raises.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import UserError
+from ..ssp import ParameterBinding, read_parameter_set, read_system
+from .algorithms import LoopStatistics, Pacer, gauss_seidel_order, plan_steps, run_steps
+from .compatibility import replacement_mismatches
+from .recording import ColumnProfile, KeepAll, Recorder, write_results
+from .system import CosimulationError, build_system
+
+DEFAULT_STEP = 1e-3
+
+
+def _project_system() -> Path:
+    """The project's own system: the built archive if there is one, else the SSP sources in ssp/."""
+    root = Path(__file__).resolve().parents[3]
+    built = root / "build" / "LambdaRobot.ssp"
+    return built if built.is_file() else root / "ssp"
+
+
+# What ``--ssp`` defaults to; the robot study may point it elsewhere with set_default_system.
+_default_system: Callable[[], Path] = _project_system
+
+
+def default_system() -> Path:
+    return _default_system()
+
+
+def set_default_system(function: Callable[[], Path]) -> None:
+    global _default_system
+    _default_system = function
+
+
+@dataclass
+class Result:
+    names: list[str]
+    data: np.ndarray
+    summary: dict
+    out_dir: Path | None = None
+    ignored_parameters: list[str] = field(default_factory=list)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.names.index(name)]
+
+
+def _parse_pairs(items, option: str) -> dict[str, str]:
+    if isinstance(items, dict):
+        return dict(items)
+    pairs = {}
+    for text in items or ():
+        name, sep, value = text.partition("=")
+        if not sep or not name or not value:
+            raise UserError(f"{option} {text!r}: expected COMPONENT=VALUE")
+        pairs[name.strip()] = value.strip()
+    return pairs
+
+
+def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, controller: str | None = None,
+               params: list[str] = (), step: float | None = None, stop: float | None = None,
+               start: float | None = None, algorithm: str = "jacobi", replace: dict | list = None,
+               multiples: dict | list = None, out: str | Path | None = None, record: list[str] | None = None,
+               profile: ColumnProfile | None = None, pacer: Pacer | None = None,
+               tolerance: float = 1e-10, max_iterations: int = 20, hold: str = "end",
+               summary_extra: dict | None = None) -> Result:
+    """Run one co-simulation; with ``out`` write result.csv and summary.json there.
+
+    On a failure after the start (an FMU error, a loop that does not converge)
+    the rows recorded so far are still written, and ``CosimulationError``
+    (a UserError, one line) is raised with the partial Result in ``.partial``.
+    """
+    profile = profile or KeepAll()
+    replace = _parse_pairs(replace, "--replace")
+    multiples = {k: _int(v, k) for k, v in _parse_pairs(multiples, "--multiple").items()}
+    params = list(params)
+    if controller:
+        params.insert(0, f"controller.controller={controller}")
+    spec = read_system(ssp if ssp is not None else default_system())
+    system = None
+    recorder = None
+    stats = LoopStatistics()
+    wall_start = time.perf_counter()
+    try:
+        if scenario:
+            found = spec.find_resource(f"{scenario}.ssv")
+            if found is None:
+                known = sorted(p.stem for p in spec.base_dir.rglob("*.ssv"))
+                raise UserError(f"no scenario {scenario!r} next to {spec.ssd_path} "
+                                f"(found: {', '.join(known) or 'none'})")
+            spec.parameter_bindings.append(ParameterBinding(source=found, values=read_parameter_set(found)))
+        h = float(step) if step is not None else DEFAULT_STEP
+        t0 = float(start) if start is not None else (spec.default_experiment.start_time or 0.0)
+        t_end = stop if stop is not None else spec.default_experiment.stop_time
+        if t_end is None:
+            raise UserError(f"{spec.ssd_path}: no stop time: give --stop or a DefaultExperiment stopTime")
+        t_end = float(t_end)
+        for name, path in replace.items():
+            if name not in spec.components:
+                raise UserError(f"--replace {name}=...: no component {name!r} (components: "
+                                f"{', '.join(spec.components)})")
+            if not Path(path).is_file():
+                raise UserError(f"--replace {name}={path}: no such file")
+            problems = replacement_mismatches(spec.components[name], path, step=h * multiples.get(name, 1),
+                                              needs_state=algorithm == "iterative")
+            if problems:
+                raise UserError(f"--replace {name}={path} does not fit component {name!r}: " + "; ".join(problems))
+            spec.components[name].source = str(Path(path).resolve())
+
+        system = build_system(spec, params=params, record=record)
+        steps = plan_steps(system, h, t0, t_end, multiples, algorithm)
+        recorder = Recorder(system.output_names, steps + 1,
+                            variables=record if record is not None else system.connected_outputs)
+        order = gauss_seidel_order(system)
+        system.instantiate()
+        stats.init_iterations = system.initialize(t0, t_end, order)
+        run_steps(system, algorithm=algorithm, step=h, start=t0, steps=steps, multiples=multiples,
+                  observer=recorder, pacer=pacer, order=order if algorithm != "jacobi" else None,
+                  tolerance=tolerance, max_iterations=max_iterations, hold=hold, stats=stats)
+        error = None
+    except CosimulationError as exc:
+        error = exc
+    except UserError:
+        raise
+    except Exception as exc:  # a ComponentError during instantiation or initialization
+        from .component import ComponentError
+        if not isinstance(exc, ComponentError):
+            raise
+        error = CosimulationError(str(exc))
+    finally:
+        if system is not None:
+            system.free()
+        spec.close()
+
+    wall = time.perf_counter() - wall_start
+    names, data = (recorder.names, recorder.data) if recorder else (["time"], np.zeros((0, 1)))
+    names, data = profile.columns(names, data)
+    simulated = (data[-1, 0] - data[0, 0]) if len(data) else 0.0
+    summary = {"ssp": str(ssp if ssp is not None else default_system()), "scenario": scenario,
+               "controller": controller, "step": h, "stop": t_end, "algorithm": algorithm,
+               "multiples": multiples, "replace": replace, "params": params, "steps": stats.steps,
+               "wall_time_s": wall, "loop_wall_time_s": stats.wall_time_s,
+               "real_time_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
+               "init_iterations": stats.init_iterations,
+               "timing": {n: t.as_dict() for n, t in stats.timing.items()}}
+    if algorithm == "iterative":
+        summary.update(iterations_total=stats.iterations_total, iterations_max=stats.iterations_max)
+    if system is not None and system.ignored_parameters:
+        summary["ignored_parameters"] = system.ignored_parameters
+    summary.update(summary_extra or {})
+    if len(data):
+        summary.update(profile.metrics(names, data))
+    if error is not None:
+        summary["error"] = str(error)
+    result = Result(names=names, data=data, summary=summary, out_dir=Path(out) if out else None,
+                    ignored_parameters=system.ignored_parameters if system else [])
+    if out is not None:
+        write_results(out, names, data, summary)
+    if error is not None:
+        raise CosimulationError(str(error), partial=result)
+    return result
+
+
+def _int(value, name: str) -> int:
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        raise UserError(f"--multiple {name}={value}: the multiple must be a whole number") from None

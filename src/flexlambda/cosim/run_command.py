@@ -1,0 +1,53 @@
+"""``flexlambda run``: one co-simulation of an SSP system."""
+from __future__ import annotations
+
+import argparse
+
+from ..errors import UserError
+from .algorithms import ALGORITHMS
+from .run import cosimulate, default_system
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
+                                      f"(default: the project's system, now {default_system()})")
+    parser.add_argument("--scenario", help="apply SCENARIO.ssv from the system's folder/archive")
+    parser.add_argument("--controller", help="shorthand for --param controller.controller=C")
+    parser.add_argument("--step", type=float, default=None, help="communication step [s] (default 0.001)")
+    parser.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the SSD's)")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default="jacobi")
+    parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                        help="override a start value or parameter (repeatable)")
+    parser.add_argument("--replace", action="append", default=[], metavar="COMPONENT=FILE.fmu",
+                        help="swap a component for another FMU after a compatibility check (repeatable)")
+    parser.add_argument("--multiple", action="append", default=[], metavar="COMPONENT=K",
+                        help="step COMPONENT only every K-th communication step, with K*step (repeatable)")
+    parser.add_argument("--record", action="append", default=None, metavar="COMPONENT.VARIABLE",
+                        help="record these variables instead of every connected output (repeatable)")
+    parser.add_argument("--tolerance", type=float, default=1e-10, help="iterative coupling: relative tolerance")
+    parser.add_argument("--max-iterations", type=int, default=20, help="iterative coupling: iteration limit")
+    parser.add_argument("--realtime", action="store_true", help="pace the steps to the wall clock")
+    parser.add_argument("--out", default="out/run", help="output directory (default out/run)")
+
+
+def realtime_pacer():
+    """The wall-clock pacer for --realtime (provided by the real-time module when it is installed)."""
+    try:
+        from .realtime import RealTimePacer
+    except ImportError:
+        raise UserError("--realtime: real-time pacing is not available in this build") from None
+    return RealTimePacer()
+
+
+def run(args: argparse.Namespace) -> int:
+    result = cosimulate(args.ssp, scenario=args.scenario, controller=args.controller, params=args.param,
+                        step=args.step, stop=args.stop, algorithm=args.algorithm, replace=args.replace,
+                        multiples=args.multiple, out=args.out, record=args.record,
+                        pacer=realtime_pacer() if args.realtime else None, tolerance=args.tolerance,
+                        max_iterations=args.max_iterations)
+    s = result.summary
+    rtf = s["real_time_factor"]
+    print(f"{s['steps']} steps of {s['step']:g} s to t={s['stop']:g} ({s['algorithm']}) in "
+          f"{s['wall_time_s']:.3f} s wall time" + (f", real-time factor {rtf:.1f}" if rtf else "")
+          + f"; results in {args.out}")
+    return 0
