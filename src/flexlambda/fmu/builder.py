@@ -78,12 +78,15 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
 
 
 def build_fmu(source_py: str | Path, out_dir: str | Path, *,
-              project_files: Iterable[str | Path] = (), documentation: str | Path | None = None) -> Path:
+              project_files: Iterable[str | Path] = (), documentation: str | Path | None = None,
+              package_dir: str | Path | None = None) -> Path:
     """Build the FMU of the slave class in ``source_py`` into ``out_dir``; return its path.
 
     The slave declares its units, output dependencies and capabilities as
-    class attributes (see ``flexlambda.fmu.slave.StatefulSlave``). Every
-    failure is a one-line ``UserError``.
+    class attributes (see ``flexlambda.fmu.slave.StatefulSlave``).
+    ``project_files`` are copied into the resources next to the adapter;
+    ``package_dir`` bundles another copy of the package than this one (tests
+    use it to build FMUs of two versions). Every failure is a one-line ``UserError``.
     """
     import pythonfmu
     from pythonfmu.builder import FmuBuilder
@@ -94,7 +97,7 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
     if not FmuBuilder.has_binary():
         raise UserError("pythonfmu has no FMU binary for this platform")
 
-    root = package_root()
+    root = Path(package_dir).resolve() if package_dir is not None else package_root()
     package = private_name(root)
     adapter = rewrite_imports(source.read_text(encoding="utf-8"), package, str(source))
     # Its own module name, too: the C wrapper imports the slave module by name, so two
