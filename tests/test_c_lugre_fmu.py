@@ -12,8 +12,9 @@ from fmpy.validation import validate_fmu
 
 from flexlambda.fmu.c_lugre import SOURCE_DIR, build_c_lugre_fmu
 from flexlambda.model.friction import LuGre, LuGreParameters
+from flexlambda.ssp.reader import read_parameter_set
 
-DEFAULTS = dict(sigma0=1e5, sigma1=300.0, sigma2=15.0, Fc=8.0, Fs=12.0, vs=0.01)
+DEFAULTS = dict(sigma0=1e5, sigma1=300.0, sigma2=15.0, Fc=8.0, Fs=12.0, vs=0.01)  # the FMU's start values
 
 
 @pytest.fixture(scope="module")
@@ -77,6 +78,9 @@ def test_source_fmu_describes_its_build(fmu):
     assert md.coSimulation.canHandleVariableCommunicationStepSize
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"}
     assert starts == DEFAULTS
+    # ... which are the project's default parameter set
+    ssv = read_parameter_set(Path(__file__).resolve().parents[1] / "ssp" / "friction.ssv")
+    assert starts == {name: ssv[name].value for name in starts}
     units = {v.name: v.unit for v in md.modelVariables if v.type == "Real"}
     assert units["v1"] == "m/s" and units["F_fric2"] == "N" and units["sigma1"] == "N.s/m"
 
@@ -90,7 +94,7 @@ def test_a_second_build_is_the_cached_one(fmu):
 @pytest.mark.parametrize("parameters", [{}, dict(sigma0=4e4, sigma1=120.0, sigma2=3.0, Fc=5.0, Fs=9.0, vs=0.02)])
 def test_matches_the_python_lugre_at_1ms(unzipped, parameters):
     fmu = Friction(unzipped, parameters)
-    python = LuGre(LuGreParameters(**{**DEFAULTS, **parameters}))
+    python = LuGre(LuGreParameters(**{**DEFAULTS, **parameters}, enabled=True))
     h, worst = 1e-3, 0.0
     v0 = velocity(0.0)
     fmu.slave.setReal(fmu.inputs, v0)
@@ -109,7 +113,7 @@ def test_matches_the_python_lugre_at_1ms(unzipped, parameters):
 
 def test_variable_steps_match_too(unzipped):
     fmu = Friction(unzipped)
-    python = LuGre(LuGreParameters(**DEFAULTS))
+    python = LuGre(LuGreParameters(**DEFAULTS, enabled=True))
     t = 0.0
     for h in [1e-3, 1e-4, 5e-3, 2.5e-4, 0.02, 1e-3] * 20:
         v = velocity(t)

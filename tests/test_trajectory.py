@@ -74,3 +74,11 @@ def test_scalar_time_gives_one_point(trajectory):
     pos, vel, acc, jerk, snap = trajectory.evaluate(0.45)
     assert pos.shape == vel.shape == snap.shape == (2,)
     assert pos == pytest.approx([-0.7, -0.4])
+
+
+def test_scalar_and_array_evaluation_agree(trajectory):
+    t = np.concatenate([np.linspace(0.0, 0.9, 181), [0.2, 0.7, 0.2 + 1e-12]])
+    arrays = trajectory.evaluate(t)
+    for i, ti in enumerate(t):
+        for k, value in enumerate(trajectory.evaluate(float(ti))):
+            assert value == pytest.approx(arrays[k][i], rel=1e-12, abs=1e-12), (ti, k)

@@ -27,6 +27,7 @@ _DERIVATIVES = [_S]
 for _ in range(4):
     _DERIVATIVES.append(np.append(_DERIVATIVES[-1][1:] * np.arange(1, 8), 0.0))
 _LAW = np.array(_DERIVATIVES)  # shape (5, 8)
+_LAW_ROWS = tuple(tuple(float(c) for c in row[::-1]) for row in _LAW)  # highest power first, for Horner
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,21 @@ def time_law(tau: np.ndarray | float) -> np.ndarray:
     return values
 
 
+def _time_law_scalar(tau: float) -> tuple[float, ...]:
+    # One time instant, as a controller samples it: plain floats are ~20x faster than numpy here.
+    if tau <= 0.0:
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    if tau >= 1.0:
+        return (1.0, 0.0, 0.0, 0.0, 0.0)
+    values = []
+    for row in _LAW_ROWS:
+        acc = 0.0
+        for c in row:
+            acc = acc * tau + c
+        values.append(acc)
+    return tuple(values)
+
+
 class Trajectory:
     """The desired EE motion: ``evaluate(t)`` gives position and its first four time derivatives."""
 
@@ -99,6 +115,21 @@ class Trajectory:
 
     def evaluate(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration, jerk, snap), each shape(t) + (2,) [m, m/s, …]."""
+        if np.ndim(t) == 0:
+            return self._evaluate_scalar(float(t))
         s = self.path_parameter(t)[..., None]  # (5, ..., 1)
         pos = (1.0 - s[0]) * self.start + s[0] * self.end  # exactly the end points when held
         return (pos, s[1] * self.delta, s[2] * self.delta, s[3] * self.delta, s[4] * self.delta)
+
+    def _evaluate_scalar(self, t: float) -> tuple[np.ndarray, ...]:
+        p = self.parameters
+        law = _time_law_scalar((t - p.t_m) / p.T)
+        x0, y0, x1, y1 = p.x_start, p.y_start, p.x_end, p.y_end
+        s = law[0]
+        out = [np.array(((1.0 - s) * x0 + s * x1, (1.0 - s) * y0 + s * y1))]
+        dx, dy = x1 - x0, y1 - y0
+        scale = 1.0
+        for k in range(1, 5):
+            scale /= p.T
+            out.append(np.array((law[k] * scale * dx, law[k] * scale * dy)))
+        return tuple(out)

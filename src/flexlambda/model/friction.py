@@ -46,7 +46,7 @@ class LuGreParameters:
     Fc: float  # Coulomb force [N]
     Fs: float  # static (stiction) force [N]
     vs: float  # Stribeck velocity [m/s]
-    enabled: bool = True
+    enabled: bool
 
     def __post_init__(self) -> None:
         for name in _REAL_NAMES:

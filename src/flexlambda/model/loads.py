@@ -34,7 +34,7 @@ class EEForceParameters:
     t_m: float  # motion start on the simulation's time axis [s]
     dir_x: float  # direction (not normalized) [1]
     dir_y: float
-    enabled: bool = True
+    enabled: bool
 
     def __post_init__(self) -> None:
         for name in _REAL_NAMES:
