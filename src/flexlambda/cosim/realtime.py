@@ -1,7 +1,7 @@
 """Pacing a co-simulation to the wall clock.
 
 The master calls ``pacer.start(t0)`` once the components are initialized and
-``pacer.wait(t)`` when it has computed the communication point ``t``: the
+``pacer.wait_until(t)`` when it has computed the communication point ``t``: the
 pacer holds the loop until the wall clock reaches the deadline of ``t``
 (``start wall time + (t - t0) / speed``). It sleeps most of the way and
 busy-waits the last fraction of a millisecond, because ``time.sleep`` on a
@@ -19,15 +19,21 @@ from typing import Callable
 
 import numpy as np
 
+from .component import ComponentError
 
-class DeadlineMissed(RuntimeError):
-    """The co-simulation fell behind the wall clock and the policy is to stop."""
+
+class DeadlineMissed(ComponentError):
+    """The co-simulation fell behind the wall clock and the policy is to stop.
+
+    A ComponentError, so that the master stops on it as on a failed component:
+    safe state, partial results, one-line reason.
+    """
 
 
 OVERRUN_POLICIES = ("continue", "stop")
 
 
-class Pacer:
+class RealTimePacer:
     def __init__(self, *, speed: float = 1.0, overrun: str = "continue", tolerance: float = 0.0,
                  spin: float = 2e-4, clock: Callable[[], float] = time.perf_counter,
                  sleep: Callable[[float], None] = time.sleep):
@@ -56,10 +62,10 @@ class Pacer:
     def deadline(self, t_sim: float) -> float:
         return self._wall0 + (t_sim - self._t0) / self.speed
 
-    def wait(self, t_sim: float) -> float:
+    def wait_until(self, t_sim: float) -> float:
         """Hold until the wall clock reaches ``t_sim``'s deadline; return the lateness [s]."""
         if self._wall0 is None:
-            raise RuntimeError("Pacer.wait() before Pacer.start()")
+            raise RuntimeError("RealTimePacer.wait_until() before start()")
         deadline = self.deadline(t_sim)
         now = arrival = self._clock()
         if now < deadline:

@@ -27,6 +27,7 @@ import itertools
 import math
 import time
 import weakref
+from urllib.parse import parse_qs, urlsplit
 from typing import Any, Sequence
 
 import zmq
@@ -298,3 +299,24 @@ class RemoteComponent(Component):
         if not self.capabilities.can_serialize_state:
             return super().deserialize_state(data)
         return RemoteState(self._call("deserialize_state", Blob(data)))
+
+
+def _from_spec(spec) -> RemoteComponent:
+    """The master's factory for SSD components whose source is remote://HOST:PORT[?timeout=S&step_timeout=S]."""
+    options = {}
+    for key, values in parse_qs(urlsplit(spec.source).query).items():
+        if key not in ("timeout", "step_timeout"):
+            raise ComponentError(f"{spec.name}: unknown option '{key}' in {spec.source}")
+        try:
+            options[key] = float(values[-1])
+        except ValueError:
+            raise ComponentError(f"{spec.name}: {key} in {spec.source} is not a number of seconds") from None
+    return RemoteComponent(spec.name, spec.source, **options)
+
+
+def _register() -> None:
+    from .system import register_scheme
+    register_scheme("remote", _from_spec)
+
+
+_register()
