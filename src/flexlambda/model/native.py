@@ -43,7 +43,7 @@ def load() -> ctypes.CDLL:
             "lr_plant_rhs": ([P, P, P, P, P], I),
             "lr_plant_step": ([P, P, P, P, D, I], I),
             "lr_plant_outputs": ([P, P, P, P, P, P], I),
-            "lr_servo": ([P, P, P, P, P, P, P, P, P, P], I),
+            "lr_servo": ([P, P, P, P, P, P, P, P, P, P, P], I),
             "lr_servo_batch": ([P, I, P, P, P, P, P, P, P, P, P], I),
         }
         for name, (args, res) in signatures.items():

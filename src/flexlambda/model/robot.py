@@ -172,15 +172,17 @@ class RobotModel:
         return dx
 
     # -- output inversion -------------------------------------------------------
-    def servo(self, qe, qed, yd, yd_d, yd_dd):
+    def servo(self, qe, qed, yd, yd_d, yd_dd, Q_ext=None):
         """Configuration, rates, accelerations and drive forces that put the EE on
-        (yd, yd_d, yd_dd) for the given elastic state (servo-constraints)."""
+        (yd, yd_d, yd_dd) for the given elastic state (servo-constraints), with
+        an optional applied generalized force ``Q_ext`` (a disturbance to carry)."""
         qe, qed = np.ascontiguousarray(qe, float), np.ascontiguousarray(qed, float)
         yd, yd_d, yd_dd = (np.ascontiguousarray(v, float) for v in (yd, yd_d, yd_dd))
         q, qd, qdd, u = np.empty(self.nq), np.empty(self.nq), np.empty(self.nq), np.empty(2)
+        Qa = None if Q_ext is None else np.ascontiguousarray(Q_ext, float)
         code = self._lib.lr_servo(self._pa, qe.ctypes.data, qed.ctypes.data, yd.ctypes.data,
-                                  yd_d.ctypes.data, yd_dd.ctypes.data, q.ctypes.data, qd.ctypes.data,
-                                  qdd.ctypes.data, u.ctypes.data)
+                                  yd_d.ctypes.data, yd_dd.ctypes.data, None if Qa is None else Qa.ctypes.data,
+                                  q.ctypes.data, qd.ctypes.data, qdd.ctypes.data, u.ctypes.data)
         if code:
             raise ValueError(f"EE position {tuple(yd)} is out of reach (code {code})")
         return q, qd, qdd, u

@@ -410,10 +410,12 @@ int lr_plant_outputs(const double *p, const double *x, double *q, double *qd, do
  * acceleration (yd, yd_d, yd_dd), find the configuration q, qd consistent with
  * c = 0 and r_ee(q) = yd, then solve the square system
  *     M qdd - B u - C^T lambda = f',   C qdd = gamma,   J qdd = yd_dd - Jd qd
- * for qdd, u, lambda.  Returns 0, or negative where the output is unreachable.
+ * for qdd, u, lambda, with an optional applied generalized force Qext (nq,
+ * NULL for none) added to f'.  Returns 0, or negative where the output is
+ * unreachable.
  */
 int lr_servo(const double *p, const double *qe, const double *qed, const double *yd, const double *yd_d,
-             const double *yd_dd, double *q, double *qd, double *qdd, double *u) {
+             const double *yd_dd, const double *Qext, double *q, double *qd, double *qdd, double *u) {
     const int n = (int)p[0], nq = 4 + n, N = nq + 4;
     const double L1 = p[3], a = p[4], L2 = p[5];
     const double *phi = p + OFF_PHI;
@@ -462,7 +464,7 @@ int lr_servo(const double *p, const double *qe, const double *qed, const double 
         if (i < 2) K[i * N + nq + i] = -1.0;
         K[i * N + nq + 2] = -C[i];
         K[i * N + nq + 3] = -C[nq + i];
-        rhs[i] = fp[i];
+        rhs[i] = fp[i] + (Qext ? Qext[i] : 0.0);
     }
     for (int r = 0; r < 2; ++r) {
         for (int j = 0; j < nq; ++j) {
@@ -485,7 +487,7 @@ int lr_servo_batch(const double *p, int N, const double *qe, const double *qed, 
                    const double *yd_d, const double *yd_dd, double *q, double *qd, double *qdd, double *u) {
     const int n = (int)p[0], nq = 4 + n;
     for (int k = 0; k < N; ++k) {
-        if (lr_servo(p, qe + k * n, qed + k * n, yd + 2 * k, yd_d + 2 * k, yd_dd + 2 * k, q + k * nq,
+        if (lr_servo(p, qe + k * n, qed + k * n, yd + 2 * k, yd_d + 2 * k, yd_dd + 2 * k, NULL, q + k * nq,
                      qd + k * nq, qdd + k * nq, u + 2 * k))
             return -(1 + k);
     }
