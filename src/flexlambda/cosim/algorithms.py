@@ -149,7 +149,7 @@ def plan_steps(system: System, step: float, start: float, stop: float, multiples
 def run_steps(system: System, *, algorithm: str, step: float, start: float, steps: int,
               multiples: dict[str, int], observer: StepObserver | None = None, pacer: Pacer | None = None,
               order: list[str] | None = None, tolerance: float = 1e-10, max_iterations: int = 20,
-              hold: str = "end", stats: LoopStatistics | None = None) -> LoopStatistics:
+              stats: LoopStatistics | None = None) -> LoopStatistics:
     """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step."""
     stats = stats or LoopStatistics()
     order = order or (gauss_seidel_order(system) if algorithm == "gauss-seidel" else list(system.components))
@@ -225,7 +225,7 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
                     if (n + 1) % entry[9] == 0:
                         read(entry)
             else:
-                _iterate(plan, system, y, t, step, tolerance, max_iterations, hold, stats, write, read, advance, n)
+                _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n)
             if observer is not None:
                 observer.record(n + 1, start + (n + 1) * step, y)
             if pacer is not None:
@@ -239,19 +239,17 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
     return stats
 
 
-def _iterate(plan, system, y, t, step, tolerance, max_iterations, hold, stats, write, read, advance, n):
+def _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n):
     """One macro step of fixed-point coupling: roll back and redo until the coupled outputs agree."""
     states = [entry[1].get_state() for entry in plan]
-    y_start = y.copy()
     guess = y.copy()
     try:
         for iteration in range(1, max_iterations + 1):
             if iteration > 1:
                 for entry, state in zip(plan, states):
                     entry[1].set_state(state)
-            source = guess if hold == "end" else 0.5 * (y_start + guess)
             for entry in plan:
-                write(entry, source)
+                write(entry, guess)
                 advance(entry, t, n)
             for entry in plan:
                 read(entry)

@@ -70,6 +70,37 @@ def read_interface(filename: str | Path):
     return md, variables, capabilities, units
 
 
+# fmpy's logger proxy (which formats the printf-style FMI 2.0 messages) keeps
+# one logger for the whole process, so all FMI 2.0 instances share one
+# callbacks struct and the messages are routed by instance name.
+_LOG_ROUTES: dict[str, "LocalFMU"] = {}
+_FMI2_CALLBACKS = None
+
+
+def _fmi2_callbacks():
+    global _FMI2_CALLBACKS
+    if _FMI2_CALLBACKS is None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        def route(env, instance_name, status, category, message):
+            target = _LOG_ROUTES.get(instance_name.decode("utf-8", "replace") if instance_name else "")
+            if target is not None:
+                target._log(status, message)
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(route)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(callbacks))
+        except Exception:
+            pass  # messages then arrive unformatted
+        _FMI2_CALLBACKS = callbacks
+    return _FMI2_CALLBACKS
+
+
 class LocalFMU(Component):
     """One FMU instance in this process."""
 
@@ -127,23 +158,8 @@ class LocalFMU(Component):
                 self._log(status, message)
             self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, False, False, False, False, log3)
         else:
-            from fmpy import calloc, free
-            from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-
-            def log2(env, instance, status, category, message):
-                self._log(status, message)
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = fmi2CallbackLoggerTYPE(log2)
-            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:  # fmpy's proxy formats the printf-style arguments of FMI 2.0 log messages
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(callbacks))
-            except Exception:
-                pass
-            self._keepalive.append(callbacks)
-            self._call("fmi2Instantiate", self._fmu.instantiate, False, callbacks, False)
+            _LOG_ROUTES[self.name] = self
+            self._call("fmi2Instantiate", self._fmu.instantiate, False, _fmi2_callbacks(), False)
         self._instance = self._fmu.component
         prefix = "fmi3" if self._fmi3 else "fmi2"
         self._do_step_c = self._fmu._functions[f"{prefix}DoStep"]
@@ -188,6 +204,8 @@ class LocalFMU(Component):
     def free(self) -> None:
         """freeInstance, then unload the library, then remove the extracted files; safe to call twice."""
         fmu, self._fmu, self._instance = self._fmu, None, None
+        if _LOG_ROUTES.get(self.name) is self:
+            del _LOG_ROUTES[self.name]
         if fmu is not None:
             try:
                 fmu.freeInstance()  # fmpy: fmiXFreeInstance, then freeLibrary

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import UserError
-from ..ssp import ParameterBinding, read_parameter_set, read_system
+from ..ssp import ParameterBinding, read_parameter_set, read_parameter_units, read_system
 from .algorithms import LoopStatistics, Pacer, gauss_seidel_order, plan_steps, run_steps
 from .compatibility import replacement_mismatches
 from .recording import ColumnProfile, KeepAll, Recorder, write_results
@@ -73,8 +73,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                start: float | None = None, algorithm: str = "jacobi", replace: dict | list = None,
                multiples: dict | list = None, out: str | Path | None = None, record: list[str] | None = None,
                profile: ColumnProfile | None = None, pacer: Pacer | None = None,
-               tolerance: float = 1e-10, max_iterations: int = 20, hold: str = "end",
-               summary_extra: dict | None = None) -> Result:
+               tolerance: float = 1e-10, max_iterations: int = 20, summary_extra: dict | None = None) -> Result:
     """Run one co-simulation; with ``out`` write result.csv and summary.json there.
 
     On a failure after the start (an FMU error, a loop that does not converge)
@@ -100,6 +99,8 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                 raise UserError(f"no scenario {scenario!r} next to {spec.ssd_path} "
                                 f"(found: {', '.join(known) or 'none'})")
             spec.parameter_bindings.append(ParameterBinding(source=found, values=read_parameter_set(found)))
+            for unit_name, unit in read_parameter_units(found).items():
+                spec.units.setdefault(unit_name, unit)
         h = float(step) if step is not None else DEFAULT_STEP
         t0 = float(start) if start is not None else (spec.default_experiment.start_time or 0.0)
         t_end = stop if stop is not None else spec.default_experiment.stop_time
@@ -127,7 +128,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         stats.init_iterations = system.initialize(t0, t_end, order)
         run_steps(system, algorithm=algorithm, step=h, start=t0, steps=steps, multiples=multiples,
                   observer=recorder, pacer=pacer, order=order if algorithm != "jacobi" else None,
-                  tolerance=tolerance, max_iterations=max_iterations, hold=hold, stats=stats)
+                  tolerance=tolerance, max_iterations=max_iterations, stats=stats)
         error = None
     except CosimulationError as exc:
         error = exc
@@ -156,6 +157,8 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                "timing": {n: t.as_dict() for n, t in stats.timing.items()}}
     if algorithm == "iterative":
         summary.update(iterations_total=stats.iterations_total, iterations_max=stats.iterations_max)
+    if pacer is not None and hasattr(pacer, "summary"):
+        summary["realtime"] = pacer.summary()
     if system is not None and system.ignored_parameters:
         summary["ignored_parameters"] = system.ignored_parameters
     summary.update(summary_extra or {})

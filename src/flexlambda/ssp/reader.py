@@ -105,6 +105,12 @@ def read_parameter_set(path: str | Path) -> dict[str, ParameterValue]:
     return _parameter_set(path, _parse_xml(path, "parameter set"))
 
 
+def read_parameter_units(path: str | Path) -> dict[str, Unit]:
+    """The units an .ssv file defines (its parameters may use them)."""
+    path = Path(path)
+    return _units_in(path, _parse_xml(path, "parameter set"))
+
+
 def _units_in(path: Path, root) -> dict[str, Unit]:
     units = {}
     for unit in root.iterfind(".//ssc:Unit", NS):
