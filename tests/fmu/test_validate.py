@@ -136,8 +136,7 @@ def test_model_structure_index_pointing_nowhere(tmp_path, integrator_fmu):
             if info.filename == "modelDescription.xml":
                 data = data.replace(b'<Unknown index="4" dependencies="1"/>', b'<Unknown index="42"/>', 1)
             zout.writestr(info, data)
-    findings = _one_finding(bad, str(bad))
-    assert len(findings) >= 1
+    _one_finding(bad, "ModelStructure/Outputs refers to variable index '42', but there are 5 variables")
 
 
 def test_ssp_with_a_missing_resource(tmp_path, integrator_fmu):

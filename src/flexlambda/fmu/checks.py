@@ -50,9 +50,32 @@ def check_fmu(path: str | Path) -> list[str]:
                 return [f"{path}: broken archive member {bad}"]
             if "modelDescription.xml" not in archive.namelist():
                 return [f"{path}: no modelDescription.xml in the archive"]
+            dangling = _dangling_indices(archive.read("modelDescription.xml"))
     except (zipfile.BadZipFile, OSError, EOFError) as exc:
         return [f"{path}: broken archive: {exc}"]
+    if dangling:
+        # fmpy would only say "list index out of range"
+        return [f"{path}: {finding}" for finding in dangling]
     return [f"{path}: {' '.join(problem.split())}" for problem in validate_fmu(str(path))]
+
+
+def _dangling_indices(xml: bytes) -> list[str]:
+    """ModelStructure entries whose index or dependencies name no variable."""
+    try:
+        root = etree.fromstring(xml)
+    except etree.XMLSyntaxError as exc:
+        return [f"modelDescription.xml is not well-formed XML: {exc}"]
+    variables = root.find("ModelVariables")
+    count = len(variables) if variables is not None else 0
+    findings = []
+    for unknown in root.iterfind("ModelStructure/*/Unknown"):
+        listed = [unknown.get("index", "")] + unknown.get("dependencies", "").split()
+        for text in listed:
+            if not text.isdigit() or not 1 <= int(text) <= count:
+                findings.append(f"modelDescription.xml line {unknown.sourceline}: ModelStructure/"
+                                f"{unknown.getparent().tag} refers to variable index {text!r}, "
+                                f"but there are {count} variables")
+    return findings
 
 
 def check_schema(path: str | Path) -> list[str]:
