@@ -1,0 +1,68 @@
+"""A Python FMU (pythonfmu) next to a C FMU in the master, and a clean interpreter exit after runs."""
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from flexlambda.cosim.run import cosimulate
+
+from cosim_ssd import MASS, write_ssd
+
+SOURCE = textwrap.dedent('''
+    from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+
+
+    class PySpring(Fmi2Slave):
+        """F = -k x, a spring to the ground, computed at each step."""
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.k = 4.0
+            self.x = 0.0
+            self.F = 0.0
+            self.register_variable(Real("k", causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.tunable))
+            self.register_variable(Real("x", causality=Fmi2Causality.input))
+            self.register_variable(Real("F", causality=Fmi2Causality.output))
+
+        def exit_initialization_mode(self):
+            self.F = -self.k * self.x
+
+        def do_step(self, current_time, step_size):
+            self.F = -self.k * self.x
+            return True
+''')
+
+
+@pytest.fixture(scope="session")
+def py_spring(tmp_path_factory):
+    pytest.importorskip("pythonfmu")
+    work = tmp_path_factory.mktemp("pyfmu")
+    (work / "PySpring.py").write_text(SOURCE)
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(work / "PySpring.py"), "-d", str(work)],
+                   check=True, capture_output=True)
+    return work / "PySpring.fmu"
+
+
+@pytest.fixture
+def oscillator(tmp_path, c_fmu, py_spring):
+    return write_ssd(tmp_path / "sys", {
+        "mass": (c_fmu("Mass"), MASS, {"x0": 1.0}),
+        "spring": (py_spring, [("x", "input", None), ("F", "output", None)], {"k": 4.0}),
+    }, [("mass.x", "spring.x"), ("spring.F", "mass.F")], stop=1.0)
+
+
+def test_python_fmu_runs_in_the_master(oscillator):
+    result = cosimulate(oscillator, step=1e-3, algorithm="gauss-seidel")
+    t = result.column("time")
+    assert np.max(np.abs(result.column("mass.x") - np.cos(2 * t))) < 5e-3
+
+
+def test_interpreter_exits_cleanly_after_runs(oscillator, tmp_path):
+    script = (f"from flexlambda.cosim.run import cosimulate\n"
+              f"for _ in range(3): cosimulate({str(oscillator)!r}, step=1e-3, stop=0.2)\n")
+    for _ in range(3):
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr[-500:]
