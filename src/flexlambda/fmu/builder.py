@@ -134,7 +134,10 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
                     del sys.modules[name]
 
         target = Path(out_dir) / Path(built).name
-        _rewrite_archive(Path(built), target, declared, stage)
+        try:
+            _rewrite_archive(Path(built), target, declared, stage)
+        except OSError as exc:
+            raise UserError(f"{target}: cannot write the FMU: {exc.strerror or exc}") from None
 
     from fmpy.validation import validate_fmu
 

@@ -60,7 +60,7 @@ def _guard(name: str, method: Callable) -> Callable:
 
     @functools.wraps(method)
     def guarded(self, *args):
-        if not self._hosted:
+        if not getattr(self, "_hosted", False):
             return method(self, *args)
         if name == "do_step" and self._failure is not None:
             self.log(f"{self.instance_name}: cannot step after an earlier failure: {self._failure}",
