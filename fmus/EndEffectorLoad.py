@@ -1,0 +1,53 @@
+"""EndEffectorLoad: the external force on the end-effector, eq. (19)-(20), as an FMI 2.0 co-simulation FMU.
+
+The physics is flexlambda's ``ee_force`` / ``ee_force_average``
+(model/loads.py). A source has no inputs; what it outputs after a step is
+chosen like the friction's (model/friction.py): doStep(t, h) makes the
+outputs the *mean* force over [t, t + h], the held force with the impulse of
+the true one over that step. A Gauss-Seidel master that steps the load
+before the plant applies exactly that impulse during the step (a
+sinusoid sampled at the step start would lag by half a step). Before the
+first step the outputs are the force at the start time. Parameters: the
+bundled load.ssv.
+"""
+from pythonfmu import Fmi2Causality, Real
+
+from flexlambda.fmu.parameter_variables import register_parameter_set, resource
+from flexlambda.fmu.slave import StatefulSlave
+from flexlambda.model.loads import EEForceParameters, ee_force, ee_force_average
+
+
+class EndEffectorLoad(StatefulSlave):
+    units = {"f_ee_x": "N", "f_ee_y": "N", "A_sin": "N", "omega": "rad/s", "A_step": "N", "t_on": "s",
+             "t_off": "s", "t_m": "s", "dir_x": "1", "dir_y": "1"}
+    output_dependencies = {"f_ee_x": [], "f_ee_y": []}
+    state_attributes = ("force",)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.author = "flexlambda"
+        self.description = "External EE force of eq. (19)-(20); outputs are its mean over the last step"
+        self.parameters = {}
+        self._load = None
+        self.force = None  # the outputs after the last step; None before the first one
+        register_parameter_set(self, resource(self, "load.ssv"), self.parameters, on_change=self._invalidate)
+        for i, name in enumerate(("f_ee_x", "f_ee_y")):
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        getter=lambda i=i: self._outputs()[i]))
+
+    def _invalidate(self) -> None:
+        self._load = None
+
+    def _parameters(self) -> EEForceParameters:
+        if self._load is None:
+            self._load = EEForceParameters.from_mapping(self.parameters)
+        return self._load
+
+    def _outputs(self) -> tuple[float, float]:
+        if self.force is None:
+            return ee_force(self.time, self._parameters())
+        return self.force
+
+    def do_step(self, current_time, step_size):
+        self.force = ee_force_average(current_time, step_size, self._parameters())
+        return True
