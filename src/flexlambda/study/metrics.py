@@ -1,0 +1,36 @@
+"""The study's metrics and result columns (interfaces spec: result.csv, summary.json)."""
+from __future__ import annotations
+
+import numpy as np
+
+COLUMNS = ("time", "x_ee", "y_ee", "x_ee_d", "y_ee_d", "e_abs", "strain", "strain_d", "s1", "s2", "v1", "v2",
+           "u1", "u2", "F_fric1", "F_fric2", "f_ee_x", "f_ee_y", "d_hat1", "d_hat2")
+
+
+def e_abs(columns: dict) -> np.ndarray:
+    """Absolute EE tracking error ||x_ee - x_ee_d|| [m]."""
+    return np.hypot(np.asarray(columns["x_ee"]) - columns["x_ee_d"], np.asarray(columns["y_ee"]) - columns["y_ee_d"])
+
+
+def strain_residual(time: np.ndarray, strain: np.ndarray, motion_end: float) -> float:
+    """Half the peak-to-peak strain once the motion has ended (t > t_m + T)."""
+    after = np.asarray(strain)[np.asarray(time) > motion_end + 1e-12]
+    return float(0.5 * (after.max() - after.min())) if after.size else float("nan")
+
+
+def summarize(columns: dict, *, scenario: str, controller: str, step: float, stop: float, algorithm: str,
+              wall_time: float, steps: int, motion_end: float) -> dict:
+    err = e_abs(columns)
+    return {
+        "scenario": scenario,
+        "controller": controller,
+        "step": step,
+        "stop": stop,
+        "algorithm": algorithm,
+        "e_abs_max": float(err.max()),
+        "e_abs_rms": float(np.sqrt(np.mean(err**2))),
+        "strain_residual": strain_residual(columns["time"], columns["strain"], motion_end),
+        "wall_time_s": wall_time,
+        "real_time_factor": stop / wall_time if wall_time > 0 else float("inf"),
+        "steps": steps,
+    }

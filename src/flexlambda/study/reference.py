@@ -1,0 +1,158 @@
+"""The closed loop as one monolithic simulation: the ground truth.
+
+Plant, friction, EE load and controller are the same library objects the
+FMUs wrap, stepped in one loop without any FMU in between:
+
+- the controller samples the measured q, q' every ``sample_time`` and holds
+  its output;
+- plant and friction are coupled at a fine ``coupling_step`` (0.1 ms): the
+  bristle state advances exactly with the cart velocity held over the
+  substep, and its mean force acts on the plant over the same substep; the
+  EE force enters as its mean over the substep;
+- a row is recorded every ``step`` (the communication step of the
+  co-simulation it is compared with), with the values at that instant and
+  the drive force applied from it on.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.controllers import NlcMomentumObserver, NlcPaperObserver, build_controller
+from ..errors import UserError
+from ..model.friction import LuGre, LuGreParameters
+from ..model.loads import EEForceParameters, ee_force_average
+from ..model.plant import Plant, equilibrium_state
+from ..model.robot import RobotModel
+from .metrics import COLUMNS, summarize
+
+_EPS = 1e-9
+
+
+@dataclass
+class RunResult:
+    columns: dict[str, np.ndarray]
+    summary: dict = field(default_factory=dict)
+
+
+def _multiple(big: float, small: float, what: str) -> int:
+    k = int(round(big / small))
+    if k < 1 or abs(k * small - big) > 1e-9 * big:
+        raise UserError(f"{what} ({big:g} s) must be a whole multiple of {small:g} s")
+    return k
+
+
+def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
+                  coupling_step: float = 1e-4, scenario: str = "", progress=None) -> RunResult:
+    """Simulate the closed loop; ``parameters`` maps component names (plant,
+    friction, load, controller) to their parameter dicts."""
+    if not step > 0:
+        raise UserError(f"the step must be positive, got {step}")
+    if not stop > 0:
+        raise UserError(f"the stop time must be positive, got {stop}")
+    wall0 = time.perf_counter()
+    plant_p, ctrl_p = parameters["plant"], parameters["controller"]
+    model = RobotModel(plant_p)
+    plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
+                  float(plant_p.get("internal_step", 5e-4)))
+    controller_model = model if ctrl_p is plant_p else RobotModel(ctrl_p)
+    controller = build_controller(ctrl_p, model=controller_model)
+    friction_p = LuGreParameters.from_mapping(parameters["friction"])
+    load_p = EEForceParameters.from_mapping(parameters["load"])
+    friction = LuGre(friction_p)
+    disturbed = friction_p.enabled or load_p.enabled
+
+    h_ctrl = controller.h
+    dt = min(coupling_step, step, h_ctrl) if disturbed else min(step, h_ctrl)
+    per_sample = _multiple(h_ctrl, dt, "the controller's sample time")
+    per_record = _multiple(step, dt, "the step")
+    n_sub = int(round(stop / dt))
+    n_rows = n_sub // per_record + 1
+    rows = {name: np.zeros(n_rows) for name in COLUMNS}
+    rows["lyapunov"] = np.zeros(n_rows)
+
+    u = np.zeros(2)
+    F_fric = np.array(friction.force_on_cart(plant.qd[:2])) if friction_p.enabled else np.zeros(2)
+    f_ee = np.zeros(2)
+    lyap = LyapunovProbe(controller, model)
+    row = 0
+    for i in range(n_sub + 1):
+        t = i * dt
+        if i % per_sample == 0:
+            u = controller.update(t, plant.q, plant.qd)
+        if i % per_record == 0:
+            _record(rows, row, t, plant, controller, u, F_fric, f_ee)
+            rows["lyapunov"][row] = lyap.value(t, plant.q, plant.qd, F_fric, f_ee)
+            row += 1
+            if progress is not None:
+                progress(t / stop)
+        if i == n_sub:
+            break
+        if friction_p.enabled:
+            F_fric = np.array(friction.step(plant.qd[:2], dt)[0])
+        f_ee = np.array(ee_force_average(t, dt, load_p)) if load_p.enabled else np.zeros(2)
+        plant.advance(dt, u + F_fric, f_ee)
+    wall = time.perf_counter() - wall0
+    summary = summarize(rows, scenario=scenario, controller=controller.kind, step=step, stop=stop,
+                        algorithm="monolithic", wall_time=wall, steps=n_rows - 1,
+                        motion_end=controller.traj.t_end)
+    return RunResult(rows, summary)
+
+
+def _record(rows, k, t, plant, controller, u, F_fric, f_ee):
+    xd, yd, eps_d = controller.desired(t)
+    values = {"time": t, "x_ee": plant.r_ee[0], "y_ee": plant.r_ee[1], "x_ee_d": xd, "y_ee_d": yd,
+              "strain": plant.strain, "strain_d": eps_d, "s1": plant.q[0], "s2": plant.q[1],
+              "v1": plant.qd[0], "v2": plant.qd[1], "u1": u[0], "u2": u[1], "F_fric1": F_fric[0],
+              "F_fric2": F_fric[1], "f_ee_x": f_ee[0], "f_ee_y": f_ee[1], "d_hat1": controller.d_hat[0],
+              "d_hat2": controller.d_hat[1]}
+    values["e_abs"] = float(np.hypot(values["x_ee"] - xd, values["y_ee"] - yd))
+    for name, value in values.items():
+        rows[name][k] = value
+
+
+class LyapunovProbe:
+    """The paper's V, eq. (6) (and eq. (16) with the observer), along a run.
+
+    V = e_a'^T P e_a' + e_a^T A e_a (+ e_d^T H e_d), A = P K_Pa, e_d = d_a - d_hat_a
+    with d_a the true disturbance projected on the actuated joints (eq. 12),
+    known here because the simulation knows the friction and the EE force.
+    """
+
+    def __init__(self, controller, model: RobotModel):
+        self.controller = controller
+        self.model = model
+        self.active = hasattr(controller, "K_P")
+        if self.active:
+            obs = getattr(controller, "observer", None)
+            self.P = obs.P if isinstance(obs, PaperObserver_) else np.eye(2)
+            self.A = self.P @ controller.K_P[:2, :2]
+            self.H = np.linalg.inv(obs.gain_matrix) if isinstance(obs, PaperObserver_) else None
+
+    def value(self, t, q, qd, F_fric, f_ee) -> float:
+        if not self.active:
+            return float("nan")
+        q_d, qd_d, _, _ = self.controller.table.sample(t)
+        e, ed = (q - q_d)[:2], (qd - qd_d)[:2]
+        V = ed @ self.P @ ed + e @ self.A @ e
+        if self.H is not None:
+            M, f, Bu = self.model.reduced(q, qd)
+            Q = self.model.applied_forces(q, F_fric, f_ee)
+            _, C, _ = self.model.constraint(q)
+            X = np.linalg.solve(M, np.column_stack([Q, C.T]))
+            d_full = Q - C.T @ np.linalg.solve(C @ X[:, 1:], C @ X[:, 0])
+            d_a = np.linalg.lstsq(Bu, d_full, rcond=None)[0]
+            e_d = d_a - self.controller.d_hat
+            V += e_d @ self.H @ e_d
+        return float(V)
+
+
+PaperObserver_ = type(None)
+try:  # the observer class of nlc-dob (kept apart so the probe stays optional)
+    from ..control.observers import PaperObserver as PaperObserver_  # noqa: F811
+except ImportError:  # pragma: no cover
+    pass
+
+__all__ = ["run_reference", "RunResult", "LyapunovProbe", "NlcMomentumObserver", "NlcPaperObserver"]
