@@ -60,9 +60,9 @@ def elastic_indices(model: RobotModel) -> np.ndarray:
     return np.concatenate([np.arange(2, m), np.arange(m + 2, 2 * m)])
 
 
-def locked_cart_rhs(model: RobotModel, x_carts) -> Callable[[np.ndarray], np.ndarray]:
+def locked_cart_rhs(model: RobotModel, x_carts, f_ee=(0.0, 0.0)) -> Callable[[np.ndarray], np.ndarray]:
     """Right-hand side of the elastic state z = [qe, qe'] with both carts locked
-    where ``x_carts`` puts them (its elastic part is ignored).
+    where ``x_carts`` puts them (its elastic part is ignored), under an EE force.
 
     Locking is done by the cart forces that keep s'' = 0: the plant's
     accelerations are affine in the cart forces, so they follow from one
@@ -78,8 +78,8 @@ def locked_cart_rhs(model: RobotModel, x_carts) -> Callable[[np.ndarray], np.nda
         x = base.copy()
         x[2:m] = z[:n]
         x[m + 2:] = z[n:]
-        d0 = model.state_derivative(x)
-        G = np.column_stack([model.state_derivative(x, e) - d0 for e in np.eye(2)])
+        d0 = model.state_derivative(x, (0.0, 0.0), f_ee)
+        G = np.column_stack([model.state_derivative(x, e, f_ee) - d0 for e in np.eye(2)])
         F = np.linalg.solve(G[accel], -d0[accel])
         d = d0 + G @ F
         return np.concatenate([d[2:m], d[m + 2:]])
@@ -111,6 +111,29 @@ def free_cart_eigenfrequencies(model: RobotModel, x0) -> np.ndarray:
     """Natural frequencies [Hz] of the elastic modes with the carts free (no drive force)."""
     lam = np.linalg.eigvals(linearize(model, x0).A)
     return np.sort(np.abs(lam[lam.imag > 0])) / (2 * np.pi)
+
+
+def static_ee_deflection(model: RobotModel, x0, f_ee, eps: float = 1e-6) -> np.ndarray:
+    """EE displacement [m] from the straight strip under a static EE force, carts locked.
+
+    With the carts (and so the angles) locked the elastic accelerations are
+    affine in qe at rest, so one linear solve finds the equilibrium.
+    """
+    n = model.n
+    rhs = locked_cart_rhs(model, x0, f_ee)
+
+    def residual(qe):
+        return rhs(np.concatenate([qe, np.zeros(n)]))[n:]
+
+    r0 = residual(np.zeros(n))
+    K = np.column_stack([(residual(eps * e) - residual(-eps * e)) / (2 * eps) for e in np.eye(n)])
+    qe = np.linalg.solve(K, -r0)
+    x_rest = np.array(x0, float)
+    x_rest[2:2 + n] = 0.0
+    x_rest[2 + n:] = 0.0
+    x_bent = x_rest.copy()
+    x_bent[2:2 + n] = qe
+    return model.ee(model.expand(x_bent)[0])[0] - model.ee(model.expand(x_rest)[0])[0]
 
 
 def transmission_zeros(plant: LinearPlant) -> np.ndarray:
