@@ -6,8 +6,14 @@ a full FE model of the whole mechanism (eigenfrequencies), energy
 conservation and the rigid limit (the dynamics as a whole), a tight adaptive
 integrator (the plant's fixed-step kernel).
 """
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+
+from flexlambda import cli
 
 from flexlambda.model.beam import StripFE
 from flexlambda.model.linearize import (ee_transmission_zeros, locked_cart_eigenfrequencies, static_ee_deflection)
@@ -323,3 +329,60 @@ def test_ee_output_is_non_minimum_phase(params):
         assert len(zeros) == 2
         assert np.abs(zeros.imag).max() < 1e-6
         assert zeros.real == pytest.approx([-83.3, 90.2], abs=0.2)
+        # In the chord frame the mid-joint force does no work on qe, and with
+        # the EE held s1 stays and alpha1 follows -w_tip/L1: the zero dynamics
+        # are (Mee - S2 phi_tip / L1) qe'' + Dee qe' + Kee qe = 0 whatever the
+        # pose, the carts or the short link.
+        link = model.link
+        m_zero = link.Mee[0, 0] - link.S2[0] * link.phi_tip[0] / params["L1"]
+        assert m_zero < 0  # the saddle
+        expected = np.sort(np.roots([m_zero, link.Dee[0, 0], link.Kee[0, 0]]).real)
+        assert zeros.real == pytest.approx(expected, rel=1e-6)
+
+
+# -- the `flexlambda model` command ---------------------------------------------------
+
+def test_model_command_json(capsys, params, model, start_state, mechanism_fe):
+    assert cli.main(["model", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("eigenfrequencies_hz", "fe_eigenfrequencies_hz", "static_deflection_m", "q_start",
+                "ee_transmission_zeros", "ee_transmission_zeros_x_end", "masses_kg", "n_modes"):
+        assert key in data
+    assert data["n_modes"] == params["n_modes"]
+    assert data["q_start"] == pytest.approx(model.expand(start_state)[0].tolist(), abs=1e-12)
+    assert data["eigenfrequencies_hz"] == sorted(data["eigenfrequencies_hz"])
+    assert len(data["eigenfrequencies_hz"]) == model.n
+    assert data["eigenfrequencies_hz"][0] == pytest.approx(data["fe_eigenfrequencies_hz"][0], rel=0.03)
+    assert data["fe_eigenfrequencies_hz"] == pytest.approx(mechanism_fe.eigenfrequencies(4).tolist())
+    m = data["masses_kg"]
+    assert m["total"] == pytest.approx(m["cart1"] + m["cart2"] + m["long_link"] + m["short_link"])
+    assert m["long_link"] == pytest.approx(m["strip"] + m["mid_joint"] + m["ee"])
+    # 1 N: lateral to the strip, about the beam-theory compliance times the lateral part
+    q = np.array(data["q_start"])
+    normal = np.array([-np.sin(q[2]), np.cos(q[2])])
+    for axis, force in (("x", [1, 0]), ("y", [0, 1])):
+        vector = np.array(data["static_deflection_vectors_m"][axis])
+        assert data["static_deflection_m"][axis] == pytest.approx(np.linalg.norm(vector))
+        assert normal @ vector == pytest.approx(normal @ force * data["beam_theory_compliance_m_per_n"], rel=5e-3)
+    for key in ("ee_transmission_zeros", "ee_transmission_zeros_x_end"):
+        zeros = np.array(data[key])
+        assert zeros.shape == (2, 2)
+        assert zeros[:, 0].min() < 0 < zeros[:, 0].max()
+    assert data["minimum_phase"] is False
+
+
+def test_model_command_table_and_modes(capsys):
+    assert cli.main(["model", "--modes", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "carts locked, full FE [Hz]" in out and "minimum phase" in out
+    assert cli.main(["model", "--modes", "0"]) == 2
+    assert "--modes" in capsys.readouterr().err
+
+
+def test_model_command_as_a_process():
+    done = subprocess.run([sys.executable, "-m", "flexlambda.cli", "model", "--json", "--modes", "2"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    assert len(data["eigenfrequencies_hz"]) == 2
+    assert data["eigenfrequencies_hz"][1] == pytest.approx(data["fe_eigenfrequencies_hz"][1], rel=1e-3)
