@@ -12,14 +12,13 @@ bundled load.ssv.
 """
 from pythonfmu import Fmi2Causality, Real
 
-from flexlambda.fmu.parameter_variables import register_parameter_set, resource
+from flexlambda.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
 from flexlambda.fmu.slave import StatefulSlave
 from flexlambda.model.loads import EEForceParameters, ee_force, ee_force_average
 
 
 class EndEffectorLoad(StatefulSlave):
-    units = {"f_ee_x": "N", "f_ee_y": "N", "A_sin": "N", "omega": "rad/s", "A_step": "N", "t_on": "s",
-             "t_off": "s", "t_m": "s", "dir_x": "1", "dir_y": "1"}
+    units = {"f_ee_x": "N", "f_ee_y": "N", **parameter_units(adapter_resource(__file__, "load.ssv"))}
     output_dependencies = {"f_ee_x": [], "f_ee_y": []}
     state_attributes = ("force",)
 

@@ -14,36 +14,23 @@ initialization ends, from the parameters the master set.
 """
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 
-from flexlambda.fmu.parameter_variables import register_parameter_set, resource
+from flexlambda.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
+                                                register_parameter_set, resource)
+from flexlambda.fmu.robot_interface import PLANT_INPUTS as INPUTS, plant_outputs as output_names
 from flexlambda.fmu.slave import StatefulSlave
 from flexlambda.model.plant import Plant, equilibrium_state
 from flexlambda.model.robot import RobotModel
 
-INPUTS = (("u1", "N"), ("u2", "N"), ("F_fric1", "N"), ("F_fric2", "N"), ("f_ee_x", "N"), ("f_ee_y", "N"))
-ROBOT_PARAMETER_UNITS = {
-    "m_cart1": "kg", "m_cart2": "kg", "L1": "m", "xi_mid": "m", "L2": "m", "E": "Pa", "rho": "kg/m3",
-    "b": "m", "h": "m", "m_mid": "kg", "m_ee": "kg", "m_short": "kg", "zeta": "1", "xi_gauge": "m",
-    "g_y": "m/s2", "x_ee_start": "m", "y_ee_start": "m",
-}
 DEFAULT_INTERNAL_STEP = 5e-4  # [s]; bench/bench_model.py shows its error against an adaptive reference
 
-
-def output_names(n_modes: int) -> list[tuple[str, str]]:
-    """(name, unit) of the outputs for n elastic modes, in the order of the interfaces spec."""
-    qe = [(f"qe{i}", "1") for i in range(1, n_modes + 1)]
-    dqe = [(f"dqe{i}", "1/s") for i in range(1, n_modes + 1)]
-    return ([("s1", "m"), ("s2", "m"), ("alpha1", "rad"), ("alpha2", "rad")] + qe
-            + [("v1", "m/s"), ("v2", "m/s"), ("dalpha1", "rad/s"), ("dalpha2", "rad/s")] + dqe
-            + [("x_ee", "m"), ("y_ee", "m"), ("strain", "1")])
-
-
-# The modelDescription is written for the mode count of the default parameter set
-# (the builder reads these declarations from the class, before an instance exists).
-BUILD_MODES = 1
+# The builder reads the declarations from the class, before an instance exists: the
+# modelDescription is written for the mode count of the bundled parameter set.
+_ROBOT_SSV = adapter_resource(__file__, "robot.ssv")
+BUILD_MODES = int(next(p.start for p in declared_parameters(_ROBOT_SSV) if p.name == "n_modes"))
 
 
 class LambdaRobot(StatefulSlave):
-    units = {**dict(INPUTS), **ROBOT_PARAMETER_UNITS, "internal_step": "s", **dict(output_names(BUILD_MODES))}
+    units = {**dict(INPUTS), **parameter_units(_ROBOT_SSV), "internal_step": "s", **dict(output_names(BUILD_MODES))}
     output_dependencies = {name: [] for name, _ in output_names(BUILD_MODES)}
     state_attributes = ("plant_state",)
 
@@ -55,10 +42,7 @@ class LambdaRobot(StatefulSlave):
         self._plant = None  # built when first needed, again after a parameter changed
         self._out = []
         register_parameter_set(self, resource(self, "robot.ssv"), self.parameters, on_change=self._invalidate)
-        self.n_modes = int(self.parameters["n_modes"])
-        if self.n_modes != BUILD_MODES:
-            raise ValueError(f"robot.ssv has n_modes = {self.n_modes}, but this adapter declares "
-                             f"{BUILD_MODES} modes (BUILD_MODES)")
+        self.n_modes = BUILD_MODES
         self.parameters["internal_step"] = DEFAULT_INTERNAL_STEP
         self.register_variable(Real("internal_step", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, start=DEFAULT_INTERNAL_STEP,

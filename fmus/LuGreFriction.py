@@ -16,14 +16,14 @@ first step. Parameters: the bundled friction.ssv (both drives alike).
 """
 from pythonfmu import Fmi2Causality, Real
 
-from flexlambda.fmu.parameter_variables import register_parameter_set, resource
+from flexlambda.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
 from flexlambda.fmu.slave import StatefulSlave
 from flexlambda.model.friction import LuGre, LuGreParameters
 
 
 class LuGreFriction(StatefulSlave):
-    units = {"v1": "m/s", "v2": "m/s", "F_fric1": "N", "F_fric2": "N", "sigma0": "N/m", "sigma1": "N.s/m",
-             "sigma2": "N.s/m", "Fc": "N", "Fs": "N", "vs": "m/s"}
+    units = {"v1": "m/s", "v2": "m/s", "F_fric1": "N", "F_fric2": "N",
+             **parameter_units(adapter_resource(__file__, "friction.ssv"))}
     output_dependencies = {"F_fric1": [], "F_fric2": []}
     initial_dependencies = {"F_fric1": ["v1", "sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs", "enabled"],
                             "F_fric2": ["v2", "sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs", "enabled"]}

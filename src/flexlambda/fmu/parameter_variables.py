@@ -5,9 +5,13 @@ the project's .ssv files, which the build copies into the FMU's resources.
 :func:`register_parameter_set` reads one and registers every entry as an FMU
 parameter with its type, unit and start value; the values live in a plain
 dict, so a parameter may have any name (``h``, ``time``, ``description``)
-without clashing with the slave's own attributes. Their units are declared
-by the adapter class as well (the builder needs them before an instance
-exists) and checked against the file here.
+without clashing with the slave's own attributes.
+
+The builder reads an adapter's units from its class, before any instance
+exists, so an adapter also reads the files' units when its module is
+imported (:func:`parameter_units` of :func:`adapter_resource`): in the FMU
+they lie next to the adapter module, in its resources; while the FMU is being
+built, ``flexlambda build`` names their folder in $FLEXLAMBDA_FMU_RESOURCES.
 
 ElementTree, not lxml (nor the SSP reader, which uses lxml): this runs inside
 the FMU, in a host Python that may have nothing but numpy and scipy.
@@ -15,6 +19,7 @@ the FMU, in a host Python that may have nothing but numpy and scipy.
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -110,6 +115,26 @@ def register_parameter_set(slave, path: str | Path, values: dict[str, Any], *,
             setter=setter(item.name))
         slave.register_variable(variable)
     return declared
+
+
+RESOURCES_ENV = "FLEXLAMBDA_FMU_RESOURCES"
+
+
+def adapter_resource(module_file: str, name: str) -> Path:
+    """A file an adapter ships, found when its module is imported (see the module doc)."""
+    candidates = [Path(module_file).resolve().parent / name]
+    if os.environ.get(RESOURCES_ENV):
+        candidates.append(Path(os.environ[RESOURCES_ENV]) / name)
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise UserError(f"{Path(module_file).name}: cannot find {name} (looked in "
+                    f"{', '.join(str(c.parent) for c in candidates)}; set {RESOURCES_ENV} when building)")
+
+
+def parameter_units(*paths: str | Path) -> dict[str, str]:
+    """name -> unit of the Real parameters in the .ssv files."""
+    return {item.name: item.unit for path in paths for item in declared_parameters(path) if item.type == "Real"}
 
 
 def resource(slave, name: str) -> Path:

@@ -1,0 +1,126 @@
+"""Controller: feedforward + position controller + disturbance observer as an FMI 2.0 co-simulation FMU.
+
+The control laws are flexlambda's (control/controllers.py); this adapter only
+samples. The controller runs at its own ``sample_time`` Ts on the measured
+coordinates s1..dqeN. doStep(t, h) samples the inputs (their values at t)
+and computes u for every sample instant k*Ts in [t, t + h) (h may span
+several samples; the later ones see the same held measurements); the
+outputs after the step are the u, d_hat of the last of them, the value the
+drives hold during the step. So no output depends directly on an input: a
+Gauss-Seidel master that steps the controller before the plant reproduces
+the sampled loop exactly, a Jacobi master adds one sample of delay. A step
+without a sample instant leaves u unchanged. x_ee_d, y_ee_d, strain_d are
+the desired values at the end of the step (t + h), to compare with the
+plant's outputs at that time. Before the first step u = d_hat = 0.
+
+Parameters: the bundled robot.ssv (the controller's model), controller.ssv
+(which controller, sample time, trajectory, feedforward horizon) and
+gains.ssv. The controller and its feedforward are built once, when
+initialization ends. The feedforward of the default parameters ships in
+resources/feedforward (pre-computed by ``flexlambda build``); other
+parameters compute theirs once and cache it there for the FMU's lifetime.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Real
+
+from flexlambda.control.controllers import build_controller
+from flexlambda.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
+                                                register_parameter_set, resource)
+from flexlambda.fmu.robot_interface import CONTROLLER_OUTPUTS, coordinates
+from flexlambda.fmu.slave import StatefulSlave
+from flexlambda.model.robot import RobotModel
+
+PARAMETER_FILES = ("robot.ssv", "controller.ssv", "gains.ssv")
+FEEDFORWARD_CACHE = "feedforward"  # folder in the resources
+
+_FILES = [adapter_resource(__file__, name) for name in PARAMETER_FILES]
+BUILD_MODES = int(next(p.start for p in declared_parameters(_FILES[0]) if p.name == "n_modes"))
+
+
+class Controller(StatefulSlave):
+    units = {**dict(coordinates(BUILD_MODES)), **dict(CONTROLLER_OUTPUTS), **parameter_units(*_FILES)}
+    output_dependencies = {name: [] for name, _ in CONTROLLER_OUTPUTS}
+    state_attributes = ("controller_state", "held")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.author = "flexlambda"
+        self.description = "Sampled controller (ff, fl, nlc, nlc-dob, nlc-mdob) on the robot's coordinates"
+        self.parameters = {}
+        self._robot_names = []
+        self._controller = None
+        for name in PARAMETER_FILES:
+            before = set(self.parameters)
+            declared = register_parameter_set(self, resource(self, name), self.parameters,
+                                              on_change=self._invalidate)
+            twice = before & {item.name for item in declared}
+            if twice:
+                raise ValueError(f"{name} repeats the parameter(s) {', '.join(sorted(twice))}")
+            if name == "robot.ssv":
+                self._robot_names = [item.name for item in declared]
+        self.n_modes = BUILD_MODES
+        names = [name for name, _ in coordinates(BUILD_MODES)]
+        self.measured = np.zeros(len(names))
+        for index, name in enumerate(names):
+            self.register_variable(Real(name, causality=Fmi2Causality.input, start=0.0,
+                                        getter=lambda i=index: float(self.measured[i]),
+                                        setter=lambda value, i=index: self.measured.__setitem__(i, value)))
+        # u1, u2, d_hat1, d_hat2 (held over the last step); x_ee_d, y_ee_d, strain_d (at its end)
+        self.held = [0.0] * 4
+        self.desired = [0.0] * 3
+        for index, (name, _) in enumerate(CONTROLLER_OUTPUTS):
+            getter = (lambda i=index: self.held[i]) if index < 4 else (lambda i=index - 4: self._desired()[i])
+            self.register_variable(Real(name, causality=Fmi2Causality.output, getter=getter))
+
+    # -- the controller, built from the parameters the master set ----------------
+    def _invalidate(self) -> None:
+        self._controller = None
+
+    def _ensure_controller(self):
+        if self._controller is None:
+            if int(self.parameters["n_modes"]) != self.n_modes:
+                raise ValueError(f"this FMU was built for n_modes = {self.n_modes}; "
+                                 f"n_modes = {self.parameters['n_modes']} needs an FMU built for it")
+            # The model from the robot's parameters alone: they (not the gains or the
+            # controller's name) key the feedforward cache.
+            model = RobotModel({name: self.parameters[name] for name in self._robot_names})
+            cache = Path(self.resources) / FEEDFORWARD_CACHE if self.resources else False
+            self._controller = build_controller(dict(self.parameters), model=model, cache=cache)
+            self.desired = list(self._controller.desired(self.time))
+        return self._controller
+
+    def _desired(self) -> list[float]:
+        if self._controller is None:
+            self._ensure_controller()  # outputs asked for in initialization mode
+        return self.desired
+
+    @property
+    def controller_state(self):
+        return self._ensure_controller().get_state(), list(self.desired)
+
+    @controller_state.setter
+    def controller_state(self, state) -> None:
+        inner, desired = state
+        self._ensure_controller().set_state(inner)
+        self.desired = list(desired)
+
+    # -- FMI ------------------------------------------------------------------
+    def exit_initialization_mode(self):
+        self._ensure_controller()
+
+    def do_step(self, current_time, step_size):
+        ctrl = self._ensure_controller()
+        Ts = ctrl.h
+        nq = ctrl.model.nq
+        q, qd = self.measured[:nq].copy(), self.measured[nq:].copy()
+        # sample instants k*Ts in [t, t + h), with round-off slack on both ends
+        first = math.ceil(current_time / Ts - 1e-6)
+        end = math.ceil((current_time + step_size) / Ts - 1e-6)
+        for k in range(first, end):
+            u = ctrl.update(k * Ts, q, qd)
+            self.held = [float(u[0]), float(u[1]), float(ctrl.d_hat[0]), float(ctrl.d_hat[1])]
+        self.desired = list(ctrl.desired(current_time + step_size))
+        return True
