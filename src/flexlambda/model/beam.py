@@ -12,6 +12,7 @@ link's mass (strip plus point masses); :class:`ModalLink` carries them.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,10 +111,20 @@ class StripFE:
     def modes(self, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
         """The first ``n_modes`` eigenpairs: (omega [rad/s], shapes [ndof, n]), tip-normalized."""
         free = self.free_dofs
-        w2, vec = eigh(self.K[np.ix_(free, free)], self.M[np.ix_(free, free)],
-                       subset_by_index=[0, n_modes - 1])
+        # Rotations scaled by the element length: the same eigenproblem, far
+        # better conditioned (deflections and l*w' have the same magnitude).
+        scale = np.where(np.arange(self.K.shape[0]) % 2, 1.0 / self.le, 1.0)[free]
+        K = self.K[np.ix_(free, free)] * np.outer(scale, scale)
+        M = self.M[np.ix_(free, free)] * np.outer(scale, scale)
+        # The flexibility form M v = mu K v, mu = 1/omega^2: the lowest modes are
+        # its largest, best-separated eigenvalues, so round-off does not grow
+        # with the element count as it does for K v = omega^2 M v.
+        size = K.shape[0]
+        mu, vec = eigh(M, K, subset_by_index=[size - n_modes, size - 1], driver="gvx")
+        mu, vec = mu[::-1], vec[:, ::-1]
+        w2 = 1.0 / mu
         shapes = np.zeros((self.K.shape[0], n_modes))
-        shapes[free] = vec
+        shapes[free] = vec * scale[:, None]
         shapes /= shapes[-2]  # phi_i(L1) = 1
         return np.sqrt(w2), shapes
 
@@ -178,8 +189,13 @@ class ModalLink:
     omega: np.ndarray  # pinned-pinned-overhang eigenfrequencies [rad/s]
 
 
+@functools.lru_cache(maxsize=32)
 def reduce_link(strip: Strip, n_elements: int, n_modes: int, zeta: float, xi_gauge: float) -> ModalLink:
-    """Modal reduction of the strip to ``n_modes`` tip-normalized modes."""
+    """Modal reduction of the strip to ``n_modes`` tip-normalized modes.
+
+    Cached: a plant and a model-based controller built from the same
+    parameters share one reduction.
+    """
     fe = StripFE(strip, n_elements)
     omega, shapes = fe.modes(n_modes)
     Mee = shapes.T @ fe.M @ shapes
