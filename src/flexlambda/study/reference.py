@@ -138,12 +138,12 @@ class LyapunovProbe:
         e, ed = (q - q_d)[:2], (qd - qd_d)[:2]
         V = ed @ self.P @ ed + e @ self.A @ e
         if self.H is not None:
-            M, f, Bu = self.model.reduced(q, qd)
-            Q = self.model.applied_forces(q, F_fric, f_ee)
-            _, C, _ = self.model.constraint(q)
-            X = np.linalg.solve(M, np.column_stack([Q, C.T]))
-            d_full = Q - C.T @ np.linalg.solve(C @ X[:, 1:], C @ X[:, 0])
-            d_a = np.linalg.lstsq(Bu, d_full, rcond=None)[0]
+            model = self.model
+            M, _, Bu = model.reduced(q, qd)
+            # the disturbance as it enters eq. (10): M (q''(with d) - q''(without))
+            Q = model.applied_forces(q, F_fric, f_ee)
+            d = M @ (model.accel(q, qd, Q) - model.accel(q, qd))
+            d_a = np.linalg.solve(Bu.T @ Bu, Bu.T @ d)  # eq. (12): projected on the drives
             e_d = d_a - self.controller.d_hat
             V += e_d @ self.H @ e_d
         return float(V)
