@@ -16,6 +16,12 @@ from flexlambda.control.trajectory import Trajectory, TrajectoryParameters
 from flexlambda.model.robot import RobotModel
 from flexlambda.parameters import load_parameter_set
 
+
+def paper_trajectory(model):
+    """The task of the parameter sets: from the robot's start point (robot.ssv) to the controller's end."""
+    return Trajectory(TrajectoryParameters.from_mapping({**model.params, **load_parameter_set("controller")}))
+
+
 T_STOP = 0.9
 
 
@@ -30,8 +36,7 @@ def timed(fn, repeat: int = 3) -> float:
 
 def main() -> None:
     model = RobotModel(load_parameter_set("robot"))
-    prm = model.params
-    trajectory = Trajectory(TrajectoryParameters(prm["x_ee_start"], prm["y_ee_start"], -0.81, -0.3, 0.2, 0.5))
+    trajectory = paper_trajectory(model)
     print(f"feedforward for the paper's trajectory on [0, {T_STOP}] s, grid 0.1 ms (best of 3):")
     t_flex = timed(lambda: flexible_feedforward(model, trajectory, T_STOP))
     print(f"  flexible (stable inversion)   {t_flex:7.3f} s   target <= 2 s")

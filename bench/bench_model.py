@@ -24,6 +24,12 @@ from flexlambda.model.robot import DynamicsBuffers, RobotModel
 from flexlambda.model.simulate import simulate_adaptive
 from flexlambda.parameters import load_parameter_set
 
+
+def paper_trajectory(model):
+    """The task of the parameter sets: from the robot's start point (robot.ssv) to the controller's end."""
+    return Trajectory(TrajectoryParameters.from_mapping({**model.params, **load_parameter_set("controller")}))
+
+
 T_RUN = 0.9
 H = 1e-3
 
@@ -127,8 +133,7 @@ def bench_evaluation(model: RobotModel) -> None:
 
 
 def bench_plant(model: RobotModel) -> None:
-    trajectory = Trajectory(TrajectoryParameters(model.params["x_ee_start"], model.params["y_ee_start"],
-                                                 -0.81, -0.3, 0.2, 0.5))
+    trajectory = paper_trajectory(model)
     x0 = equilibrium_state(model, *trajectory.start)
     steps = int(round(T_RUN / H))
     inputs = {

@@ -12,6 +12,12 @@ from flexlambda.model.plant import Plant, equilibrium_state
 from flexlambda.model.robot import RobotModel
 from flexlambda.parameters import load_parameter_set
 
+
+def paper_trajectory(model):
+    """The task of the parameter sets: from the robot's start point (robot.ssv) to the controller's end."""
+    return Trajectory(TrajectoryParameters.from_mapping({**model.params, **load_parameter_set("controller")}))
+
+
 T_STOP = 0.9
 H = 1e-3  # the controller's sample
 
@@ -23,8 +29,7 @@ def model():
 
 @pytest.fixture(scope="module")
 def trajectory(model):
-    prm = model.params
-    return Trajectory(TrajectoryParameters(prm["x_ee_start"], prm["y_ee_start"], -0.81, -0.3, 0.2, 0.5))
+    return paper_trajectory(model)
 
 
 @pytest.fixture(scope="module")

@@ -16,10 +16,7 @@ from ..model.linearize import ee_transmission_zeros, free_cart_eigenfrequencies,
 from ..model.mechanism_fe import MechanismFE
 from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
-from ..parameters import load_parameter_set, project_ssp_dir
-
-# The task's end point (spec §1) where no parameter set names it.
-SPEC_X_END = (-0.81, -0.3)
+from ..parameters import load_parameter_set
 
 
 def configure(parser) -> None:
@@ -27,18 +24,18 @@ def configure(parser) -> None:
     parser.add_argument("--modes", type=int, default=None, metavar="N",
                         help="elastic modes of the reduced model (default: the parameter set's n_modes)")
     parser.add_argument("--end", type=float, nargs=2, default=None, metavar=("X", "Y"),
-                        help="the task's end point for the zeros [m] (default: the 'trajectory' "
-                             "parameter set, else the spec's x_end)")
+                        help="the task's end point for the zeros [m] (default: x_ee_end, y_ee_end "
+                             "of the controller's parameter set)")
 
 
 def _end_point(args) -> tuple[float, float]:
     if args.end is not None:
         return tuple(args.end)
-    if (project_ssp_dir() / "trajectory.ssv").is_file():
-        values = load_parameter_set("trajectory")
-        if "x_ee_end" in values and "y_ee_end" in values:
-            return float(values["x_ee_end"]), float(values["y_ee_end"])
-    return SPEC_X_END
+    values = load_parameter_set("controller")
+    try:
+        return float(values["x_ee_end"]), float(values["y_ee_end"])
+    except KeyError as exc:
+        raise UserError(f"the controller's parameter set has no {exc.args[0]} (give --end X Y)") from None
 
 
 def _pairs(values) -> list[list[float]]:
