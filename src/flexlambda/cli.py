@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flexlambda: error: command '{args.command}' is not available yet", file=sys.stderr)
         return 2
     try:
+        if args.command in ("run", "sweep", "paper"):
+            # Application wiring: the generic master learns how to present our own system.
+            importlib.import_module("flexlambda.study.cosim_profile")
         return int(modules[args.command].run(args) or 0)
     except UserError as exc:
         print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)

@@ -44,6 +44,24 @@ def set_default_system(function: Callable[[], Path]) -> None:
     _default_system = function
 
 
+# Who knows a system better than the master: a factory (spec, params) -> (record, profile)
+# or None picks the variables to record and how to present them for systems it recognizes.
+_profile_factories: list[Callable] = []
+
+
+def register_profile(factory: Callable) -> None:
+    if factory not in _profile_factories:
+        _profile_factories.append(factory)
+
+
+def _recognized(spec, params) -> tuple[list[str] | None, ColumnProfile | None]:
+    for factory in _profile_factories:
+        found = factory(spec, params)
+        if found is not None:
+            return found
+    return None, None
+
+
 @dataclass
 class Result:
     names: list[str]
@@ -80,7 +98,6 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     the rows recorded so far are still written, and ``CosimulationError``
     (a UserError, one line) is raised with the partial Result in ``.partial``.
     """
-    profile = profile or KeepAll()
     replace = _parse_pairs(replace, "--replace")
     multiples = {k: _int(v, k) for k, v in _parse_pairs(multiples, "--multiple").items()}
     params = list(params)
@@ -93,7 +110,8 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     wall_start = time.perf_counter()
     try:
         if scenario:
-            found = spec.find_resource(f"{scenario}.ssv")
+            # Convention: scenario S is the system-level set scenario_S.ssv (or S.ssv) next to the SSD.
+            found = spec.find_resource(f"scenario_{scenario}.ssv") or spec.find_resource(f"{scenario}.ssv")
             if found is None:
                 known = sorted(p.stem for p in spec.base_dir.rglob("*.ssv"))
                 raise UserError(f"no scenario {scenario!r} next to {spec.ssd_path} "
@@ -101,6 +119,8 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
             spec.parameter_bindings.append(ParameterBinding(source=found, values=read_parameter_set(found)))
             for unit_name, unit in read_parameter_units(found).items():
                 spec.units.setdefault(unit_name, unit)
+        if profile is None and record is None:
+            record, profile = _recognized(spec, params)
         h = float(step) if step is not None else DEFAULT_STEP
         t0 = float(start) if start is not None else (spec.default_experiment.start_time or 0.0)
         t_end = stop if stop is not None else spec.default_experiment.stop_time
@@ -145,6 +165,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         spec.close()
 
     wall = time.perf_counter() - wall_start
+    profile = profile or KeepAll()
     names, data = (recorder.names, recorder.data) if recorder else (["time"], np.zeros((0, 1)))
     names, data = profile.columns(names, data)
     simulated = (data[-1, 0] - data[0, 0]) if len(data) else 0.0

@@ -11,11 +11,12 @@ from .run import cosimulate, default_system
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
                                       f"(default: the project's system, now {default_system()})")
-    parser.add_argument("--scenario", help="apply SCENARIO.ssv from the system's folder/archive")
+    parser.add_argument("--scenario", help="apply scenario_SCENARIO.ssv (or SCENARIO.ssv) from the system's folder/archive")
     parser.add_argument("--controller", help="shorthand for --param controller.controller=C")
     parser.add_argument("--step", type=float, default=None, help="communication step [s] (default 0.001)")
     parser.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the SSD's)")
-    parser.add_argument("--algorithm", choices=ALGORITHMS, default="jacobi")
+    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
+                        help="coupling (default gauss-seidel: a sampled controller stepped before what it drives adds no delay)")
     parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                         help="override a start value or parameter (repeatable)")
     parser.add_argument("--replace", action="append", default=[], metavar="COMPONENT=FILE.fmu",
