@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import UserError
 from ..model.robot import DynamicsBuffers, RobotModel
 from .feedforward import FeedforwardTable, feedforward
+from .linalg import solve2
 from .observers import MomentumObserver, PaperObserver
 from .trajectory import Trajectory, TrajectoryParameters
 
@@ -129,7 +130,7 @@ class NonlinearController(SampledController):
         if d_full is not None:
             rhs = rhs - d_full
         # left inverse (B_u^T B_u)^-1 B_u^T: B_u has full column rank
-        return np.linalg.solve(Bu.T @ Bu, Bu.T @ rhs)
+        return solve2(Bu.T @ Bu, Bu.T @ rhs)
 
     def update(self, t, q, qd):
         k = self.sample_index(t)

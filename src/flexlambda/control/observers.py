@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import DynamicsBuffers, RobotModel
+from .linalg import solve2
 
 
 class PaperObserver:
@@ -29,7 +30,7 @@ class PaperObserver:
     def update(self, M: np.ndarray, ed_a: np.ndarray) -> np.ndarray:
         """One sample of eq. (15) with the actuated block M_a of M(q) and e_a'."""
         Ma = M[:2, :2]
-        rate = self.gain_matrix @ np.linalg.solve(Ma.T, self.P @ ed_a)
+        rate = self.gain_matrix @ solve2(Ma.T, self.P @ ed_a)
         self.d_hat = self.d_hat + self.h * rate
         return self.d_hat
 
