@@ -204,7 +204,9 @@ def cache_dir() -> Path:
 
 def cache_key(kind: str, model: RobotModel, traj: Trajectory, t_stop: float, grid: float) -> str:
     p = traj.parameters
-    payload = {"kind": kind, "version": 1, "robot": {k: model.params[k] for k in sorted(model.params)},
+    # The kernel's parameter vector too: a change in the modal reduction changes the table.
+    payload = {"kind": kind, "version": 2, "robot": {k: model.params[k] for k in sorted(model.params)},
+               "kernel": hashlib.sha256(model.p.tobytes()).hexdigest(),
                "n": model.n, "traj": [p.x_start, p.y_start, p.x_end, p.y_end, p.t_m, p.T],
                "t_stop": t_stop, "grid": grid}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=float).encode()).hexdigest()[:20]

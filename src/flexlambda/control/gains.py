@@ -14,7 +14,7 @@ nq x nq matrices: the elastic coordinate's error feeds the drives, which the
 stability of the non-minimum-phase loop needs. Away from the design pose the
 law's M(q) and f(q, qd) keep the loop close to the designed one.
 
-The values are written into ssp/controller.ssv by ``python -m
+The values are written into ssp/gains.ssv by ``python -m
 flexlambda.control.gains`` (so the design is in code, its result in the
 parameter files, as the project keeps parameters).
 """

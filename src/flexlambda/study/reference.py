@@ -15,6 +15,7 @@ FMUs wrap, stepped in one loop without any FMU in between:
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -48,10 +49,10 @@ def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: floa
                   coupling_step: float = 1e-4, scenario: str = "", progress=None) -> RunResult:
     """Simulate the closed loop; ``parameters`` maps component names (plant,
     friction, load, controller) to their parameter dicts."""
-    if not step > 0:
-        raise UserError(f"the step must be positive, got {step}")
-    if not stop > 0:
-        raise UserError(f"the stop time must be positive, got {stop}")
+    if not (step > 0 and math.isfinite(step)):
+        raise UserError(f"the step must be a positive number, got {step}")
+    if not (stop > 0 and math.isfinite(stop)):
+        raise UserError(f"the stop time must be a positive number, got {stop}")
     wall0 = time.perf_counter()
     plant_p, ctrl_p = parameters["plant"], parameters["controller"]
     model = RobotModel(plant_p)

@@ -60,7 +60,10 @@ def component_parameters(scenario: str, controller: str | None = None, overrides
     for name, component in system.components.items():
         values: dict = {}
         for binding in component.parameter_bindings:
-            values.update(plain_values(binding.named_values()))
+            try:
+                values.update(plain_values(binding.named_values()))
+            except UserError as exc:
+                raise UserError(f"{binding.source or system.ssd_path}: {exc}") from None
         params[name] = values
     layers = [(f"scenario {scenario}", read_ssv(scenario_file(scenario, ssp_dir)).items())]
     if controller is not None:

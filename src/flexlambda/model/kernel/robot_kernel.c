@@ -5,7 +5,7 @@
  * The long link is a floating-frame flexible body in the chord frame
  * (origin at the cart-1 joint, x-axis through the mid joint); the short link
  * is a rigid rod; both carts move along x.  The equations are written in
- * closed form from the link's shape integrals (see model/dynamics.py for the
+ * closed form from the link's shape integrals (see docs/model.md for the
  * derivation), so one evaluation costs well under a microsecond.
  *
  * This is a plain C library without the Python C-API: it is loaded with
