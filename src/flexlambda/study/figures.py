@@ -1,0 +1,202 @@
+"""The study's figures, matching the paper's Fig. 6-13 (PNG, on the paper's time axis t - t_m).
+
+Per task: the absolute EE tracking error of every controller (Fig. 6, 8, 10,
+12) and the strain at the gauge with the desired strain, with a zoom on the
+end of the motion (Fig. 7, 9, 11, 13). Besides those: the co-simulation's
+deviation from the monolithic reference, and the Lyapunov function of the
+initial-error runs.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+# (e-abs figure, strain figure) of the paper per task
+PAPER_FIGURES = {"undisturbed": (6, 7), "friction": (8, 9), "ee_force": (10, 11), "combined": (12, 13)}
+TASK_TITLES = {"undisturbed": "undisturbed system", "friction": "friction in the prismatic joints",
+               "ee_force": "force on the end-effector", "combined": "friction and EE force"}
+COLORS = {"ff": "tab:gray", "fl": "tab:red", "nlc": "tab:blue", "nlc-dob": "tab:green", "nlc-mdob": "tab:orange"}
+STYLES = {"fl": "-", "nlc": "-", "nlc-dob": "--", "nlc-mdob": "-", "ff": ":"}
+ZOOM = (0.4, 0.7)       # t - t_m [s]: the end of the motion and after
+STEP_WINDOW = (0.1, 0.4)  # t - t_m [s]: g(t) = 1 in eq. (20)
+MICRO = 1e6
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _axis(outcome) -> np.ndarray:
+    return outcome.columns["time"] - outcome.motion["t_m"]
+
+
+def _shade(ax, scenario: str) -> None:
+    ax.axvspan(0.0, 0.5, color="0.93", zorder=0, label="_motion")
+    if scenario in ("ee_force", "combined"):
+        ax.axvspan(*STEP_WINDOW, color="tab:purple", alpha=0.08, zorder=0, label="EE force step g(t)=1")
+
+
+def _source(outcomes) -> str:
+    return "co-simulation" if all(o.cosim_columns is not None for o in outcomes) else "monolithic reference"
+
+
+def e_abs_figure(scenario: str, outcomes, path: Path) -> Path:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    _shade(ax, scenario)
+    peaks = []
+    for o in outcomes:
+        err = o.columns["e_abs"] * 1e3
+        peaks.append(err.max())
+        ax.semilogy(_axis(o), np.maximum(err, 1e-12), STYLES.get(o.task.controller, "-"),
+                    color=COLORS.get(o.task.controller), lw=1.4,
+                    label=f"{o.task.controller} (max {err.max():.3g} mm)")
+    positive = [p for p in peaks if p > 0]
+    if positive:
+        ax.set_ylim(10 ** (np.floor(np.log10(min(positive))) - 1), 10 ** (np.ceil(np.log10(max(positive))) + 0.3))
+    ax.set_xlim(_axis(outcomes[0])[0], _axis(outcomes[0])[-1])
+    ax.set_xlabel("t − t_m [s]")
+    ax.set_ylabel("e-abs [mm] (log scale)")
+    fig_no = PAPER_FIGURES[scenario][0]
+    ax.set_title(f"Fig. {fig_no} — absolute EE tracking error, {TASK_TITLES[scenario]} ({_source(outcomes)})")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper left", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def strain_figure(scenario: str, outcomes, path: Path) -> Path:
+    """Strain with the desired strain, and the zoom on the end of the motion.
+
+    The zoom's scale is set by the flexible-model controllers; a curve that
+    leaves it (``fl`` oscillates by far more) is clipped and its amplitude
+    given in the legend.
+    """
+    plt = _pyplot()
+    fig, (full, zoom) = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True,
+                                     gridspec_kw={"width_ratios": [3, 2]})
+    _shade(full, scenario)
+    desired = _desired_strains(outcomes)
+    for ax in (full, zoom):
+        for label, (t, eps_d) in desired.items():
+            ax.plot(t, eps_d * MICRO, "k:" if "rigid" in label else "k--", lw=1.2, label=label)
+    in_zoom = []
+    for o in outcomes:
+        t = _axis(o)
+        eps = o.columns["strain"] * MICRO
+        window = (t >= ZOOM[0]) & (t <= ZOOM[1])
+        amplitude = 0.5 * (eps[t > 0.5].max() - eps[t > 0.5].min()) if np.any(t > 0.5) else float("nan")
+        style = dict(color=COLORS.get(o.task.controller), ls=STYLES.get(o.task.controller, "-"), lw=1.3)
+        full.plot(t, eps, label=o.task.controller, **style)
+        zoom.plot(t[window], eps[window], label=f"{o.task.controller} (±{amplitude:.3g} µstrain after the motion)",
+                  **style)
+        if o.task.controller != "fl":
+            in_zoom.append(eps[window])
+    for t, eps_d in desired.values():
+        in_zoom.append(eps_d[(t >= ZOOM[0]) & (t <= ZOOM[1])] * MICRO)
+    if in_zoom:
+        lo, hi = min(map(np.min, in_zoom)), max(map(np.max, in_zoom))
+        pad = 0.15 * (hi - lo) + 0.5
+        zoom.set_ylim(lo - pad, hi + pad)
+    zoom.set_xlim(*ZOOM)
+    full.set_xlim(_axis(outcomes[0])[0], _axis(outcomes[0])[-1])
+    for ax in (full, zoom):
+        ax.set_xlabel("t − t_m [s]")
+        ax.grid(True, alpha=0.3)
+    full.set_ylabel("strain at the gauge [µstrain = 1e-6]")
+    full.legend(loc="upper left", fontsize=8)
+    zoom.legend(loc="lower left", fontsize=7)
+    zoom.set_title("zoom: end of the motion (0.5 s) and after", fontsize=10)
+    fig_no = PAPER_FIGURES[scenario][1]
+    fig.suptitle(f"Fig. {fig_no} — strain of the long link, {TASK_TITLES[scenario]} ({_source(outcomes)})")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _desired_strains(outcomes) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The flexible feedforward's desired strain, and the rigid one of ``fl`` if it differs."""
+    found = {}
+    for o in outcomes:
+        label = "desired, rigid model (fl)" if o.task.controller == "fl" else "desired (flexible feedforward)"
+        if label not in found:
+            found[label] = (_axis(o), np.asarray(o.columns["strain_d"]))
+    rigid = found.get("desired, rigid model (fl)")
+    if rigid is not None and "desired (flexible feedforward)" in found:
+        flexible = found["desired (flexible feedforward)"][1]
+        if len(flexible) == len(rigid[1]) and np.allclose(flexible, rigid[1], atol=1e-9):
+            del found["desired, rigid model (fl)"]
+    return found
+
+
+def deviation_figure(by_scenario: dict, path: Path) -> Path | None:
+    """Co-simulation vs reference: ||x_ee,cosim - x_ee,ref|| over time, per task."""
+    plt = _pyplot()
+    panels = [(s, [o for o in runs if o.cosim_columns is not None]) for s, runs in by_scenario.items()]
+    panels = [(s, runs) for s, runs in panels if runs]
+    if not panels:
+        return None
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.4 * len(panels)), sharex=True, constrained_layout=True,
+                             squeeze=False)
+    for ax, (scenario, runs) in zip(axes[:, 0], panels):
+        for o in runs:
+            c, r = o.cosim_columns, o.ref_columns
+            n = min(len(c["time"]), len(r["time"]))
+            dev = np.hypot(c["x_ee"][:n] - r["x_ee"][:n], c["y_ee"][:n] - r["y_ee"][:n]) * 1e3
+            ax.plot(c["time"][:n] - o.motion["t_m"], dev, color=COLORS.get(o.task.controller),
+                    ls=STYLES.get(o.task.controller, "-"), label=f"{o.task.controller} (max {dev.max():.3g} mm)")
+        ax.axhline(0.05, color="k", lw=0.8, ls=":", label="0.05 mm")
+        ax.set_ylabel("deviation [mm]")
+        ax.set_title(TASK_TITLES[scenario], fontsize=10)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[-1, 0].set_xlabel("t − t_m [s]")
+    fig.suptitle("co-simulation (1 ms) vs monolithic reference: EE position deviation")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def lyapunov_figure(runs, path: Path) -> Path | None:
+    """V along the initial-error runs (undisturbed, plant started off the desired start)."""
+    if not runs:
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    for o in runs:
+        V = o.ref_columns["lyapunov"]
+        ax.semilogy(o.ref_columns["time"] - o.motion["t_m"], np.maximum(V, 1e-300),
+                    color=COLORS.get(o.task.controller), ls=STYLES.get(o.task.controller, "-"),
+                    label=o.task.controller)
+    ax.set_xlabel("t − t_m [s]")
+    ax.set_ylabel("V, eq. (6) / (16)")
+    ax.set_title("Lyapunov function, undisturbed, plant started 1 mm off the desired start")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_figures(study, folder: Path) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    by_scenario: dict[str, list] = {}
+    for o in study.grid:
+        by_scenario.setdefault(o.task.scenario, []).append(o)
+    written = []
+    for scenario, runs in by_scenario.items():
+        e_no, s_no = PAPER_FIGURES[scenario]
+        written.append(e_abs_figure(scenario, runs, folder / f"fig{e_no:02d}_e_abs_{scenario}.png"))
+        written.append(strain_figure(scenario, runs, folder / f"fig{s_no:02d}_strain_{scenario}.png"))
+    for extra in (deviation_figure(by_scenario, folder / "cosim_deviation.png"),
+                  lyapunov_figure(study.lyapunov_runs, folder / "lyapunov_initial_error.png")):
+        if extra is not None:
+            written.append(extra)
+    return written

@@ -1,0 +1,244 @@
+"""Running the paper's grid: every scenario x controller, as the monolithic
+reference and as a co-simulation of the FMUs, with the deviation between both.
+
+One run (``run_task``) is the unit of work: it writes its reference (and
+co-simulation) into ``OUT/runs/SCENARIO/CONTROLLER/{reference,cosim}`` and
+returns the columns the figures and the table need. Runs go to a pool of
+worker processes; each worker does one run at a time because the Python FMUs
+of a process share its interpreter.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from .metrics import COLUMNS, strain_residual
+from .reference import run_reference
+from .results import write_results
+from .system import SCENARIOS, component_parameters
+
+CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
+PROJECT_ROOT = Path(__file__).resolve().parents[3]
+
+# result.csv column -> the co-simulation's COMPONENT.VARIABLE (interfaces spec); e_abs is derived.
+COSIM_SOURCES = {
+    "x_ee": "plant.x_ee", "y_ee": "plant.y_ee", "x_ee_d": "controller.x_ee_d", "y_ee_d": "controller.y_ee_d",
+    "strain": "plant.strain", "strain_d": "controller.strain_d", "s1": "plant.s1", "s2": "plant.s2",
+    "v1": "plant.v1", "v2": "plant.v2", "u1": "controller.u1", "u2": "controller.u2",
+    "F_fric1": "friction.F_fric1", "F_fric2": "friction.F_fric2", "f_ee_x": "load.f_ee_x",
+    "f_ee_y": "load.f_ee_y", "d_hat1": "controller.d_hat1", "d_hat2": "controller.d_hat2",
+}
+
+# The initial-error runs of the Lyapunov check: the plant starts this far (in x) from the
+# desired start, with no disturbance, the case where eq. (6)/(16) promise a non-increasing V.
+LYAPUNOV_OFFSET = 1e-3
+LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
+
+
+class RobotColumns:
+    """ColumnProfile for the master: the recorded COMPONENT.VARIABLE outputs as the
+    result.csv columns of the interfaces spec, and the study's summary metrics."""
+
+    def __init__(self, motion_end: float):
+        self.motion_end = motion_end
+
+    def columns(self, names, data):
+        index = {name: i for i, name in enumerate(names)}
+        picked = {"time": data[:, 0]}
+        for column in COLUMNS[1:]:
+            picked[column] = (np.hypot(picked["x_ee"] - picked["x_ee_d"], picked["y_ee"] - picked["y_ee_d"])
+                              if column == "e_abs" else data[:, index[COSIM_SOURCES[column]]])
+        return list(picked), np.column_stack(list(picked.values()))
+
+    def metrics(self, names, data):
+        err = data[:, names.index("e_abs")]
+        return {"e_abs_max": float(err.max()), "e_abs_rms": float(np.sqrt(np.mean(err**2))),
+                "strain_residual": strain_residual(data[:, 0], data[:, names.index("strain")], self.motion_end)}
+
+
+@dataclass(frozen=True)
+class Task:
+    scenario: str
+    controller: str
+    out: Path                      # this run's folder: OUT/runs/SCENARIO/CONTROLLER
+    ssp: Path | None = None        # the co-simulated system; None: reference only
+    step: float = 1e-3
+    stop: float = 0.9
+    overrides: tuple[str, ...] = ()
+    kind: str = "grid"             # "grid" or "lyapunov" (the initial-error check)
+
+
+@dataclass
+class Outcome:
+    task: Task
+    reference: dict                # summary.json of the reference
+    ref_columns: dict
+    cosim: dict | None = None      # summary.json of the co-simulation
+    cosim_columns: dict | None = None
+    cosim_error: str | None = None
+    deviation: float | None = None  # max ||x_ee,cosim - x_ee,ref|| [m]
+    motion: dict = field(default_factory=dict)  # t_m, T of the trajectory
+
+    @property
+    def columns(self) -> dict:
+        """The run the figures show: the co-simulation when there is one, else the reference."""
+        return self.cosim_columns if self.cosim_columns is not None else self.ref_columns
+
+
+def ee_deviation(cosim: dict, reference: dict) -> float:
+    """Max EE distance between two runs recorded on the same time grid [m]."""
+    n = min(len(cosim["time"]), len(reference["time"]))
+    if n == 0 or not np.allclose(cosim["time"][:n], reference["time"][:n], atol=1e-9):
+        raise UserError("co-simulation and reference were not recorded on the same time grid")
+    return float(np.max(np.hypot(cosim["x_ee"][:n] - reference["x_ee"][:n],
+                                 cosim["y_ee"][:n] - reference["y_ee"][:n])))
+
+
+def run_task(task: Task) -> Outcome:
+    """The reference, then (with ``task.ssp``) the co-simulation of one scenario x controller."""
+    params = component_parameters(task.scenario, task.controller, task.overrides)
+    ctrl = params["controller"]
+    motion = {"t_m": float(ctrl["t_m"]), "T": float(ctrl["T"])}
+    ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario)
+    write_results(task.out / "reference", ref.columns, ref.summary)
+    outcome = Outcome(task, ref.summary, ref.columns, motion=motion)
+    if task.ssp is None:
+        return outcome
+
+    from ..cosim.run import cosimulate
+    from ..cosim.system import CosimulationError
+
+    try:
+        result = cosimulate(task.ssp, scenario=f"scenario_{task.scenario}", controller=task.controller,
+                            params=list(task.overrides), step=task.step, stop=task.stop,
+                            out=task.out / "cosim", record=list(COSIM_SOURCES.values()),
+                            profile=RobotColumns(motion["t_m"] + motion["T"]),
+                            summary_extra={"scenario": task.scenario})
+    except CosimulationError as exc:  # the rows up to the failure are in cosim/result.csv
+        outcome.cosim_error = str(exc)
+        return outcome
+    outcome.cosim = result.summary
+    outcome.cosim_columns = {name: result.data[:, i] for i, name in enumerate(result.names)}
+    outcome.deviation = ee_deviation(outcome.cosim_columns, ref.columns)
+    return outcome
+
+
+# -- the co-simulated system ----------------------------------------------------------------
+
+def _newest_source(root: Path) -> float:
+    """The newest modification time among the inputs of ``flexlambda build``."""
+    paths = [*(root / "ssp").glob("*.ss[dv]"), *(root / "fmus").rglob("*.py"),
+             *(root / "src" / "flexlambda").rglob("*.py")]
+    return max((p.stat().st_mtime for p in paths), default=0.0)
+
+
+def cosim_system(out: Path, ssp: Path | None = None) -> tuple[Path | None, str]:
+    """The .ssp to co-simulate and how it was found, or (None, why not).
+
+    An explicit ``ssp`` is used as is. Otherwise the project's build/LambdaRobot.ssp
+    when it is newer than every source it is built from, else a fresh build into
+    OUT/build (a stale archive would compare old FMUs with the current reference).
+    """
+    if ssp is not None:
+        if not Path(ssp).exists():
+            raise UserError(f"--ssp {ssp}: no such file or folder")
+        return Path(ssp), f"the given system {ssp}"
+    built = PROJECT_ROOT / "build" / "LambdaRobot.ssp"
+    if built.is_file() and built.stat().st_mtime >= _newest_source(PROJECT_ROOT):
+        return built, f"the project's build {built}"
+    try:
+        from ..fmu.build_command import build_all
+    except ImportError as exc:
+        return None, f"the FMU build is not available ({exc})"
+    try:
+        archive = build_all(out / "build")["ssp"]
+    except UserError as exc:
+        return None, f"building the FMUs failed: {exc}"
+    reason = "stale" if built.is_file() else "missing"
+    return archive, f"built on demand into {archive} (build/LambdaRobot.ssp {reason})"
+
+
+# -- the grid -------------------------------------------------------------------------------
+
+def grid_tasks(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, ssp: Path | None = None,
+               lyapunov: bool = True) -> list[Task]:
+    tasks = [Task(s, c, out / "runs" / s / c, ssp) for s in scenarios for c in controllers]
+    if lyapunov:
+        for c in LYAPUNOV_CONTROLLERS:
+            if c in controllers:
+                tasks.append(Task("undisturbed", c, out / "runs" / "lyapunov" / c, None,
+                                  overrides=(f"plant.x_ee_start={_offset_start():.17g}",), kind="lyapunov"))
+    return tasks
+
+
+def _offset_start() -> float:
+    return float(component_parameters("undisturbed")["plant"]["x_ee_start"]) + LYAPUNOV_OFFSET
+
+
+def _worker_init() -> None:
+    # One process per run already uses the cores: keep BLAS from oversubscribing them.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list[Outcome]:
+    """All tasks over ``workers`` processes, in the order given (a failing run raises)."""
+    from tqdm import tqdm
+
+    if workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    outcomes: dict[int, Outcome] = {}
+    context = multiprocessing.get_context("spawn")  # fresh interpreters: nothing inherited by the FMUs
+    # A second co-simulation in a process that has freed the Python FMUs of a first one
+    # crashes in fmi2Instantiate, so a process that co-simulates does one run only.
+    per_child = 1 if any(task.ssp is not None for task in tasks) else None
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context,
+                             initializer=_worker_init, max_tasks_per_child=per_child) as pool:
+        futures = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
+        with tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
+            for future in as_completed(futures):
+                i = futures[future]
+                outcomes[i] = future.result()
+                bar.set_postfix_str(f"{tasks[i].scenario}/{tasks[i].controller}", refresh=False)
+                bar.update()
+    return [outcomes[i] for i in range(len(tasks))]
+
+
+@dataclass
+class Study:
+    outcomes: list[Outcome]
+    cosim_note: str                # where the co-simulated system came from, or why there is none
+    cosimulated: bool
+    wall_time_s: float
+
+    @property
+    def grid(self) -> list[Outcome]:
+        return [o for o in self.outcomes if o.task.kind == "grid"]
+
+    @property
+    def lyapunov_runs(self) -> list[Outcome]:
+        return [o for o in self.outcomes if o.task.kind == "lyapunov"]
+
+
+def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference_only: bool = False,
+              workers: int = 2, ssp: Path | None = None, progress: bool = True) -> Study:
+    start = time.perf_counter()
+    for name in scenarios:
+        if name not in SCENARIOS:
+            raise UserError(f"unknown scenario '{name}' (choose from {', '.join(SCENARIOS)})")
+    for name in controllers:
+        if name not in CONTROLLERS:
+            raise UserError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)})")
+    if reference_only:
+        system, note = None, "not run (--reference-only)"
+    else:
+        system, note = cosim_system(out, ssp)
+    tasks = grid_tasks(out, scenarios, controllers, system)
+    outcomes = run_grid(tasks, workers, progress)
+    return Study(outcomes, note, system is not None, time.perf_counter() - start)

@@ -1,0 +1,124 @@
+"""The study's summary table (scenario x controller) as Markdown and CSV, and the claims as Markdown."""
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+# (CSV name, Markdown heading) in table order
+FIELDS = (
+    ("scenario", "scenario"),
+    ("controller", "controller"),
+    ("e_abs_max_mm", "max e-abs [mm]"),
+    ("e_abs_rms_mm", "RMS e-abs [mm]"),
+    ("strain_residual_ustrain", "residual strain [µstrain]"),
+    ("wall_time_reference_s", "wall ref. [s]"),
+    ("cosim_e_abs_max_mm", "co-sim max e-abs [mm]"),
+    ("wall_time_cosim_s", "wall co-sim [s]"),
+    ("cosim_deviation_mm", "co-sim − ref. [mm]"),
+)
+NOT_RUN = "not run"
+
+
+def summary_rows(outcomes) -> list[dict]:
+    """One row per grid run; the metrics are the reference's, the co-simulation's are beside them."""
+    rows = []
+    for o in outcomes:
+        if o.task.kind != "grid":
+            continue
+        ref = o.reference
+        row = {"scenario": o.task.scenario, "controller": o.task.controller,
+               "e_abs_max_mm": ref["e_abs_max"] * 1e3, "e_abs_rms_mm": ref["e_abs_rms"] * 1e3,
+               "strain_residual_ustrain": ref["strain_residual"] * 1e6,
+               "wall_time_reference_s": ref["wall_time_s"]}
+        if o.cosim is not None:
+            row.update(cosim_e_abs_max_mm=o.cosim["e_abs_max"] * 1e3, wall_time_cosim_s=o.cosim["wall_time_s"],
+                       cosim_deviation_mm=o.deviation * 1e3)
+        else:
+            failed = "failed" if o.cosim_error else NOT_RUN
+            row.update(cosim_e_abs_max_mm=failed, wall_time_cosim_s=failed, cosim_deviation_mm=failed)
+        rows.append(row)
+    return rows
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}" if abs(value) >= 1e-3 or value == 0 else f"{value:.2e}"
+    return str(value)
+
+
+def markdown_table(rows: list[dict]) -> str:
+    lines = ["| " + " | ".join(head for _, head in FIELDS) + " |",
+             "|" + "|".join("---" if i < 2 else "---:" for i in range(len(FIELDS))) + "|"]
+    for row in rows:
+        lines.append("| " + " | ".join(_cell(row[name]) for name, _ in FIELDS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_table(rows: list[dict]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=[name for name, _ in FIELDS], lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def cosim_banner(study) -> str:
+    """The line that says where the co-simulation numbers come from, or loudly that there are none."""
+    if study.cosimulated:
+        failed = [o for o in study.grid if o.cosim_error]
+        text = f"Co-simulation (1 ms, Jacobi) of {study.cosim_note}."
+        if failed:
+            text += " FAILED runs: " + "; ".join(f"{o.task.scenario}/{o.task.controller}: {o.cosim_error}"
+                                                 for o in failed)
+        return text
+    return (f"**CO-SIMULATION NOT RUN: {study.cosim_note}. Every number below is the monolithic reference; "
+            "there are no co-simulation results.**")
+
+
+def summary_markdown(study) -> str:
+    grid = study.grid
+    steps = sorted({o.reference["step"] for o in grid})
+    return ("# flexlambda paper: summary\n\n"
+            + cosim_banner(study) + "\n\n"
+            + "Metrics of the monolithic reference (recorded every "
+            + ", ".join(f"{h * 1e3:g} ms" for h in steps)
+            + "); max/RMS e-abs over the whole run, residual strain = half the peak-to-peak strain after the "
+              "motion end (t − t_m > T); co-sim − ref. = max ‖x_ee,cosim − x_ee,ref‖ over the run.\n\n"
+            + markdown_table(summary_rows(grid))
+            + f"\nWall time of the whole study: {study.wall_time_s:.1f} s.\n")
+
+
+def claims_markdown(claims, cosim_claims=None, study=None) -> str:
+    lines = ["# flexlambda paper: the claims\n"]
+    if study is not None:
+        lines.append(cosim_banner(study) + " The claims are decided on the monolithic reference runs"
+                     + (", and re-decided on the co-simulation runs below." if cosim_claims else ".") + "\n")
+    for claim in claims:
+        lines.append(f"## {claim.verdict}: {claim.title}\n")
+        lines.append(f"Measure: {claim.measure}.\n")
+        lines.extend(f"- {line}" for line in claim.details)
+        lines.append("")
+    if cosim_claims:
+        lines.append("## On the co-simulation runs\n")
+        by_title = {c.title: c for c in claims}
+        for claim in cosim_claims:
+            same = by_title.get(claim.title)
+            agree = "same verdict" if same and same.verdict == claim.verdict else "DIFFERENT verdict"
+            lines.append(f"- {claim.verdict}: {claim.title} ({agree})")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def claims_console(claims) -> str:
+    return "\n".join(f"{c.verdict:>6}  {c.title}\n" + "\n".join(f"        {d}" for d in c.details) for c in claims)
+
+
+def write_tables(study, claims, cosim_claims, out: Path) -> dict[str, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"summary.md": out / "summary.md", "summary.csv": out / "summary.csv", "claims.md": out / "claims.md"}
+    paths["summary.md"].write_text(summary_markdown(study))
+    paths["summary.csv"].write_text(csv_table(summary_rows(study.grid)))
+    paths["claims.md"].write_text(claims_markdown(claims, cosim_claims, study))
+    return paths
