@@ -86,7 +86,6 @@ class RealTimePacer:
         """Lateness figures for summary.json (seconds)."""
         late = np.asarray(self._lateness)
         return {
-            "realtime": True,
             "realtime_speed": self.speed,
             "overrun_policy": self.overrun,
             "paced_steps": int(late.size),
