@@ -123,8 +123,9 @@ class NonlinearController(SampledController):
         q_d, qd_d, qdd_d, _ = self.table.sample(t)
         return q_d, qd_d, qdd_d
 
-    def law(self, q, qd, q_d, qd_d, qdd_d, d_full=None) -> np.ndarray:
-        M, f, Bu = self._buffers.reduced(q, qd)
+    def law(self, q, qd, q_d, qd_d, qdd_d, d_full=None, dynamics=None) -> np.ndarray:
+        """Eq. (5) at (q, qd); ``dynamics`` = (M, f, B_u) at (q, qd) if the caller has them."""
+        M, f, Bu = dynamics if dynamics is not None else self._buffers.reduced(q, qd)
         e, ed = q - q_d, qd - qd_d
         rhs = M @ (qdd_d - self.K_P @ e - self.K_D @ ed) - f
         if d_full is not None:
@@ -186,7 +187,7 @@ class NlcMomentumObserver(NonlinearController):
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate (no friction assumed): least squares."""
         _, J, _ = self.model.ee(q)
-        T = self.observer._coordinate_map(q)
+        T = self.observer.coordinate_map(self.model.constraint(q)[1])
         JT = (J @ T).T  # independent generalized force per EE force
         return np.linalg.lstsq(JT, self.observer.d_hat, rcond=None)[0]
 
@@ -201,32 +202,29 @@ class NlcMomentumObserver(NonlinearController):
         qe = q_d[4:] + self._Kee_inv @ d[2:]
         pos, vel, acc, _, _ = self.traj.evaluate(t)
         Q = self.observer.generalized_force(q, d)
-        q_r, qd_r, qdd_r, _ = self.model.servo(qe, qd_d[4:], pos, vel, acc, Q_ext=Q)
+        q_r, qd_r, qdd_r, _ = self._buffers.servo(qe, qd_d[4:], pos, vel, acc, Q)
+        qdd_r = qdd_r.copy()
         qdd_r[4:] = qdd_d[4:]
-        return q_r, qd_r, qdd_r
+        return q_r.copy(), qd_r.copy(), qdd_r
 
     def update(self, t, q, qd):
         k = self.sample_index(t)
-        self.observer.update(q, qd, self.u if k > 0 else None)
+        M, f, Bu = (a.copy() for a in self._buffers.reduced(q, qd))
+        C = self._buffers.constraint(q, qd)[1].copy()
+        self.observer.update(q, qd, self.u if k > 0 else None, M, C)
         q_d, qd_d, qdd_d = self.reference(t, q, qd)
-        Q = self.observer.generalized_force(q, self.observer.d_hat)
-        d_full = self._constrained(q, qd, Q)
-        self.u = self.law(q, qd, q_d, qd_d, qdd_d, d_full=d_full) + self.hold_correction(k)
-        self.d_hat = self.observer.d_hat[:2].copy()
+        d = self.observer.d_hat
+        d_full = self._constrained(M, C, self.observer.generalized_force(q, d)) if np.any(d) else None
+        self.u = self.law(q, qd, q_d, qd_d, qdd_d, d_full=d_full, dynamics=(M, f, Bu)) + self.hold_correction(k)
+        self.d_hat = d[:2].copy()
         self.observer.commit(q, qd, self.u)
         return self.u
 
-    def _constrained(self, q, qd, Q):
+    @staticmethod
+    def _constrained(M, C, Q):
         """The applied force Q as it enters eq. (4): M q'' = f + B_u u + P Q (lambda eliminated)."""
-        if not np.any(Q):
-            return None
-        b = self._buffers
-        M = b.M  # set by the last reduced() call; recompute to be safe
-        M, _, _ = b.reduced(q, qd)
-        _, C, _ = self.model.constraint(q)
         X = np.linalg.solve(M, np.column_stack([Q, C.T]))
-        W = C @ X[:, 1:]
-        lam = np.linalg.solve(W, -C @ X[:, 0])
+        lam = solve2(C @ X[:, 1:], -C @ X[:, 0])
         return Q + C.T @ lam
 
     def get_state(self):

@@ -61,6 +61,9 @@ class FeedforwardTable:
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """q_d, q_d', q_d'', u_ff at t (linear interpolation between grid points; held outside)."""
         x = (t - self.t[0]) / self.dt
+        k = int(round(x))
+        if abs(x - k) < 1e-9 and 0 <= k < len(self.t):  # on the grid (every sample instant is)
+            return self.q[k], self.qd[k], self.qdd[k], self.u[k]
         k = int(np.floor(x))
         if k < 0:
             k, w = 0, 0.0

@@ -59,6 +59,8 @@ class MomentumObserver:
         self._buffers = DynamicsBuffers(model)
         self._last = None  # (q, qd, u, predicted acceleration) at the previous sample
         self._select = np.r_[0, 1, 4:model.nq]  # full -> independent coordinates
+        self._T = np.zeros((model.nq, self.m))
+        self._T[self._select, np.arange(self.m)] = 1.0
 
     def generalized_force(self, q: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Full-coordinate applied force whose independent projection is d."""
@@ -71,37 +73,34 @@ class MomentumObserver:
         Q[:2] += u
         return self._buffers.accel(q, qd, Q)[self._select].copy()
 
-    def update(self, q: np.ndarray, qd: np.ndarray, u_applied_last: np.ndarray | None) -> np.ndarray:
+    def update(self, q: np.ndarray, qd: np.ndarray, u_applied_last: np.ndarray | None,
+               M: np.ndarray, C: np.ndarray) -> np.ndarray:
         """Correct the estimate with the measurement (q, qd) at this sample.
 
-        ``u_applied_last`` is the drive force held over the sample that just ended.
+        ``u_applied_last`` is the drive force held over the sample that just
+        ended; M = M(q) and C = C(q) are the caller's, evaluated at q.
         """
         if self._last is not None and u_applied_last is not None:
             _, qd0, a0 = self._last
             a1 = self._acceleration(q, qd, u_applied_last)
             predicted = qd0[self._select] + 0.5 * self.h * (a0 + a1)
             mismatch = qd[self._select] - predicted
-            M, _, _ = self._buffers.reduced(q, qd)
-            # momentum mismatch over the sample -> force
-            T_like = self._momentum_matrix(q, M)
-            self.d_hat = self.d_hat + self.L * (T_like @ mismatch) / self.h
+            T = self.coordinate_map(C)
+            # momentum mismatch over the sample (M_r = T^T M T) -> the force the model missed
+            self.d_hat = self.d_hat + self.L * (T.T @ M @ T @ mismatch) / self.h
         return self.d_hat
 
-    def _momentum_matrix(self, q, M):
-        """The reduced mass matrix M_r = T^T M T of the independent coordinates."""
-        T = self._coordinate_map(q)
-        return T.T @ M @ T
+    def coordinate_map(self, C: np.ndarray) -> np.ndarray:
+        """T = dq/dp from the constraint Jacobian C(q): the angles follow the carts.
 
-    def _coordinate_map(self, q):
-        """T = dq/dp at q: the angles' rates follow the carts' through the loop closure."""
-        model = self.model
-        _, C, _ = model.constraint(q)
-        T = np.zeros((model.nq, self.m))
-        T[self._select, np.arange(self.m)] = 1.0
-        # C [T_s; T_alpha; T_e] = 0  ->  T_alpha = -C_alpha^-1 (C_s T_s + C_e T_e)
+        C T = 0 with T's rows of s and qe the identity gives
+        T_alpha = -C_alpha^-1 C[:, (s, qe)].
+        """
+        T = self._T
         Ca = C[:, 2:4]
-        rest = C[:, self._select] @ T[self._select]
-        T[2:4] = -np.linalg.solve(Ca, rest)
+        det = Ca[0, 0] * Ca[1, 1] - Ca[0, 1] * Ca[1, 0]
+        inv = np.array([[Ca[1, 1], -Ca[0, 1]], [-Ca[1, 0], Ca[0, 0]]]) / det
+        T[2:4] = -inv @ C[:, self._select]
         return T
 
     def commit(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> None:

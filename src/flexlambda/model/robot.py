@@ -223,6 +223,17 @@ class DynamicsBuffers:
         self._accel_args = (model._pa, a(self.q), a(self.qd), a(self.Q), a(self.qdd), a(self.lam))
         self._reduced_fn = model._lib.lr_reduced
         self._accel_fn = model._lib.lr_accel
+        # constraint and servo inversion
+        self.c, self.C, self.gamma = np.zeros(2), np.zeros((2, nq)), np.zeros(2)
+        self._constraint_args = (model._pa, a(self.q), a(self.qd), a(self.c), a(self.C), a(self.gamma))
+        self._constraint_fn = model._lib.lr_constraint
+        n = model.n
+        self.qe, self.qed, self.Qext = np.zeros(n), np.zeros(n), np.zeros(nq)
+        self.yd, self.yd_d, self.yd_dd = np.zeros(2), np.zeros(2), np.zeros(2)
+        self.q_s, self.qd_s, self.qdd_s, self.u_s = np.zeros(nq), np.zeros(nq), np.zeros(nq), np.zeros(2)
+        self._servo_args = (model._pa, a(self.qe), a(self.qed), a(self.yd), a(self.yd_d), a(self.yd_dd),
+                            a(self.Qext), a(self.q_s), a(self.qd_s), a(self.qdd_s), a(self.u_s))
+        self._servo_fn = model._lib.lr_servo
 
     def reduced(self, q, qd):
         """M, f, B_u at (q, qd)."""
@@ -231,6 +242,25 @@ class DynamicsBuffers:
         if self._reduced_fn(*self._reduced_args):
             raise ValueError("singular configuration")
         return self.M, self.f, self.Bu
+
+    def constraint(self, q, qd):
+        """c, C, gamma at (q, qd)."""
+        self.q[:] = q
+        self.qd[:] = qd
+        self._constraint_fn(*self._constraint_args)
+        return self.c, self.C, self.gamma
+
+    def servo(self, qe, qed, yd, yd_d, yd_dd, Q_ext):
+        """RobotModel.servo with an applied force, into this object's buffers."""
+        self.qe[:] = qe
+        self.qed[:] = qed
+        self.yd[:] = yd
+        self.yd_d[:] = yd_d
+        self.yd_dd[:] = yd_dd
+        self.Qext[:] = Q_ext
+        if self._servo_fn(*self._servo_args):
+            raise ValueError(f"EE position {tuple(yd)} is out of reach")
+        return self.q_s, self.qd_s, self.qdd_s, self.u_s
 
     def accel(self, q, qd, Q):
         """q'' under the applied generalized force Q."""
