@@ -131,7 +131,7 @@ def millimetre_range(runs) -> Claim:
             verdicts.append(ok)
         claim.details.append(f"{c}: worst {_mm(peaks[worst])} ({worst}) -> {'within' if ok else 'outside'} the range"
                              + ("" if c in PAPER_CONTROLLERS else " (ours, for reference)"))
-    claim.holds = all(verdicts) if verdicts else None
+    claim.holds = all(verdicts) if len(verdicts) == len(PAPER_CONTROLLERS) else None
     return claim
 
 

@@ -229,6 +229,8 @@ class Study:
 def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference_only: bool = False,
               workers: int = 2, ssp: Path | None = None, progress: bool = True) -> Study:
     start = time.perf_counter()
+    if workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
     for name in scenarios:
         if name not in SCENARIOS:
             raise UserError(f"unknown scenario '{name}' (choose from {', '.join(SCENARIOS)})")

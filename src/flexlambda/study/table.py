@@ -99,6 +99,8 @@ def claims_markdown(claims, cosim_claims=None, study=None) -> str:
         lines.append(f"## {claim.verdict}: {claim.title}\n")
         lines.append(f"Measure: {claim.measure}.\n")
         lines.extend(f"- {line}" for line in claim.details)
+        if claim.holds is None:
+            lines.append("- not decided: this study did not include every run the claim needs")
         lines.append("")
     if cosim_claims:
         lines.append("## On the co-simulation runs\n")
