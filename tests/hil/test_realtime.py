@@ -79,7 +79,7 @@ def test_pacer_on_the_real_clock_keeps_time():
 
 
 def _emulator(**options):
-    emulator = HilEmulator(MASS_PLANT, internal_step=1e-3, **options)
+    emulator = HilEmulator(MASS_PLANT, period=1e-3, **options)
     vr = {name: v.value_reference for name, v in emulator.variables.items()}
     emulator.instantiate()
     emulator.set_real([vr["mass"]], [2.0])

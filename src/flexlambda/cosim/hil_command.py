@@ -32,13 +32,14 @@ ROBOT_INPUTS = {"u1": "N", "u2": "N", "F_fric1": "N", "F_fric2": "N", "f_ee_x": 
 class RobotHardware:
     """The robot plant with optional drive friction, as the emulator steps it."""
 
-    def __init__(self, parameters: Mapping[str, Any], friction, internal_step: float):
+    def __init__(self, parameters: Mapping[str, Any], friction):
         from ..model.plant import Plant, equilibrium_state
         from ..model.robot import RobotModel
 
         self.model = RobotModel(dict(parameters))
         x0 = equilibrium_state(self.model, float(parameters["x_ee_start"]), float(parameters["y_ee_start"]))
-        self.plant = Plant(self.model, x0, internal_step=min(internal_step, 2.5e-4))
+        # the Runge-Kutta substep inside each plant step, as the LambdaRobot FMU's parameter of that name
+        self.plant = Plant(self.model, x0, internal_step=float(parameters["internal_step"]))
         self.friction = friction
         self.n = self.model.n
 
@@ -61,7 +62,7 @@ class RobotHardware:
         return {k: float(v) for k, v in out.items()}
 
 
-def robot_spec(friction: bool, internal_step: float) -> PlantSpec:
+def robot_spec(friction: bool) -> PlantSpec:
     """The LambdaRobot connectors and parameters (defaults from the project's robot.ssv)."""
     from ..model.friction import LuGre, LuGreParameters
     from ..parameters import load_parameter_set, project_ssp_dir
@@ -79,11 +80,12 @@ def robot_spec(friction: bool, internal_step: float) -> PlantSpec:
     def build(parameters: dict) -> RobotHardware:
         if int(parameters["n_modes"]) != n:  # the connectors are fixed when the emulator starts
             raise ValueError(f"this emulator was started with n_modes = {n}, not {parameters['n_modes']}")
-        return RobotHardware(parameters, LuGre(lugre) if lugre is not None else None, internal_step)
+        return RobotHardware(parameters, LuGre(lugre) if lugre is not None else None)
 
     declared = read_parameter_set(project_ssp_dir() / "robot.ssv")
     parameters = {name: (value, declared[name].unit if name in declared else None)
                   for name, value in defaults.items()}
+    parameters["internal_step"] = (5e-4, "s")  # as the LambdaRobot FMU
     return PlantSpec(inputs=dict(ROBOT_INPUTS), outputs=outputs, parameters=parameters, build=build,
                      drive_inputs=("u1", "u2"))
 
@@ -103,7 +105,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_server_options(parser)
     parser.add_argument("--friction", action="store_true",
                         help="LuGre friction inside the drives (the F_fric inputs are then ignored)")
-    parser.add_argument("--internal-step", type=float, default=1e-3, metavar="S",
+    parser.add_argument("--period", type=float, default=1e-3, metavar="S",
                         help="wall-clock period of the plant loop [s] (default 0.001)")
     parser.add_argument("--limit", action="append", default=[], metavar="NAME:LOW:HIGH",
                         help="a drive limit on an input or output; a violation latches a fault "
@@ -117,10 +119,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.internal_step > 0:
-        raise UserError("--internal-step must be positive")
+    if not args.period > 0:
+        raise UserError("--period must be positive")
     if args.plant == "robot":
-        spec = robot_spec(args.friction, args.internal_step)
+        spec = robot_spec(args.friction)
         defaults = () if args.no_default_limits else DEFAULT_LIMITS
     else:
         if args.friction:
@@ -135,14 +137,14 @@ def run(args: argparse.Namespace) -> int:
     sys.setswitchinterval(1e-4)
 
     def factory() -> HilEmulator:
-        return HilEmulator(spec, name=args.plant, internal_step=args.internal_step, limits=list(limits.values()),
+        return HilEmulator(spec, name=args.plant, period=args.period, limits=list(limits.values()),
                            watchdog=args.watchdog or None, log=sys.stderr)
 
     server = start_server(factory, args, describe_extra={"source": f"hil-emulator ({args.plant})",
                                                           "realtime": True})
     print(f"flexlambda hil-emulator: {args.plant} plant"
           + (" with drive friction" if args.friction else "")
-          + f", plant loop {args.internal_step * 1e3:g} ms, limits "
+          + f", plant loop {args.period * 1e3:g} ms, limits "
           + (", ".join(f"{l.name} in [{l.low:g}, {l.high:g}]" for l in limits.values()) or "none"),
           file=sys.stderr, flush=True)
     return serve(server)

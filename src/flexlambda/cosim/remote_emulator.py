@@ -4,7 +4,7 @@
 protocol, but it behaves as a real machine behind a real-time target does:
 
 - After ``exit_initialization_mode`` a thread advances the plant every
-  ``internal_step`` of wall time, whether or not the master keeps up. When the
+  ``period`` of wall time, whether or not the master keeps up. When the
   thread falls behind (a slow step, the machine busy) it catches up with
   back-to-back steps, so plant time stays tied to wall time; the largest lag
   is reported when the run ends.
@@ -82,14 +82,14 @@ class Limit:
 
 
 class HilEmulator(Component):
-    def __init__(self, spec: PlantSpec, *, name: str = "hil", internal_step: float = 1e-3,
+    def __init__(self, spec: PlantSpec, *, name: str = "hil", period: float = 1e-3,
                  limits: Sequence[Limit] = (), watchdog: float | None = 1.0,
                  clock: Callable[[], float] = time.perf_counter, log: TextIO | None = None):
-        if not internal_step > 0:
+        if not period > 0:
             raise ValueError("the internal step must be positive")
         self.name = name
         self.spec = spec
-        self.internal_step = internal_step
+        self.period = period
         self.watchdog = watchdog
         self._clock = clock
         self._log = log
@@ -133,7 +133,7 @@ class HilEmulator(Component):
 
     # -- the real-time loop -----------------------------------------------------
     def _run(self) -> None:
-        dt = self.internal_step
+        dt = self.period
         clock = self._clock
         wall0 = clock()
         steps = 0
@@ -209,7 +209,7 @@ class HilEmulator(Component):
         self._running = True
         self._thread = threading.Thread(target=self._run, name="hil-plant", daemon=True)
         self._thread.start()
-        self._say(f"running in real time from t = {self._t0:g} s, internal step {self.internal_step * 1e3:g} ms")
+        self._say(f"running in real time from t = {self._t0:g} s, plant step every {self.period * 1e3:g} ms")
 
     def do_step(self, current_time: float, step_size: float) -> None:
         self._touch()
