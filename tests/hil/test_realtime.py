@@ -139,3 +139,19 @@ def test_emulator_watchdog_latches_a_fault_and_zeroes_the_drive():
 def test_emulator_limits_name_known_connectors():
     with pytest.raises(ValueError, match="not an input or output"):
         HilEmulator(MASS_PLANT, limits=[Limit("torque", -1, 1)])
+
+
+def test_the_robot_emulator_offers_the_plant_connectors_of_the_system():
+    from flexlambda.cosim.hil_command import robot_spec
+    from flexlambda.parameters import project_ssp_dir
+    from flexlambda.ssp import read_system
+
+    with read_system(project_ssp_dir() / "LambdaRobot.ssd") as system:
+        connectors = system.components["plant"].connectors
+    emulator = HilEmulator(robot_spec(friction=False))
+    for name, connector in connectors.items():
+        variable = emulator.variables.get(name)
+        assert variable is not None, name
+        assert variable.causality == connector.kind, name
+        if connector.unit is not None:
+            assert variable.unit == connector.unit, name
