@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .analysis import error_split
+
 MM_RANGE = 10e-3          # [m]
 SETTLING_BAND = 0.05      # of max |strain_d|
 QUICK = 0.1               # [s]
@@ -131,6 +133,18 @@ def millimetre_range(runs) -> Claim:
             verdicts.append(ok)
         claim.details.append(f"{c}: worst {_mm(peaks[worst])} ({worst}) -> {'within' if ok else 'outside'} the range"
                              + ("" if c in PAPER_CONTROLLERS else " (ours, for reference)"))
+    for (s, c), run in runs.items():
+        if "x_ee_rigid" not in run.columns:
+            continue
+        cart, bend = error_split(run.columns)
+        if c == "fl":
+            claim.details.append(f"{s} / fl: the carts' part of the error (the rigid mechanism's EE at the measured "
+                                 f"cart positions vs the path) ≤ {_mm(cart.max())}, the link's deflection at the EE "
+                                 f"up to {_mm(bend.max())}")
+        elif c == "nlc" and s == "undisturbed":
+            claim.details.append(f"undisturbed / nlc: the flexible feedforward plans a deflection up to "
+                                 f"{_mm(bend.max())} and moves the carts so that the rigid EE is up to "
+                                 f"{_mm(cart.max())} off the path, the bent link putting the EE on it")
     claim.holds = all(verdicts) if len(verdicts) == len(PAPER_CONTROLLERS) else None
     return claim
 

@@ -185,6 +185,75 @@ def lyapunov_figure(runs, path: Path) -> Path | None:
     return path
 
 
+def deflection_figure(scenario: str, outcomes, path: Path) -> Path | None:
+    """fl's error split into the carts' part and the link's deflection, next to the deflection
+    the flexible feedforward plans (nlc)."""
+    from .analysis import error_split
+
+    runs = {o.task.controller: o for o in outcomes if "x_ee_rigid" in o.ref_columns}
+    if "fl" not in runs:
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    _shade(ax, scenario)
+    fl = runs["fl"]
+    t = fl.ref_columns["time"] - fl.motion["t_m"]
+    cart, bend = error_split(fl.ref_columns)
+    ax.plot(t, fl.ref_columns["e_abs"] * 1e3, color=COLORS["fl"], lw=1.6, label="fl: e-abs")
+    ax.plot(t, bend * 1e3, color=COLORS["fl"], ls="--", label="fl: link deflection at the EE ‖r − r_rigid‖")
+    ax.plot(t, cart * 1e3, color=COLORS["fl"], ls=":", label="fl: carts' part ‖r_rigid − r_d‖")
+    if "nlc" in runs:
+        nlc = runs["nlc"]
+        _, planned = error_split(nlc.ref_columns)
+        ax.plot(nlc.ref_columns["time"] - nlc.motion["t_m"], planned * 1e3, color=COLORS["nlc"], ls="--",
+                label="nlc: link deflection (planned by the flexible feedforward)")
+        ax.plot(nlc.ref_columns["time"] - nlc.motion["t_m"], nlc.ref_columns["e_abs"] * 1e3, color=COLORS["nlc"],
+                label="nlc: e-abs")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("t − t_m [s]")
+    ax.set_ylabel("[mm]")
+    ax.set_title(f"Where fl's error comes from, {TASK_TITLES[scenario]} (monolithic reference)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def observer_figure(scenario: str, outcomes, path: Path) -> Path | None:
+    """Under the EE force: the force, the observers' estimates on the carts, and e-abs."""
+    runs = {o.task.controller: o for o in outcomes}
+    shown = [c for c in ("nlc", "nlc-dob", "nlc-mdob") if c in runs]
+    if "nlc-dob" not in runs:
+        return None
+    plt = _pyplot()
+    fig, (force, est, err) = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
+    first = runs[shown[0]]
+    t0 = first.ref_columns["time"] - first.motion["t_m"]
+    force.plot(t0, first.ref_columns["f_ee_x"], color="k", label="f_ee,x = −f_ee,y")
+    force.set_ylabel("EE force [N]")
+    for c in shown:
+        o = runs[c]
+        t = o.ref_columns["time"] - o.motion["t_m"]
+        style = dict(color=COLORS[c], lw=1.3)
+        if c != "nlc":
+            est.plot(t, o.ref_columns["d_hat1"], ls="-", label=f"{c}: d_hat1 (cart 1)", **style)
+            est.plot(t, o.ref_columns["d_hat2"], ls=":", label=f"{c}: d_hat2 (cart 2)", **style)
+        err.plot(t, o.ref_columns["e_abs"] * 1e3, ls=STYLES[c], label=c, **style)
+    est.set_ylabel("estimated force on the carts [N]")
+    err.set_ylabel("e-abs [mm]")
+    err.set_xlabel("t − t_m [s]")
+    for ax in (force, est, err):
+        _shade(ax, scenario)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    err.set_xlim(t0[0], t0[-1])
+    fig.suptitle(f"Disturbance observers, {TASK_TITLES[scenario]} (monolithic reference)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def write_figures(study, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     by_scenario: dict[str, list] = {}
@@ -195,7 +264,12 @@ def write_figures(study, folder: Path) -> list[Path]:
         e_no, s_no = PAPER_FIGURES[scenario]
         written.append(e_abs_figure(scenario, runs, folder / f"fig{e_no:02d}_e_abs_{scenario}.png"))
         written.append(strain_figure(scenario, runs, folder / f"fig{s_no:02d}_strain_{scenario}.png"))
-    for extra in (deviation_figure(by_scenario, folder / "cosim_deviation.png"),
+    extras = [deviation_figure(by_scenario, folder / "cosim_deviation.png")]
+    if "undisturbed" in by_scenario:
+        extras.append(deflection_figure("undisturbed", by_scenario["undisturbed"], folder / "fl_deflection.png"))
+    if "ee_force" in by_scenario:
+        extras.append(observer_figure("ee_force", by_scenario["ee_force"], folder / "observers_ee_force.png"))
+    for extra in (*extras,
                   lyapunov_figure(study.lyapunov_runs, folder / "lyapunov_initial_error.png")):
         if extra is not None:
             written.append(extra)

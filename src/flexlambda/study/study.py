@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..model.robot import RobotModel
+from .analysis import add_rigid_ee
 from .metrics import COLUMNS, strain_residual
 from .reference import run_reference
 from .results import write_results
@@ -107,6 +109,7 @@ def run_task(task: Task) -> Outcome:
     ctrl = params["controller"]
     motion = {"t_m": float(ctrl["t_m"]), "T": float(ctrl["T"])}
     ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario)
+    ref.columns = add_rigid_ee(ref.columns, RobotModel(params["plant"]))
     write_results(task.out / "reference", ref.columns, ref.summary)
     outcome = Outcome(task, ref.summary, ref.columns, motion=motion)
     if task.ssp is None:
