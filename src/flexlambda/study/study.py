@@ -165,7 +165,7 @@ def cosim_system(out: Path, ssp: Path | None = None) -> tuple[Path | None, str]:
     except UserError as exc:
         return None, f"building the FMUs failed: {exc}"
     reason = "stale" if built.is_file() else "missing"
-    return archive, f"built on demand into {archive} (build/LambdaRobot.ssp {reason})"
+    return archive, f"a fresh build, {archive} (build/LambdaRobot.ssp {reason})"
 
 
 # -- the grid -------------------------------------------------------------------------------
