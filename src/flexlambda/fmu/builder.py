@@ -21,13 +21,24 @@ from typing import Iterable
 from ..errors import UserError
 from .bundle import compile_package, copy_package, package_root, private_name, rewrite_imports
 from .model_description import Declarations, complete_model_description
-from .wrapper_guard import AFFECTED_VERSIONS
+from .wrapper_guard import FOLLOW_RESOURCES
 
 
 def _guard_snippet(package: str) -> str:
     return (f"\n\n# Added by flexlambda's FMU builder; see {package}/fmu/wrapper_guard.py for why.\n"
             f"from {package}.fmu.wrapper_guard import balance_module_dict as _flexlambda_balance\n"
             f"_flexlambda_balance(globals(), locals())\n")
+
+
+def _with_prologue(adapter: str, package: str) -> str:
+    """The adapter with FOLLOW_RESOURCES before its first import of the bundled package."""
+    lines = adapter.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.startswith((f"from {package}", f"import {package}")):
+            prologue = (f"# Added by flexlambda's FMU builder; see {package}/fmu/wrapper_guard.py for why."
+                        + FOLLOW_RESOURCES.format(package=package))
+            return "".join(lines[:i]) + prologue + "".join(lines[i:])
+    return adapter
 
 
 def _slave_class(module_name: str):
@@ -103,8 +114,7 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
     # Its own module name, too: the C wrapper imports the slave module by name, so two
     # FMUs whose adapters share a file name would otherwise share one module.
     module_name = f"{source.stem}_{hashlib.sha256((package + adapter).encode()).hexdigest()[:8]}"
-    if pythonfmu.__version__ in AFFECTED_VERSIONS:
-        adapter += _guard_snippet(package)
+    adapter = _with_prologue(adapter, package) + _guard_snippet(package)
 
     with tempfile.TemporaryDirectory(prefix="flexlambda_fmu_") as tmp:
         stage = Path(tmp)

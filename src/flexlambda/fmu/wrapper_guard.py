@@ -20,7 +20,16 @@ often only at exit, read from PythonFMU 0.7.0's ``PySlaveInstance.cpp``:
    frees objects that are still in use; glibc notices when it consolidates
    the heap, which is often at interpreter shutdown.
 
-Neither is about the GIL, ``Py_Finalize`` or ``dlclose``: in a Python host
+3. ``findClass`` gets the slave module with ``PyImport_ImportModule``, i.e.
+   from ``sys.modules`` when it was imported before. A second copy of the same
+   FMU in one process (a second co-simulation: a new extraction, the first one
+   deleted) then re-executes the new source in the first copy's namespace,
+   whose ``__file__`` names a folder that is gone, and finds the bundled
+   package with a ``__path__`` into that folder. Module-level code that reads a
+   shipped file raises inside ``findClass``, which the wrapper does not handle:
+   the host segfaults in fmi2Instantiate.
+
+Neither 1 nor 2 is about the GIL, ``Py_Finalize`` or ``dlclose``: in a Python host
 the wrapper never initializes or finalizes the interpreter (it sees
 ``Py_IsInitialized()``) and holds no Python object across a dlclose once the
 instance is freed. The fix belongs in the wrapper; until then, our FMUs work
@@ -31,7 +40,11 @@ around both from the Python side:
    module source runs inside ``findClass`` (the only run whose locals are not
    its globals), so each instantiation is balanced;
 2. ``flexlambda.fmu.slave.StatefulSlave`` lets no exception out of an FMI
-   entry point (it logs the error and reports fmi2Discard from ``do_step``).
+   entry point (it logs the error and reports fmi2Discard from ``do_step``);
+3. the builder puts :data:`FOLLOW_RESOURCES` before the adapter's imports,
+   which points the bundled package at the copy being instantiated, and
+   :func:`balance_module_dict` drops the slave module from ``sys.modules``
+   once the wrapper holds it, so the next instantiation imports it afresh.
 
 A host that loads third-party pythonfmu FMUs can avoid bug 2 by not calling
 fmi2FreeInstance on an instance that returned fmi2Error or fmi2Fatal.
@@ -39,6 +52,7 @@ fmi2FreeInstance on an instance that returned fmi2Error or fmi2Fatal.
 from __future__ import annotations
 
 import ctypes
+import sys
 
 # The pythonfmu versions whose C wrapper has the borrowed-reference release.
 AFFECTED_VERSIONS = frozenset({"0.7.0"})
@@ -46,6 +60,26 @@ AFFECTED_VERSIONS = frozenset({"0.7.0"})
 _incref = ctypes.pythonapi.Py_IncRef
 _incref.argtypes = [ctypes.py_object]
 _incref.restype = None
+
+
+# Source the builder puts before an adapter's first import of the bundled package
+# (format with package=...). pythonfmu finds modules through sys.modules, so a
+# second copy of an FMU (a new extraction, the first one deleted) can find the
+# bundled package already imported from a folder that is gone, and a submodule
+# not imported yet would then fail to load. The copies are identical (the
+# package name is a hash of its content), so every loaded package of that name
+# is pointed at this copy first. Plain code, because nothing of the package
+# may be imported before it has run.
+FOLLOW_RESOURCES = """
+import os as _flexlambda_os, sys as _flexlambda_sys
+_flexlambda_root = _flexlambda_os.path.join(_flexlambda_os.path.dirname(_flexlambda_os.path.abspath(__file__)),
+                                            "{package}")
+for _flexlambda_name, _flexlambda_module in list(_flexlambda_sys.modules.items()):
+    if _flexlambda_name.split(".")[0] == "{package}" and hasattr(_flexlambda_module, "__path__"):
+        _flexlambda_path = _flexlambda_os.path.join(_flexlambda_root, *_flexlambda_name.split(".")[1:])
+        if _flexlambda_path not in _flexlambda_module.__path__:
+            _flexlambda_module.__path__.insert(0, _flexlambda_path)
+"""
 
 
 def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
@@ -57,5 +91,17 @@ def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
     """
     if module_locals is module_globals:
         return False
-    _incref(module_globals)
+    import pythonfmu
+
+    if pythonfmu.__version__ in AFFECTED_VERSIONS:
+        _incref(module_globals)
+    # The wrapper finds the module through sys.modules, so a later fmi2Instantiate
+    # of another copy of this FMU (a new extraction, the old one deleted) would
+    # re-execute the new source in this module's namespace, with this module's
+    # __file__: module-level code would read files that are gone, and the
+    # wrapper mishandles the exception (a segfault). Dropping the module here,
+    # once the wrapper holds its own reference, makes the next instantiation
+    # import it afresh from the resources folder the wrapper has just put first
+    # on sys.path; instances alive keep their class and module.
+    sys.modules.pop(module_globals.get("__name__", ""), None)
     return True

@@ -1,0 +1,22 @@
+"""Fixtures shared across the suite."""
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def robot_build(tmp_path_factory) -> Path:
+    """The four robot FMUs and LambdaRobot.ssp, built once per test session; returns the folder."""
+    from flexlambda.fmu.build_command import build_all
+
+    out = tmp_path_factory.mktemp("robot_build")
+    build_all(out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def c_lugre_fmu(tmp_path_factory) -> Path:
+    """The native C LuGre friction FMU (source FMU compiled with fmpy's CMake project)."""
+    from flexlambda.fmu.c_lugre import build_c_lugre_fmu
+
+    return build_c_lugre_fmu(tmp_path_factory.mktemp("c_lugre"))
