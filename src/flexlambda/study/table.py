@@ -68,7 +68,9 @@ def cosim_banner(study) -> str:
     """The line that says where the co-simulation numbers come from, or loudly that there are none."""
     if study.cosimulated:
         failed = [o for o in study.grid if o.cosim_error]
-        text = f"Co-simulation (1 ms, Jacobi) of {study.cosim_note}."
+        done = [o.cosim for o in study.grid if o.cosim is not None]
+        how = ", ".join(sorted({f"{c['step'] * 1e3:g} ms, {c['algorithm']}" for c in done})) or "no run finished"
+        text = f"Co-simulation ({how}) of {study.cosim_note}."
         if failed:
             text += " FAILED runs: " + "; ".join(f"{o.task.scenario}/{o.task.controller}: {o.cosim_error}"
                                                  for o in failed)
