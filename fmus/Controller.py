@@ -63,17 +63,15 @@ class Controller(StatefulSlave):
                 self._robot_names = [item.name for item in declared]
         self.n_modes = BUILD_MODES
         names = [name for name, _ in coordinates(BUILD_MODES)]
-        self.measured = np.zeros(len(names))
-        for index, name in enumerate(names):
-            self.register_variable(Real(name, causality=Fmi2Causality.input, start=0.0,
-                                        getter=lambda i=index: float(self.measured[i]),
-                                        setter=lambda value, i=index: self.measured.__setitem__(i, value)))
+        # q then q', in flat lists (one slice per batched get/set, see StatefulSlave)
+        self.measured = [0.0] * len(names)
+        self.register_real_slots("measured", [Real(name, causality=Fmi2Causality.input, start=0.0)
+                                              for name in names], writable=True)
         # u1, u2, d_hat1, d_hat2 (held over the last step); x_ee_d, y_ee_d, strain_d (at its end)
         self.held = [0.0] * 4
         self.desired = [0.0] * 3
-        for index, (name, _) in enumerate(CONTROLLER_OUTPUTS):
-            getter = (lambda i=index: self.held[i]) if index < 4 else (lambda i=index - 4: self._desired()[i])
-            self.register_variable(Real(name, causality=Fmi2Causality.output, getter=getter))
+        self.register_real_slots("output_values", [Real(name, causality=Fmi2Causality.output)
+                                                   for name, _ in CONTROLLER_OUTPUTS])
 
     # -- the controller, built from the parameters the master set ----------------
     def _invalidate(self) -> None:
@@ -92,10 +90,11 @@ class Controller(StatefulSlave):
             self.desired = list(self._controller.desired(self.time))
         return self._controller
 
-    def _desired(self) -> list[float]:
+    @property
+    def output_values(self) -> list[float]:
         if self._controller is None:
             self._ensure_controller()  # outputs asked for in initialization mode
-        return self.desired
+        return self.held + self.desired
 
     @property
     def controller_state(self):
@@ -112,10 +111,10 @@ class Controller(StatefulSlave):
         self._ensure_controller()
 
     def do_step(self, current_time, step_size):
-        ctrl = self._ensure_controller()
+        ctrl = self._controller if self._controller is not None else self._ensure_controller()
         Ts = ctrl.h
         nq = ctrl.model.nq
-        q, qd = self.measured[:nq].copy(), self.measured[nq:].copy()
+        q, qd = np.array(self.measured[:nq]), np.array(self.measured[nq:])
         # sample instants k*Ts in [t, t + h), with round-off slack on both ends
         first = math.ceil(current_time / Ts - 1e-6)
         end = math.ceil((current_time + step_size) / Ts - 1e-6)

@@ -30,9 +30,8 @@ class EndEffectorLoad(StatefulSlave):
         self._load = None
         self.force = None  # the outputs after the last step; None before the first one
         register_parameter_set(self, resource(self, "load.ssv"), self.parameters, on_change=self._invalidate)
-        for i, name in enumerate(("f_ee_x", "f_ee_y")):
-            self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                        getter=lambda i=i: self._outputs()[i]))
+        self.register_real_slots("output_values", [Real(name, causality=Fmi2Causality.output)
+                                                   for name in ("f_ee_x", "f_ee_y")])
 
     def _invalidate(self) -> None:
         self._load = None
@@ -42,11 +41,12 @@ class EndEffectorLoad(StatefulSlave):
             self._load = EEForceParameters.from_mapping(self.parameters)
         return self._load
 
-    def _outputs(self) -> tuple[float, float]:
+    @property
+    def output_values(self) -> list[float]:
         if self.force is None:
-            return ee_force(self.time, self._parameters())
+            return list(ee_force(self.time, self._parameters()))
         return self.force
 
     def do_step(self, current_time, step_size):
-        self.force = ee_force_average(current_time, step_size, self._parameters())
+        self.force = list(ee_force_average(current_time, step_size, self._parameters()))
         return True

@@ -27,6 +27,9 @@ DEFAULT_INTERNAL_STEP = 5e-4  # [s]; bench/bench_model.py shows its error agains
 # modelDescription is written for the mode count of the bundled parameter set.
 _ROBOT_SSV = adapter_resource(__file__, "robot.ssv")
 BUILD_MODES = int(next(p.start for p in declared_parameters(_ROBOT_SSV) if p.name == "n_modes"))
+# do_step unpacks the input list in this order
+if tuple(name for name, _ in INPUTS) != ("u1", "u2", "F_fric1", "F_fric2", "f_ee_x", "f_ee_y"):
+    raise ImportError(f"LambdaRobot.do_step does not know the input order {[name for name, _ in INPUTS]}")
 
 
 class LambdaRobot(StatefulSlave):
@@ -48,14 +51,12 @@ class LambdaRobot(StatefulSlave):
                                     variability=Fmi2Variability.fixed, start=DEFAULT_INTERNAL_STEP,
                                     getter=lambda: self.parameters["internal_step"],
                                     setter=self._set_internal_step))
-        self.inputs = {name: 0.0 for name, _ in INPUTS}
-        for name, _ in INPUTS:
-            self.register_variable(Real(name, causality=Fmi2Causality.input, start=0.0,
-                                        getter=lambda name=name: self.inputs[name],
-                                        setter=lambda v, name=name: self.inputs.__setitem__(name, v)))
-        for index, (name, _) in enumerate(output_names(self.n_modes)):
-            self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                        getter=lambda index=index: self._outputs()[index]))
+        # Inputs and outputs in flat lists (one slice per batched get/set, see StatefulSlave).
+        self.input_values = [0.0] * len(INPUTS)
+        self.register_real_slots("input_values", [Real(name, causality=Fmi2Causality.input, start=0.0)
+                                                  for name, _ in INPUTS], writable=True)
+        self.register_real_slots("output_values", [Real(name, causality=Fmi2Causality.output)
+                                                   for name, _ in output_names(self.n_modes)])
 
     # -- the plant, built from the parameters the master set -------------------
     def _invalidate(self) -> None:
@@ -80,9 +81,10 @@ class LambdaRobot(StatefulSlave):
 
     def _refresh(self) -> None:
         plant = self._plant
-        self._out = [*plant.q.tolist(), *plant.qd.tolist(), *plant.r_ee.tolist(), plant.strain]
+        self._out = plant.q.tolist() + plant.qd.tolist() + plant.r_ee.tolist() + [plant.strain]
 
-    def _outputs(self) -> list[float]:
+    @property
+    def output_values(self) -> list[float]:
         if self._plant is None:
             self._ensure_plant()  # outputs asked for in initialization mode
         return self._out
@@ -101,8 +103,8 @@ class LambdaRobot(StatefulSlave):
         self._ensure_plant()
 
     def do_step(self, current_time, step_size):
-        u = self.inputs
-        self._ensure_plant().advance(step_size, (u["u1"] + u["F_fric1"], u["u2"] + u["F_fric2"]),
-                                     (u["f_ee_x"], u["f_ee_y"]))
+        u1, u2, F_fric1, F_fric2, f_ee_x, f_ee_y = self.input_values  # the order of PLANT_INPUTS
+        plant = self._plant if self._plant is not None else self._ensure_plant()
+        plant.advance(step_size, (u1 + F_fric1, u2 + F_fric2), (f_ee_x, f_ee_y))
         self._refresh()
         return True

@@ -38,13 +38,10 @@ class LuGreFriction(StatefulSlave):
         self._force = None  # held output after initialization; None while it follows v (initialization)
         register_parameter_set(self, resource(self, "friction.ssv"), self.parameters, on_change=self._invalidate)
         self.v = [0.0, 0.0]
-        for i in (0, 1):
-            self.register_variable(Real(f"v{i + 1}", causality=Fmi2Causality.input, start=0.0,
-                                        getter=lambda i=i: self.v[i],
-                                        setter=lambda value, i=i: self.v.__setitem__(i, value)))
-        for i in (0, 1):
-            self.register_variable(Real(f"F_fric{i + 1}", causality=Fmi2Causality.output,
-                                        getter=lambda i=i: self._outputs()[i]))
+        self.register_real_slots("v", [Real(f"v{i}", causality=Fmi2Causality.input, start=0.0) for i in (1, 2)],
+                                 writable=True)
+        self.register_real_slots("output_values", [Real(f"F_fric{i}", causality=Fmi2Causality.output)
+                                                   for i in (1, 2)])
 
     def _invalidate(self) -> None:
         self._lugre = None
@@ -54,7 +51,8 @@ class LuGreFriction(StatefulSlave):
             self._lugre = LuGre(LuGreParameters.from_mapping(self.parameters))  # bristles at rest, z = 0
         return self._lugre
 
-    def _outputs(self) -> list[float]:
+    @property
+    def output_values(self) -> list[float]:
         if self._force is None:
             return self._ensure_lugre().force_on_cart(self.v)
         return self._force

@@ -21,17 +21,26 @@ error through the FMU's logger and reports the failure the only way the
 wrapper allows without raising: ``do_step`` returns False (fmi2Discard), and
 after any failure every later ``do_step`` does too. Outside an FMU (at build
 time, in tests) exceptions propagate as usual.
+
+Batched reals: pythonfmu's get_real/set_real call one getter or setter per
+value reference, several microseconds per call for a dozen variables, paid
+at every communication step. An adapter that keeps its real inputs or
+outputs in a flat list registers them with ``register_real_slots``; a batch
+of value references that all live in one such list then costs one slice or
+one ``itemgetter`` call. Every variable keeps its getter and setter, so the
+mixed batches, the saved state and the builder see no difference.
 """
 from __future__ import annotations
 
 import copy
 import functools
 import io
+import operator
 import pickle
 import traceback
-from typing import Any, Callable, ClassVar
+from typing import Any, Callable, ClassVar, Sequence
 
-from pythonfmu import Fmi2Slave
+from pythonfmu import Fmi2Slave, Real
 from pythonfmu.enums import Fmi2Status, Fmi2Variability
 
 # FMI entry points that the C wrapper calls on the instance, with the value
@@ -89,6 +98,10 @@ def _set_attribute(owner: Any, path: str, value: Any) -> None:
     setattr(owner, last, value)
 
 
+# Batches of value references remembered per slave (a master asks for the same few at every step).
+_MAX_PLANS = 64
+
+
 class _StateUnpickler(pickle.Unpickler):
     """Unpickles plain data and numpy arrays only: a state blob is data, never code."""
 
@@ -141,6 +154,96 @@ class StatefulSlave(Fmi2Slave):
         self._hosted = "logger" in kwargs
         self._failure: str | None = None
         self.time = 0.0
+        self._real_slots: dict[int, tuple[str, int]] = {}  # value reference -> (list attribute, index)
+        self._real_reads: dict[tuple, Callable[[], list]] = {}
+        self._real_writes: dict[tuple, Callable[[Sequence[float]], None]] = {}
+
+    # -- batched real values --------------------------------------------------
+    def register_real_slots(self, attribute: str, variables: Sequence[Real], *, writable: bool = False) -> None:
+        """Register Reals whose values are ``getattr(self, attribute)[i]``, i their position in ``variables``.
+
+        The attribute holds a list of floats (or is a property that returns
+        one); ``writable`` variables are set by storing into that list, with
+        no other effect, so use it for inputs, never for parameters whose
+        change must be noticed.
+        """
+        for index, var in enumerate(variables):
+            if not isinstance(var, Real):
+                raise TypeError(f"{var.name}: only Real variables live in a real slot")
+            var.getter = lambda index=index: getattr(self, attribute)[index]
+            var.setter = ((lambda value, index=index: getattr(self, attribute).__setitem__(index, value))
+                          if writable else None)
+            self.register_variable(var)
+            self._real_slots[var.value_reference] = (attribute, index)
+
+    def _real_variable(self, vr: int):
+        var = self.vars[vr]
+        if not isinstance(var, Real):
+            raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+        return var
+
+    def _slice_of_one_list(self, key: tuple) -> tuple[str, list[int]] | None:
+        """(attribute, indices) when every value reference of ``key`` lives in the same slot list."""
+        slots = [self._real_slots.get(vr) for vr in key]
+        if not slots or any(slot is None or slot[0] != slots[0][0] for slot in slots):
+            return None
+        return slots[0][0], [slot[1] for slot in slots]
+
+    def _real_read_plan(self, key: tuple) -> Callable[[], list]:
+        found = self._slice_of_one_list(key)
+        if found is None:
+            getters = [self._real_variable(vr).getter for vr in key]
+            return lambda: [float(get()) for get in getters]
+        attribute, indices = found
+        first, n = indices[0], len(indices)
+        if indices == list(range(first, first + n)):
+            def read() -> list:
+                values = getattr(self, attribute)[first:first + n]
+                return values if type(values) is list else list(values)
+            return read
+        pick = operator.itemgetter(*indices)
+        if n == 1:
+            return lambda: [pick(getattr(self, attribute))]
+        return lambda: list(pick(getattr(self, attribute)))
+
+    def _real_write_plan(self, key: tuple) -> Callable[[Sequence[float]], None]:
+        found = self._slice_of_one_list(key)
+        setters = [self._real_variable(vr).setter for vr in key]
+        if found is None or any(setter is None for setter in setters):
+            def write_each(values) -> None:
+                for set_value, value in zip(setters, values):
+                    set_value(value)
+            return write_each
+        attribute, indices = found
+        first, n = indices[0], len(indices)
+        contiguous = indices == list(range(first, first + n))
+
+        def write(values) -> None:
+            target = getattr(self, attribute)
+            if contiguous and len(values) == n:
+                target[first:first + n] = values
+            else:
+                for index, value in zip(indices, values):
+                    target[index] = value
+        return write
+
+    def get_real(self, vrs: Sequence[int]) -> list[float]:
+        key = tuple(vrs)
+        read = self._real_reads.get(key)
+        if read is None:
+            read = self._real_read_plan(key)
+            if len(self._real_reads) < _MAX_PLANS:
+                self._real_reads[key] = read
+        return read()
+
+    def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        key = tuple(vrs)
+        write = self._real_writes.get(key)
+        if write is None:
+            write = self._real_write_plan(key)
+            if len(self._real_writes) < _MAX_PLANS:
+                self._real_writes[key] = write
+        write(values)
 
     def _record_failure(self, entry_point: str, exc: BaseException) -> None:
         where = traceback.extract_tb(exc.__traceback__)[-1]
