@@ -13,6 +13,7 @@ import multiprocessing
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -207,7 +208,11 @@ def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list
         with tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
             for future in as_completed(futures):
                 i = futures[future]
-                outcomes[i] = future.result()
+                try:
+                    outcomes[i] = future.result()
+                except BrokenProcessPool:  # a crash inside an FMU takes its worker down
+                    raise UserError(f"the worker process of {tasks[i].scenario}/{tasks[i].controller} died "
+                                    "(a crash in native code, e.g. an FMU)") from None
                 bar.set_postfix_str(f"{tasks[i].scenario}/{tasks[i].controller}", refresh=False)
                 bar.update()
     return [outcomes[i] for i in range(len(tasks))]
