@@ -12,6 +12,22 @@ _KINDS = {"input": {"input"}, "output": {"output"}, "parameter": {"parameter"},
           "calculatedParameter": {"calculatedParameter"}, "inout": {"input", "output"}}
 
 
+def _interface(name: str, source: str):
+    """Variables and capabilities of an FMU file, or of a component served at remote://HOST:PORT."""
+    from .remote_protocol import is_remote_source
+
+    if is_remote_source(source):
+        from .remote import RemoteComponent
+
+        remote = RemoteComponent(name, source)
+        try:
+            return remote.variables, remote.capabilities
+        finally:
+            remote.close()
+    _, variables, capabilities, _ = read_interface(source)
+    return variables, capabilities
+
+
 def replacement_mismatches(spec: ComponentSpec, replacement: str | Path, *, step: float | None = None,
                            needs_state: bool = False) -> list[str]:
     """Everything about ``replacement`` that does not fit ``spec``'s connectors (empty: it fits).
@@ -20,7 +36,7 @@ def replacement_mismatches(spec: ComponentSpec, replacement: str | Path, *, step
     FMU the SSD names (when that file exists).
     """
     try:
-        _, variables, capabilities, _ = read_interface(replacement)
+        variables, capabilities = _interface(spec.name, str(replacement))
     except ComponentError as exc:
         return [str(exc)]
     original = {}

@@ -159,7 +159,9 @@ class LocalFMU(Component):
             self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, False, False, False, False, log3)
         else:
             _LOG_ROUTES[self.name] = self
-            self._call("fmi2Instantiate", self._fmu.instantiate, False, _fmi2_callbacks(), False)
+            # loggingOn: some FMUs (pythonfmu's) forward even their error messages only
+            # when it is on, and the message is what makes a failure's one line useful.
+            self._call("fmi2Instantiate", self._fmu.instantiate, False, _fmi2_callbacks(), True)
         self._instance = self._fmu.component
         prefix = "fmi3" if self._fmi3 else "fmi2"
         self._do_step_c = self._fmu._functions[f"{prefix}DoStep"]

@@ -19,6 +19,8 @@ from ..ssp import ParameterBinding, read_parameter_set, read_parameter_units, re
 from .algorithms import LoopStatistics, Pacer, gauss_seidel_order, plan_steps, run_steps
 from .compatibility import replacement_mismatches
 from .recording import ColumnProfile, KeepAll, Recorder, write_results
+from .remote_protocol import is_remote_source
+from .safe_stop import SafeState, read_safe_state, safe_stop
 from .system import CosimulationError, build_system
 
 DEFAULT_STEP = 1e-3
@@ -91,14 +93,22 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                start: float | None = None, algorithm: str = "jacobi", replace: dict | list = None,
                multiples: dict | list = None, out: str | Path | None = None, record: list[str] | None = None,
                profile: ColumnProfile | None = None, pacer: Pacer | None = None,
-               tolerance: float = 1e-10, max_iterations: int = 20, summary_extra: dict | None = None) -> Result:
+               tolerance: float = 1e-10, max_iterations: int = 20, summary_extra: dict | None = None,
+               safe: list[str] | None = None) -> Result:
     """Run one co-simulation; with ``out`` write result.csv and summary.json there.
 
-    On a failure after the start (an FMU error, a loop that does not converge)
-    the rows recorded so far are still written, and ``CosimulationError``
+    On a failure after the start (an FMU error, a loop that does not converge,
+    a lost remote component) the safe state (the SSD's annotation
+    org.flexlambda.safe-state, plus ``safe`` NAME=VALUE pairs) is commanded to
+    every component still reachable, the rows recorded so far are still
+    written, and ``CosimulationError``
     (a UserError, one line) is raised with the partial Result in ``.partial``.
     """
     replace = _parse_pairs(replace, "--replace")
+    try:
+        extra_safe = SafeState.parse(safe or ())
+    except ValueError as exc:
+        raise UserError(f"--safe: {exc}") from None
     multiples = {k: _int(v, k) for k, v in _parse_pairs(multiples, "--multiple").items()}
     params = list(params)
     if controller:
@@ -106,6 +116,8 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     spec = read_system(ssp if ssp is not None else default_system())
     system = None
     recorder = None
+    error = None
+    stop_report = None
     stats = LoopStatistics()
     wall_start = time.perf_counter()
     try:
@@ -131,13 +143,14 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
             if name not in spec.components:
                 raise UserError(f"--replace {name}=...: no component {name!r} (components: "
                                 f"{', '.join(spec.components)})")
-            if not Path(path).is_file():
+            remote = is_remote_source(path)
+            if not remote and not Path(path).is_file():
                 raise UserError(f"--replace {name}={path}: no such file")
             problems = replacement_mismatches(spec.components[name], path, step=h * multiples.get(name, 1),
                                               needs_state=algorithm == "iterative")
             if problems:
                 raise UserError(f"--replace {name}={path} does not fit component {name!r}: " + "; ".join(problems))
-            spec.components[name].source = str(Path(path).resolve())
+            spec.components[name].source = path if remote else str(Path(path).resolve())
 
         system = build_system(spec, params=params, record=record)
         steps = plan_steps(system, h, t0, t_end, multiples, algorithm)
@@ -161,6 +174,12 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         error = CosimulationError(str(exc))
     finally:
         if system is not None:
+            if error is not None:
+                # Before anything is freed: command the safe state to what is still reachable.
+                report = safe_stop(system.components,
+                                   _safe_state(spec).merged(extra_safe))
+                stop_report = report.as_dict()
+                error = CosimulationError(f"{error}; {report.line()}")
             system.free()
         spec.close()
 
@@ -187,6 +206,8 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         summary.update(profile.metrics(names, data))
     if error is not None:
         summary["error"] = str(error)
+        if stop_report is not None:
+            summary["safe_stop"] = stop_report
     result = Result(names=names, data=data, summary=summary, out_dir=Path(out) if out else None,
                     ignored_parameters=system.ignored_parameters if system else [])
     if out is not None:
@@ -194,6 +215,16 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     if error is not None:
         raise CosimulationError(str(error), partial=result)
     return result
+
+
+def _safe_state(spec) -> SafeState:
+    """The SSD's safe-state annotation (none for a system without an SSD file)."""
+    if spec.ssd_path is None:
+        return SafeState()
+    try:
+        return read_safe_state(spec.ssd_path)
+    except (OSError, ValueError):
+        return SafeState()
 
 
 def _int(value, name: str) -> int:

@@ -28,24 +28,26 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tolerance", type=float, default=1e-10, help="iterative coupling: relative tolerance")
     parser.add_argument("--max-iterations", type=int, default=20, help="iterative coupling: iteration limit")
     parser.add_argument("--realtime", action="store_true", help="pace the steps to the wall clock")
+    parser.add_argument("--realtime-overrun", choices=("continue", "stop"), default="continue",
+                        help="with --realtime: on a missed deadline count it and go on, or stop")
+    parser.add_argument("--safe", action="append", default=[], metavar="[COMPONENT.]INPUT=VALUE",
+                        help="safe state commanded after a failure, besides the SSD's (repeatable)")
     parser.add_argument("--out", default="out/run", help="output directory (default out/run)")
 
 
-def realtime_pacer():
-    """The wall-clock pacer for --realtime (provided by the real-time module when it is installed)."""
-    try:
-        from .realtime import RealTimePacer
-    except ImportError:
-        raise UserError("--realtime: real-time pacing is not available in this build") from None
-    return RealTimePacer()
+def realtime_pacer(overrun: str = "continue"):
+    """The wall-clock pacer for --realtime."""
+    from .realtime import RealTimePacer
+
+    return RealTimePacer(overrun=overrun)
 
 
 def run(args: argparse.Namespace) -> int:
     result = cosimulate(args.ssp, scenario=args.scenario, controller=args.controller, params=args.param,
                         step=args.step, stop=args.stop, algorithm=args.algorithm, replace=args.replace,
                         multiples=args.multiple, out=args.out, record=args.record,
-                        pacer=realtime_pacer() if args.realtime else None, tolerance=args.tolerance,
-                        max_iterations=args.max_iterations)
+                        pacer=realtime_pacer(args.realtime_overrun) if args.realtime else None,
+                        tolerance=args.tolerance, max_iterations=args.max_iterations, safe=args.safe)
     s = result.summary
     rtf = s["real_time_factor"]
     print(f"{s['steps']} steps of {s['step']:g} s to t={s['stop']:g} ({s['algorithm']}) in "
