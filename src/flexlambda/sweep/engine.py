@@ -5,13 +5,14 @@ the process that loads them, so two runs never share a process at once. A
 worker that dies mid-run (killed, out of memory) is restarted by its nanny and
 the scheduler hands its task to another worker; a task whose workers died
 ``ALLOWED_FAILURES + 1`` times is given up (``KilledWorker``) and recorded as a
-failed run. Only loopback addresses are used by the embedded cluster, and no
-dashboard is started.
+failed run. The embedded cluster listens on loopback addresses only (free
+ports), and starts no dashboard.
 """
 from __future__ import annotations
 
 import logging
 import os
+import socket
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -32,6 +33,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
+        _check_reachable(scheduler)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
         except Exception as exc:  # OSError, TimeoutError, ValueError for a malformed address
@@ -44,13 +46,28 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         return
     n = workers or os.cpu_count() or 1
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        # No dashboard; the scheduler's HTTP endpoint (health, metrics) Dask always starts goes to a
+        # free loopback port instead of 8787, which another cluster on this machine may hold.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
     try:
         with Client(cluster, set_as_default=False) as client:
             yield client
     finally:
         cluster.close()
+
+
+def _check_reachable(address: str) -> None:
+    """Fail at once on a TCP address nobody listens on (Dask's own connect retries until its timeout)."""
+    scheme, _, rest = address.partition("://")
+    host, _, port = rest.rpartition(":")
+    if scheme != "tcp" or not host or not port.isdigit():
+        return  # another transport, or an address for Dask to judge
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise UserError(f"--scheduler {address}: cannot connect ({exc.strerror or exc})") from None
 
 
 @dataclass

@@ -143,12 +143,15 @@ def run_sweep(config: SweepConfig, *, client=None, progress: bool = True, report
     collected = None
     if pending:
         if client is not None:
+            store.create()
             collected = run_on(client, pending, store, progress=progress, on_row=on_row)
         else:
             with dask_client(config.scheduler, config.workers) as own:
+                store.create()
                 collected = run_on(own, pending, store, progress=progress, on_row=on_row)
         for row in collected.rows:
             done[row["run_id"]] = row
+    store.create()
     rows = [done[spec.run_id] for spec in specs if done[spec.run_id] is not None]
     outcome = SweepOutcome(specs=specs, rows=rows, submitted=collected.submitted if collected else 0,
                            reused=reused, lost=collected.lost if collected else [])

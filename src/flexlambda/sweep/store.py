@@ -26,6 +26,9 @@ class RunStore:
     def __init__(self, out: str | Path):
         self.out = Path(out)
         self.folder = self.out / "runs"
+
+    def create(self) -> None:
+        """Make the folders (only once a sweep is about to write: bad input leaves nothing behind)."""
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
