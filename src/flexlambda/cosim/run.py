@@ -90,7 +90,7 @@ def _parse_pairs(items, option: str) -> dict[str, str]:
 
 def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, controller: str | None = None,
                params: list[str] = (), step: float | None = None, stop: float | None = None,
-               start: float | None = None, algorithm: str = "jacobi", replace: dict | list = None,
+               start: float | None = None, algorithm: str = "gauss-seidel", replace: dict | list = None,
                multiples: dict | list = None, out: str | Path | None = None, record: list[str] | None = None,
                profile: ColumnProfile | None = None, pacer: Pacer | None = None,
                tolerance: float = 1e-10, max_iterations: int = 20, summary_extra: dict | None = None,

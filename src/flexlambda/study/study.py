@@ -22,7 +22,6 @@ import numpy as np
 from ..errors import UserError
 from ..model.robot import RobotModel
 from .analysis import add_rigid_ee
-from .metrics import COLUMNS, strain_residual
 from .reference import run_reference
 from .results import write_results
 from .system import SCENARIOS, component_parameters
@@ -31,39 +30,10 @@ CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
 PROJECT_ROOT = Path(__file__).resolve().parents[3]
 
 # result.csv column -> the co-simulation's COMPONENT.VARIABLE (interfaces spec); e_abs is derived.
-COSIM_SOURCES = {
-    "x_ee": "plant.x_ee", "y_ee": "plant.y_ee", "x_ee_d": "controller.x_ee_d", "y_ee_d": "controller.y_ee_d",
-    "strain": "plant.strain", "strain_d": "controller.strain_d", "s1": "plant.s1", "s2": "plant.s2",
-    "v1": "plant.v1", "v2": "plant.v2", "u1": "controller.u1", "u2": "controller.u2",
-    "F_fric1": "friction.F_fric1", "F_fric2": "friction.F_fric2", "f_ee_x": "load.f_ee_x",
-    "f_ee_y": "load.f_ee_y", "d_hat1": "controller.d_hat1", "d_hat2": "controller.d_hat2",
-}
-
 # The initial-error runs of the Lyapunov check: the plant starts this far (in x) from the
 # desired start, with no disturbance, the case where eq. (6)/(16) promise a non-increasing V.
 LYAPUNOV_OFFSET = 1e-3
 LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
-
-
-class RobotColumns:
-    """ColumnProfile for the master: the recorded COMPONENT.VARIABLE outputs as the
-    result.csv columns of the interfaces spec, and the study's summary metrics."""
-
-    def __init__(self, motion_end: float):
-        self.motion_end = motion_end
-
-    def columns(self, names, data):
-        index = {name: i for i, name in enumerate(names)}
-        picked = {"time": data[:, 0]}
-        for column in COLUMNS[1:]:
-            picked[column] = (np.hypot(picked["x_ee"] - picked["x_ee_d"], picked["y_ee"] - picked["y_ee_d"])
-                              if column == "e_abs" else data[:, index[COSIM_SOURCES[column]]])
-        return list(picked), np.column_stack(list(picked.values()))
-
-    def metrics(self, names, data):
-        err = data[:, names.index("e_abs")]
-        return {"e_abs_max": float(err.max()), "e_abs_rms": float(np.sqrt(np.mean(err**2))),
-                "strain_residual": strain_residual(data[:, 0], data[:, names.index("strain")], self.motion_end)}
 
 
 @dataclass(frozen=True)
@@ -120,10 +90,13 @@ def run_task(task: Task) -> Outcome:
     from ..cosim.system import CosimulationError
 
     try:
-        result = cosimulate(task.ssp, scenario=f"scenario_{task.scenario}", controller=task.controller,
+        from . import cosim_profile  # noqa: F401  (the robot's result columns, registered with the master)
+
+        # Gauss-Seidel in the SSD's order steps the sampled controller before the plant:
+        # the sampled loop of the reference, without Jacobi's one-step delay.
+        result = cosimulate(task.ssp, scenario=task.scenario, controller=task.controller,
                             params=list(task.overrides), step=task.step, stop=task.stop,
-                            out=task.out / "cosim", record=list(COSIM_SOURCES.values()),
-                            profile=RobotColumns(motion["t_m"] + motion["T"]),
+                            algorithm="gauss-seidel", out=task.out / "cosim",
                             summary_extra={"scenario": task.scenario})
     except CosimulationError as exc:  # the rows up to the failure are in cosim/result.csv
         outcome.cosim_error = str(exc)
@@ -199,11 +172,8 @@ def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list
         raise UserError(f"--workers must be at least 1, got {workers}")
     outcomes: dict[int, Outcome] = {}
     context = multiprocessing.get_context("spawn")  # fresh interpreters: nothing inherited by the FMUs
-    # A second co-simulation in a process that has freed the Python FMUs of a first one
-    # crashes in fmi2Instantiate, so a process that co-simulates does one run only.
-    per_child = 1 if any(task.ssp is not None for task in tasks) else None
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context,
-                             initializer=_worker_init, max_tasks_per_child=per_child) as pool:
+                             initializer=_worker_init) as pool:
         futures = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
         with tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
             for future in as_completed(futures):
