@@ -45,6 +45,17 @@ def _multiple(big: float, small: float, what: str) -> int:
     return k
 
 
+def _common_substep(step: float, sample: float, limit: float) -> float:
+    """The largest substep <= ``limit`` that divides both the recording step and the sample time."""
+    for n in range(1, 100000):
+        dt = sample / n
+        if dt <= limit * (1 + 1e-12):
+            ratio = step / dt
+            if abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio) and round(ratio) >= 1:
+                return dt
+    raise UserError(f"no common substep of the step ({step:g} s) and the sample time ({sample:g} s)")
+
+
 def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
                   coupling_step: float = 1e-4, scenario: str = "", progress=None) -> RunResult:
     """Simulate the closed loop; ``parameters`` maps component names (plant,
@@ -66,7 +77,7 @@ def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: floa
     disturbed = friction_p.enabled or load_p.enabled
 
     h_ctrl = controller.h
-    dt = min(coupling_step, step, h_ctrl) if disturbed else min(step, h_ctrl)
+    dt = _common_substep(step, h_ctrl, coupling_step if disturbed else min(step, h_ctrl))
     per_sample = _multiple(h_ctrl, dt, "the controller's sample time")
     per_record = _multiple(step, dt, "the step")
     n_sub = int(round(stop / dt))
