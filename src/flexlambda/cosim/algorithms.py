@@ -205,38 +205,97 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
         timing.calls += 1
 
     wall_start = perf()
-    n = 0
+    at = [0]  # the macro step being taken (after a failure: the one that failed)
+    try:
+        if algorithm == "iterative":
+            for n in range(steps):
+                at[0] = n
+                t = start + n * step
+                _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n)
+                if observer is not None:
+                    observer.record(n + 1, start + (n + 1) * step, y)
+                if pacer is not None:
+                    pacer.wait_until(start + (n + 1) * step)
+        else:
+            _exchange_loop(plan, y, algorithm == "jacobi", step, start, steps, observer, pacer, at)
+        at[0] = steps
+    except ComponentError as exc:
+        raise CosimulationError(str(exc)) from None
+    finally:
+        stats.steps = at[0]
+        stats.wall_time_s += perf() - wall_start
+    return stats
+
+
+def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at) -> None:
+    """Jacobi and Gauss-Seidel: write, step, read per component, the exchange written out inline.
+
+    This is the hot path of every run, so each component costs three C calls,
+    a ``take`` and four clock readings per step (the clock readings between
+    write, doStep and read are shared); timings are summed in locals and
+    added to the statistics once, also when a component fails.
+    """
+    perf = time.perf_counter
+    multiply, add = np.multiply, np.add
+    entries = [(component.do_step, reader, writer, index, factor, offset, out, k, buffer, plain, step * k)
+               for (_, component, _, reader, writer, index, factor, offset, out, k, _, buffer, plain) in plan]
+    count = len(entries)
+    set_s, do_s, get_s, calls = [0.0] * count, [0.0] * count, [0.0] * count, [0] * count
+    multirate = any(entry[7] != 1 for entry in entries)
+    stepped = [True] * count  # which components step (and publish) in this macro step
+    published = [True] * count
     try:
         for n in range(steps):
+            at[0] = n
             t = start + n * step
-            if algorithm == "jacobi":
-                for entry in plan:
-                    if n % entry[9] == 0:
-                        write(entry, y)
-                        advance(entry, t, n)
-                for entry in plan:
-                    if (n + 1) % entry[9] == 0:
-                        read(entry)
-            elif algorithm == "gauss-seidel":
-                for entry in plan:
-                    if n % entry[9] == 0:
-                        write(entry, y)
-                        advance(entry, t, n)
-                    if (n + 1) % entry[9] == 0:
-                        read(entry)
-            else:
-                _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n)
+            if multirate:
+                for i, entry in enumerate(entries):
+                    stepped[i] = n % entry[7] == 0
+                    published[i] = (n + 1) % entry[7] == 0
+            i = 0
+            for do_step, reader, writer, index, factor, offset, out, k, buffer, plain, h in entries:
+                if stepped[i]:
+                    t0 = perf()
+                    if writer is not None:
+                        y.take(index, out=buffer, mode="clip")  # indices are valid; "clip" avoids a copy
+                        if not plain:
+                            multiply(buffer, factor, out=buffer)
+                            add(buffer, offset, out=buffer)
+                        writer(buffer)
+                    t1 = perf()
+                    do_step(t, h)
+                    t2 = perf()
+                    set_s[i] += t1 - t0
+                    do_s[i] += t2 - t1
+                    calls[i] += 1
+                    if not jacobi and published[i] and reader is not None:
+                        y[out] = reader()
+                        get_s[i] += perf() - t2
+                elif not jacobi and published[i] and reader is not None:
+                    t2 = perf()
+                    y[out] = reader()
+                    get_s[i] += perf() - t2
+                i += 1
+            if jacobi:
+                # every component stepped on the values of the previous exchange; publish now
+                i = 0
+                for entry in entries:
+                    reader = entry[1]
+                    if published[i] and reader is not None:
+                        t2 = perf()
+                        y[entry[6]] = reader()
+                        get_s[i] += perf() - t2
+                    i += 1
             if observer is not None:
                 observer.record(n + 1, start + (n + 1) * step, y)
             if pacer is not None:
                 pacer.wait_until(start + (n + 1) * step)
-        n = steps
-    except ComponentError as exc:
-        raise CosimulationError(str(exc)) from None
     finally:
-        stats.steps = n
-        stats.wall_time_s += perf() - wall_start
-    return stats
+        for i, (_, _, _, _, _, _, _, _, _, _, timing, _, _) in enumerate(plan):
+            timing.set_s += set_s[i]
+            timing.doStep_s += do_s[i]
+            timing.get_s += get_s[i]
+            timing.calls += calls[i]
 
 
 def _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n):
