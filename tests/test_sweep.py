@@ -181,6 +181,10 @@ def test_draws_follow_the_seed_and_stay_in_their_ranges():
     fs = [p["friction.Fs"] for p in points]
     assert 4.0 <= min(fc) < 4.5 and 11.5 < max(fc) <= 12.0
     assert 10.0 <= min(fs) and max(fs) <= 14.0
+    together = make_space(sample=["friction.Fc,friction.Fs=uniform%:50"], samples=50, seed=5)
+    drawn = together.points({"friction.Fc": 8.0, "friction.Fs": 12.0})
+    assert all(abs(p["friction.Fs"] / p["friction.Fc"] - 1.5) < 1e-12 for p in drawn)  # one draw scales both
+    assert min(p["friction.Fc"] for p in drawn) < 6 and max(p["friction.Fc"] for p in drawn) > 10
     grid = make_space(grid=["friction.Fc=-50%:50%:3", "load.A_step=0:2:2"]).points({"friction.Fc": 8.0})
     assert grid == [{"friction.Fc": a, "load.A_step": b} for a in (4.0, 8.0, 12.0) for b in (0.0, 2.0)]
 
@@ -279,6 +283,7 @@ def test_a_sweep_runs_on_a_cluster_started_with_dask_commands(system, tmp_path, 
     (["--sample", "friction.Fc=triangle:1:2", "--samples", "4"], "unknown distribution 'triangle'"),
     (["--sample", "friction.Fc=uniform%:50", "--samples", "0"], "empty sample"),
     (["--sample", "friction.Fc=uniform%:50"], "--sample needs --samples N"),
+    (["--sample", "friction.Fc,friction.Fs=uniform:1:2", "--samples", "4"], "share one relative draw"),
     (["--grid", "friction.enabled=0:1:2"], "varies Real parameters"),
     (["--grid", "plant.x_ee=0:1:2"], "is an output of 'plant'"),
     (["--grid", "friction.Fc=4:12:2", "--controller", "pid"], "--controller pid: unknown controller"),

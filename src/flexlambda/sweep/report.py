@@ -66,12 +66,13 @@ def _paired(groups: dict, metric: str) -> list[str]:
 
 def write_summary(path: str | Path, rows: list[dict], *, title: str, command: str, system: str,
                   parameters: list[tuple[str, float | None, str]], specs_by_id: dict,
-                  figures: list[Path]) -> Path:
+                  figures: list[Path], show_ssp: bool = True) -> Path:
     """``parameters``: (name, nominal value, how it varies) of every varied parameter."""
     path = Path(path)
     groups = _by_controller(rows)
     status = Counter(row["status"] for row in rows)
     out = [f"# {title}", "", f"Regenerate: `{command}`", "", f"System: `{system}`", "",
+           "One row per run in `runs.csv`.", "",
            f"{len(rows)} runs: {status.get('ok', 0)} finished, {status.get('failed', 0)} failed.", "",
            "## Varied parameters", "", "| parameter | nominal | varied as | min | max |", "|---|---|---|---|---|"]
     for name, nominal, how in parameters:
@@ -100,7 +101,7 @@ def write_summary(path: str | Path, rows: list[dict], *, title: str, command: st
         worst = max(ok, key=lambda row: row["e_abs_max"])
         point = ", ".join(f"{name} = {worst[name]:.4g}" for name, _, _ in parameters)
         out += [f"- {_label(controller)}: {1e3 * worst['e_abs_max']:.4g} mm at {point}; repeat it alone with",
-                "", f"  `{specs_by_id[worst['run_id']].run_command()}`", ""]
+                "", f"  `{specs_by_id[worst['run_id']].run_command(show_ssp)}`", ""]
     failures = [row for row in rows if row["status"] != "ok"]
     if failures:
         out += ["## Failed runs", "", "| run | controller | reason |", "|---|---|---|"]

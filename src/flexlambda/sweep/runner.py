@@ -169,8 +169,11 @@ def _report(config: SweepConfig, info: SystemInfo, specs: list[RunSpec], rows: l
     controllers = ", ".join(c or "(system default)" for c in dict.fromkeys(s.controller for s in specs))
     kind = "grid" if config.space.grid else f"Monte Carlo, {config.space.samples} samples, seed {config.space.seed}"
     title = f"Sweep: {controllers} in scenario {config.scenario or '(system default)'} ({kind})"
-    parameters = [(p.name, info.nominal_value(p.name), p.describe()) for p in config.space.parameters]
+    parameters = [(name, info.nominal_value(name),
+                   p.describe() + (f" (one draw for {', '.join(p.names)})" if len(p.names) > 1 else ""))
+                  for p in config.space.parameters for name in p.names]
     return write_summary(out / "summary.md", rows, title=title, command=config.command or "(API call)",
                          system=f"{info.path.name} (sha256 {info.digest[:12]}), step {specs[0].step:g} s, "
                                 f"stop {specs[0].stop:g} s, {specs[0].algorithm}",
-                         parameters=parameters, specs_by_id={s.run_id: s for s in specs}, figures=figures)
+                         parameters=parameters, specs_by_id={s.run_id: s for s in specs}, figures=figures,
+                         show_ssp=config.ssp is not None)

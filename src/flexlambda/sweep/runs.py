@@ -40,9 +40,9 @@ class RunSpec:
         # repr() round-trips a float exactly, so the run sees the very value in the table.
         return [f"{name}={value!r}" for name, value in self.params]
 
-    def run_command(self) -> str:
-        """The ``flexlambda run`` command that repeats this run alone."""
-        words = ["flexlambda run", f"--ssp {self.ssp}"]
+    def run_command(self, show_ssp: bool = True) -> str:
+        """The ``flexlambda run`` command that repeats this run alone (without --ssp: the default system)."""
+        words = ["flexlambda run"] + ([f"--ssp {self.ssp}"] if show_ssp else [])
         if self.scenario:
             words.append(f"--scenario {self.scenario}")
         if self.controller:

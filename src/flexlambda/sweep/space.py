@@ -9,8 +9,10 @@ value, i.e. the one the system's parameter files give)::
     --sample COMPONENT.PARAM=normal:MEAN:STD
     --sample COMPONENT.PARAM=uniform%:P     nominal * (1 + U(-P, P) / 100)
     --sample COMPONENT.PARAM=normal%:P      nominal * (1 + N(0, P) / 100)
+    --sample A.X,B.Y=uniform%:P             one relative draw for both (they scale together,
+                                            e.g. friction.Fc,friction.Fs keeps Fc <= Fs)
 
-Parsing checks the syntax only; ``resolve`` then needs the nominal values.
+Parsing checks the syntax only; ``Space.points`` then needs the nominal values.
 Draws come from one ``numpy.random.Generator(seed)``, parameter after
 parameter in the order given, so the same command gives the same points.
 """
@@ -36,6 +38,10 @@ class GridAxis:
     count: int
     relative: bool  # lo, hi in percent around the nominal value
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        return (self.name,)
+
     def values(self, nominal: float | None) -> list[float]:
         lo, hi = self.lo, self.hi
         if self.relative:
@@ -51,24 +57,24 @@ class GridAxis:
 
 @dataclass(frozen=True)
 class SampledParameter:
-    name: str
+    names: tuple[str, ...]  # more than one: a group sharing one relative draw
     text: str
     distribution: str  # one of DISTRIBUTIONS
     a: float  # uniform: LO, normal: MEAN, relative forms: P
     b: float | None  # uniform: HI, normal: STD
 
-    def draw(self, nominal: float | None, count: int, rng: np.random.Generator) -> list[float]:
+    def draw(self, nominals: list[float | None], count: int, rng: np.random.Generator) -> list[list[float]]:
+        """``count`` values of each of ``names`` (one list per name)."""
         if self.distribution == "uniform":
-            values = rng.uniform(self.a, self.b, count)
-        elif self.distribution == "normal":
-            values = rng.normal(self.a, self.b, count)
+            return [[float(v) for v in rng.uniform(self.a, self.b, count)]]
+        if self.distribution == "normal":
+            return [[float(v) for v in rng.normal(self.a, self.b, count)]]
+        nominals = [_nominal_for_relative(self.text, nominal) for nominal in nominals]
+        if self.distribution == "uniform%":
+            factors = 1 + rng.uniform(-self.a, self.a, count) / 100
         else:
-            nominal = _nominal_for_relative(self.text, nominal)
-            if self.distribution == "uniform%":
-                values = nominal * (1 + rng.uniform(-self.a, self.a, count) / 100)
-            else:
-                values = nominal * (1 + rng.normal(0.0, self.a, count) / 100)
-        return [float(v) for v in values]
+            factors = 1 + rng.normal(0.0, self.a, count) / 100
+        return [[float(nominal * f) for f in factors] for nominal in nominals]
 
     def describe(self) -> str:
         if self.distribution == "uniform":
@@ -90,13 +96,15 @@ def _nominal_for_relative(text: str, nominal: float | None) -> float:
     return float(nominal)
 
 
-def _split_assignment(text: str, option: str) -> tuple[str, str]:
+def _split_assignment(text: str, option: str) -> tuple[list[str], str]:
     name, sep, value = text.partition("=")
-    name, value = name.strip(), value.strip()
-    component, dot, variable = name.partition(".")
-    if not sep or not dot or not component or not variable or not value:
-        raise UserError(f"{option} {text!r}: expected COMPONENT.PARAM={'LO:HI:N' if option == '--grid' else 'DIST'}")
-    return name, value
+    names = [n.strip() for n in name.split(",")]
+    for name in names:
+        component, dot, variable = name.partition(".")
+        if not sep or not dot or not component or not variable or not value.strip():
+            raise UserError(f"{option} {text!r}: expected COMPONENT.PARAM="
+                            f"{'LO:HI:N' if option == '--grid' else 'DIST'}")
+    return names, value.strip()
 
 
 def _number(text: str, where: str) -> float:
@@ -111,7 +119,10 @@ def _number(text: str, where: str) -> float:
 
 def parse_grid(text: str) -> GridAxis:
     where = f"--grid {text!r}"
-    name, spec = _split_assignment(text, "--grid")
+    names, spec = _split_assignment(text, "--grid")
+    if len(names) > 1:
+        raise UserError(f"{where}: one parameter per --grid")
+    name = names[0]
     parts = spec.split(":")
     if len(parts) != 3:
         raise UserError(f"{where}: expected LO:HI:N (or LO%:HI%:N)")
@@ -138,7 +149,7 @@ def parse_grid(text: str) -> GridAxis:
 
 def parse_sample(text: str) -> SampledParameter:
     where = f"--sample {text!r}"
-    name, spec = _split_assignment(text, "--sample")
+    names, spec = _split_assignment(text, "--sample")
     kind, *args = (p.strip() for p in spec.split(":"))
     if kind not in DISTRIBUTIONS:
         raise UserError(f"{where}: unknown distribution {kind!r} (choose from {', '.join(DISTRIBUTIONS)})")
@@ -148,7 +159,9 @@ def parse_sample(text: str) -> SampledParameter:
         spread = _number(args[0].rstrip("%"), where)
         if spread <= 0:
             raise UserError(f"{where}: empty range (P={spread:g}; need P > 0)")
-        return SampledParameter(name=name, text=text, distribution=kind, a=spread, b=None)
+        return SampledParameter(names=tuple(names), text=text, distribution=kind, a=spread, b=None)
+    if len(names) > 1:
+        raise UserError(f"{where}: parameters drawn together share one relative draw: use uniform% or normal%")
     if len(args) != 2:
         raise UserError(f"{where}: expected {'uniform:LO:HI' if kind == 'uniform' else 'normal:MEAN:STD'}")
     a, b = (_number(arg, where) for arg in args)
@@ -156,7 +169,7 @@ def parse_sample(text: str) -> SampledParameter:
         raise UserError(f"{where}: empty range (LO {a:g} >= HI {b:g})")
     if kind == "normal" and not b > 0:
         raise UserError(f"{where}: STD must be > 0 (got {b:g})")
-    return SampledParameter(name=name, text=text, distribution=kind, a=a, b=b)
+    return SampledParameter(names=tuple(names), text=text, distribution=kind, a=a, b=b)
 
 
 @dataclass(frozen=True)
@@ -174,7 +187,7 @@ class Space:
 
     @property
     def names(self) -> list[str]:
-        return [p.name for p in self.parameters]
+        return [name for p in self.parameters for name in p.names]
 
     def points(self, nominal: dict[str, float | None]) -> list[dict[str, float]]:
         """Every parameter point (grid: all combinations, last axis fastest; sampling: N draws)."""
@@ -182,7 +195,8 @@ class Space:
             axes = [axis.values(nominal.get(axis.name)) for axis in self.grid]
             return [dict(zip(self.names, combo)) for combo in itertools.product(*axes)]
         rng = np.random.default_rng(self.seed)
-        columns = [p.draw(nominal.get(p.name), self.samples, rng) for p in self.sampled]
+        columns = [column for p in self.sampled
+                   for column in p.draw([nominal.get(name) for name in p.names], self.samples, rng)]
         return [dict(zip(self.names, row)) for row in zip(*columns)]
 
 
@@ -203,7 +217,7 @@ def make_space(grid: list[str] = (), sample: list[str] = (), samples: int | None
     if seed is not None and seed < 0:
         raise UserError(f"--seed {seed}: the seed must be >= 0")
     parsed = [parse_grid(t) for t in grid] or [parse_sample(t) for t in sample]
-    names = [p.name for p in parsed]
+    names = [name for p in parsed for name in p.names]
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
         raise UserError(f"parameter {repeated[0]} is varied twice")
