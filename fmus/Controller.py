@@ -114,12 +114,13 @@ class Controller(StatefulSlave):
         ctrl = self._controller if self._controller is not None else self._ensure_controller()
         Ts = ctrl.h
         nq = ctrl.model.nq
-        q, qd = np.array(self.measured[:nq]), np.array(self.measured[nq:])
+        measured = np.array(self.measured)  # a fresh copy: the inputs may change before the next step
+        q, qd = measured[:nq], measured[nq:]
         # sample instants k*Ts in [t, t + h), with round-off slack on both ends
         first = math.ceil(current_time / Ts - 1e-6)
         end = math.ceil((current_time + step_size) / Ts - 1e-6)
         for k in range(first, end):
             u = ctrl.update(k * Ts, q, qd)
-            self.held = [float(u[0]), float(u[1]), float(ctrl.d_hat[0]), float(ctrl.d_hat[1])]
+            self.held = u[:2].tolist() + ctrl.d_hat[:2].tolist()
         self.desired = list(ctrl.desired(current_time + step_size))
         return True
