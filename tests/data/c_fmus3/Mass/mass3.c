@@ -1,0 +1,32 @@
+/* A point mass on a line, driven by a force held over each step (exact integration).
+ * fail_at >= 0: the step that would pass it returns fmi3Error;
+ * terminate_at >= 0: the step that reaches it asks the importer to terminate. */
+#define N_FLOAT64 9
+#define INSTANTIATION_TOKEN "{flexlambda-test-mass-fmi3}"
+
+enum { TIME, M, X0, V0, F, X, V, FAIL_AT, TERMINATE_AT };
+static const char CAUSALITY[N_FLOAT64] = {'t', 'p', 'p', 'p', 'i', 'o', 'o', 'p', 'p'};
+
+#include "fmu3_common.h"
+
+static void model_initialize(ModelState *s) {
+    memset(s->r, 0, sizeof(s->r));
+    s->r[M] = 1.0;
+    s->r[FAIL_AT] = -1.0;
+    s->r[TERMINATE_AT] = -1.0;
+}
+
+static void model_outputs(ModelState *s, int initializing) {
+    if (initializing) { s->r[X] = s->r[X0]; s->r[V] = s->r[V0]; }
+}
+
+static fmi3Status model_step(Instance *c, double h, fmi3Boolean *terminate) {
+    ModelState *s = &c->s;
+    if (s->r[FAIL_AT] >= 0 && s->time + h > s->r[FAIL_AT] + 1e-12)
+        return fail(c, "fail_at reached");
+    double a = s->r[F] / s->r[M];
+    s->r[X] += s->r[V] * h + 0.5 * a * h * h;
+    s->r[V] += a * h;
+    if (s->r[TERMINATE_AT] >= 0 && s->time + h >= s->r[TERMINATE_AT] - 1e-12) *terminate = fmi3True;
+    return fmi3OK;
+}
