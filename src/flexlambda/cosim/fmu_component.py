@@ -156,7 +156,9 @@ class LocalFMU(Component):
         if self._fmi3:
             def log3(env, status, category, message):
                 self._log(status, message)
-            self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, False, False, False, False, log3)
+            # loggingOn: with it off an FMI 3.0 FMU must not call logMessage at all, not
+            # even for an error, and the FMU's message is what makes a failure's one line useful.
+            self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, False, True, False, False, log3)
         else:
             _LOG_ROUTES[self.name] = self
             # loggingOn: some FMUs (pythonfmu's) forward even their error messages only

@@ -11,6 +11,9 @@
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
     <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit>
   </UnitDefinitions>
+  <LogCategories>
+    <Category name="logStatusError" description="why a call returned fmi3Error"/>
+  </LogCategories>
   <ModelVariables>
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s"/>
     <Float64 name="m" valueReference="1" causality="parameter" variability="fixed" start="1" unit="kg"/>

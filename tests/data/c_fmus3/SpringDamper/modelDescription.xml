@@ -12,6 +12,9 @@
     <Unit name="N/m"><BaseUnit kg="1" s="-2"/></Unit>
     <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
   </UnitDefinitions>
+  <LogCategories>
+    <Category name="logStatusError" description="why a call returned fmi3Error"/>
+  </LogCategories>
   <ModelVariables>
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s"/>
     <Float64 name="k" valueReference="1" causality="parameter" variability="fixed" start="1" unit="N/m"/>

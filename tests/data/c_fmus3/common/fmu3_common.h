@@ -41,6 +41,7 @@ typedef struct {
     char *name;
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback log;
+    fmi3Boolean logging_on;  /* FMI 3.0: with loggingOn false, logMessage is never called, not even for errors */
 } Instance;
 
 static void model_initialize(ModelState *s);                                  /* start values */
@@ -58,7 +59,7 @@ static fmi3Status fail(Instance *c, const char *format, ...) {
     va_start(args, format);
     vsnprintf(message, sizeof(message), format, args);
     va_end(args);
-    if (c->log) c->log(c->environment, fmi3Error, "logStatusError", message);
+    if (c->log && c->logging_on) c->log(c->environment, fmi3Error, "logStatusError", message);
     c->mode = FAILED;
     return fmi3Error;
 }
@@ -72,6 +73,7 @@ static fmi3Status fail(Instance *c, const char *format, ...) {
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String categories[]) {
+    ((Instance *)c)->logging_on = on;  /* one category: logStatusError */
     return fmi3OK;
 }
 
@@ -89,11 +91,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
                                          fmi3InstanceEnvironment environment, fmi3LogMessageCallback log,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
     if (!token || strcmp(token, INSTANTIATION_TOKEN) != 0) {
-        if (log) log(environment, fmi3Error, "logStatusError", "wrong instantiation token");
+        if (log && logging) log(environment, fmi3Error, "logStatusError", "wrong instantiation token");
         return NULL;
     }
     if (eventModeUsed) {  /* hasEventMode is false */
-        if (log) log(environment, fmi3Error, "logStatusError", "this FMU has no Event Mode");
+        if (log && logging) log(environment, fmi3Error, "logStatusError", "this FMU has no Event Mode");
         return NULL;
     }
     Instance *c = (Instance *)calloc(1, sizeof(Instance));
@@ -102,6 +104,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     memcpy(c->name, name ? name : "", length);
     c->environment = environment;
     c->log = log;
+    c->logging_on = logging;
     c->mode = INSTANTIATED;
     c->no_rollback_before = -INFINITY;
     model_initialize(&c->s);
