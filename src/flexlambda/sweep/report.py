@@ -118,11 +118,19 @@ def write_summary(path: str | Path, rows: list[dict], *, title: str, command: st
     return path
 
 
+def _log_if_wide(ax, values, axis: str = "y") -> None:
+    """A log scale when the values span more than a decade (a few outliers would flatten the rest)."""
+    values = np.array([v for v in values if math.isfinite(v)], dtype=float)
+    if values.size and values.min() > 0 and values.max() / values.min() > 10:
+        (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+
+
 def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[str]) -> list[Path]:
     """One figure per varied parameter (each metric against it), and the distribution of max e_abs."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.transforms import blended_transform_factory
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -137,8 +145,10 @@ def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[st
                 ax.scatter([row[name] for row in ok], [scale * row[metric] for row in ok], s=18, alpha=0.75,
                            marker=markers[k % len(markers)], label=_label(controller))
                 failed = [row[name] for row in group if row["status"] != "ok"]
-                if failed:
-                    ax.plot(failed, [0.0] * len(failed), "x", color="red", label=f"{_label(controller)} failed")
+                if failed:  # at the foot of the axes: a failed run has no value
+                    ax.plot(failed, [0.03] * len(failed), "x", color="red", label=f"{_label(controller)} failed",
+                            transform=blended_transform_factory(ax.transData, ax.transAxes))
+            _log_if_wide(ax, [scale * row[metric] for row in rows if row["status"] == "ok"])
             ax.set_xlabel(name)
             ax.set_ylabel(f"{heading} [{unit}]")
             ax.grid(True, alpha=0.3)
@@ -152,6 +162,7 @@ def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[st
         values = np.sort(_finite(group, "e_abs_max")) * 1e3
         if values.size:
             ax.step(values, np.arange(1, values.size + 1) / values.size, where="post", label=_label(controller))
+    _log_if_wide(ax, [1e3 * row["e_abs_max"] for row in rows if row["status"] == "ok"], axis="x")
     ax.set_xlabel("max e_abs [mm]")
     ax.set_ylabel("fraction of runs ≤")
     ax.grid(True, alpha=0.3)
