@@ -190,11 +190,14 @@ def test_fmi3_refusal_reaches_the_error_with_the_fmus_reason(fmi3_fmu):
     from flexlambda.cosim.component import ComponentError
 
     mass = LocalFMU("mass", fmi3_fmu("Mass"))
+    integration = mass.variables["integration"].value_reference
     mass.instantiate()
     try:
+        mass.set_integer([integration], [2])
         mass.setup_experiment(0.0)
         mass.enter_initialization_mode()
         mass.exit_initialization_mode()
+        assert mass.get_integer([integration]) == [2]
         with pytest.raises(ComponentError, match=r"mass: setReal .*status error.*is not settable \(an output\)"):
             mass.set_real([mass.variables["x"].value_reference], [1.0])
     finally:
@@ -222,3 +225,27 @@ def test_fmi3_request_to_terminate_ends_the_run(mixed, tmp_path, capsys):
     assert status != 0 and "\n" not in err and "mass1" in err and "asked to terminate" in err
     data = np.loadtxt(out / "result.csv", delimiter=",", skiprows=1)
     assert data[-1, 0] == pytest.approx(0.24) and len(data) == 25
+
+
+def euler_two_masses(k, d, x1, h, steps):
+    """What Gauss-Seidel over (mass1, mass2, spring) computes with explicit-Euler masses."""
+    x = np.array([x1, 0.0])
+    v = np.zeros(2)
+    rows = [x[0]]
+    f = -k * (x[0] - x[1]) - d * (v[0] - v[1])
+    for _ in range(steps):
+        a = np.array([f, -f]) / 1.0
+        x = x + v * h
+        v = v + a * h
+        f = -k * (x[0] - x[1]) - d * (v[0] - v[1])
+        rows.append(x[0])
+    return np.array(rows)
+
+
+def test_fmi3_enumeration_parameter(mixed):
+    # FMI 3.0 enumerations are Int64 variables: set through fmi3SetInt64, not fmi3SetInt32
+    exact = cosimulate(mixed, step=1e-2, stop=1.0, algorithm="gauss-seidel")
+    euler = cosimulate(mixed, step=1e-2, stop=1.0, algorithm="gauss-seidel",
+                       params=["mass1.integration=2", "mass2.integration=2"])
+    assert np.allclose(euler.column("mass1.x"), euler_two_masses(4.0, 0.0, 1.0, 1e-2, 100), rtol=0, atol=1e-12)
+    assert not np.allclose(euler.column("mass1.x"), exact.column("mass1.x"), rtol=0, atol=1e-3)

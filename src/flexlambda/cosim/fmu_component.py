@@ -110,6 +110,9 @@ class LocalFMU(Component):
         self.model_description, self.variables, self.capabilities, self.unit_definitions = \
             read_interface(filename)
         self._fmi3 = self.model_description.fmiVersion.startswith("3")
+        # FMI 3.0 enumerations are Int64 variables (get/setInt64); its Int32 ones are the master's Integer.
+        self._fmi3_int64_vrs = {v.value_reference for v in self.variables.values()
+                                if self._fmi3 and v.type == "Enumeration"}
         self._unzip_dir = unzip_dir
         self._owns_unzip_dir = False
         self._fmu = None
@@ -267,12 +270,29 @@ class LocalFMU(Component):
         self._call("setReal", self._fmu.setFloat64 if self._fmi3 else self._fmu.setReal, list(vrs),
                    [float(v) for v in values])
 
+    def _fmi3_integer_groups(self, vrs: Sequence[int]) -> list[tuple[bool, list[int]]]:
+        """(is Int64, value references) for the enumerations and the Int32 variables among ``vrs``."""
+        int64 = [vr for vr in vrs if vr in self._fmi3_int64_vrs]
+        int32 = [vr for vr in vrs if vr not in self._fmi3_int64_vrs]
+        return [(wide, group) for wide, group in ((True, int64), (False, int32)) if group]
+
     def get_integer(self, vrs: Sequence[int]) -> list[int]:
-        return self._call("getInteger", self._fmu.getInt32 if self._fmi3 else self._fmu.getInteger, list(vrs))
+        if not self._fmi3:
+            return self._call("getInteger", self._fmu.getInteger, list(vrs))
+        values = {}
+        for wide, group in self._fmi3_integer_groups(vrs):
+            getter = self._fmu.getInt64 if wide else self._fmu.getInt32
+            values.update(zip(group, self._call("getInteger", getter, group)))
+        return [values[vr] for vr in vrs]
 
     def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None:
-        self._call("setInteger", self._fmu.setInt32 if self._fmi3 else self._fmu.setInteger, list(vrs),
-                   [int(v) for v in values])
+        if not self._fmi3:
+            self._call("setInteger", self._fmu.setInteger, list(vrs), [int(v) for v in values])
+            return
+        by_vr = dict(zip(vrs, values))
+        for wide, group in self._fmi3_integer_groups(vrs):
+            self._call("setInteger", self._fmu.setInt64 if wide else self._fmu.setInt32, group,
+                       [int(by_vr[vr]) for vr in group])
 
     def get_boolean(self, vrs: Sequence[int]) -> list[bool]:
         return [bool(v) for v in self._call("getBoolean", self._fmu.getBoolean, list(vrs))]

@@ -1,9 +1,11 @@
 /* A minimal FMI 3.0 co-simulation runtime shared by the FMI 3.0 test FMUs.
  *
  * A model defines N_FLOAT64, INSTANTIATION_TOKEN, the causality of every
- * value reference (CAUSALITY[]) and the three hooks model_initialize,
+ * Float64 value reference (CAUSALITY[]) and the three hooks model_initialize,
  * model_outputs and model_step, then includes this file. Value reference 0 is
- * the independent variable time; vr k > 0 is r[k].
+ * the independent variable time; vr k > 0 is r[k]. A model may define N_INT64
+ * fixed Int64 parameters (enumerations are Int64 in FMI 3.0): vr N_FLOAT64 + k
+ * is i64[k].
  *
  * The runtime is strict where a lenient FMU would hide a master's mistake: it
  * refuses calls the FMI 3.0 state machine does not allow (setting an output,
@@ -29,8 +31,13 @@ typedef enum { INDEPENDENT = 't', PARAMETER = 'p', INPUT = 'i', OUTPUT = 'o' } C
 
 typedef enum { INSTANTIATED, INITIALIZATION_MODE, STEP_MODE, TERMINATED, FAILED } Mode;
 
+#ifndef N_INT64
+#define N_INT64 0
+#endif
+
 typedef struct {
     double r[N_FLOAT64];
+    fmi3Int64 i64[N_INT64 > 0 ? N_INT64 : 1];
     double time;
 } ModelState;
 
@@ -203,6 +210,34 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     return fmi3OK;
 }
 
+/* -- Int64: fixed parameters (enumerations) ---------------------------------------- */
+
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        fmi3Int64 values[], size_t nValues) {
+    Instance *c = (Instance *)instance;
+    REQUIRE_MODE(c, M(INITIALIZATION_MODE) | M(STEP_MODE) | M(TERMINATED) | M(FAILED), "fmi3GetInt64");
+    if (nValues != nvr) return fail(c, "fmi3GetInt64: %zu values for %zu scalar variables", nValues, nvr);
+    for (size_t k = 0; k < nvr; k++) {
+        if (vr[k] < N_FLOAT64 || vr[k] >= N_FLOAT64 + N_INT64)
+            return fail(c, "fmi3GetInt64: value reference %u is not an Int64 variable", vr[k]);
+        values[k] = c->s.i64[vr[k] - N_FLOAT64];
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        const fmi3Int64 values[], size_t nValues) {
+    Instance *c = (Instance *)instance;
+    REQUIRE_MODE(c, M(INSTANTIATED) | M(INITIALIZATION_MODE), "fmi3SetInt64");  /* fixed parameters only */
+    if (nValues != nvr) return fail(c, "fmi3SetInt64: %zu values for %zu scalar variables", nValues, nvr);
+    for (size_t k = 0; k < nvr; k++) {
+        if (vr[k] < N_FLOAT64 || vr[k] >= N_FLOAT64 + N_INT64)
+            return fail(c, "fmi3SetInt64: value reference %u is not an Int64 variable", vr[k]);
+        c->s.i64[vr[k] - N_FLOAT64] = values[k];
+    }
+    return fmi3OK;
+}
+
 /* -- the types these FMUs do not have: any value reference is unknown --------------- */
 
 static fmi3Status no_variables(fmi3Instance instance, const char *call, size_t nvr) {
@@ -224,7 +259,6 @@ NO_VARIABLES(Int16)
 NO_VARIABLES(UInt16)
 NO_VARIABLES(Int32)
 NO_VARIABLES(UInt32)
-NO_VARIABLES(Int64)
 NO_VARIABLES(UInt64)
 NO_VARIABLES(Boolean)
 NO_VARIABLES(String)
