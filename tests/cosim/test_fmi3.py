@@ -67,12 +67,12 @@ def fmi3_fmu(request):
     return get
 
 
-def fmi3_masses(directory: Path, mass_fmu: Path, spring_fmu: Path, k=4.0, d=0.0, x1=1.0, stop=1.0,
-                mass2: dict | None = None) -> Path:
+def mass_spring_mass(directory: Path, mass_fmu: Path, spring_fmu: Path, k=4.0, d=0.0, x1=1.0,
+                     stop=1.0) -> Path:
     """mass1 -- spring -- mass2 as in test_master.two_masses, with the FMUs given."""
     return write_ssd(directory, {
         "mass1": (mass_fmu, MASS, {"x0": x1}),
-        "mass2": (mass_fmu, MASS, dict(mass2 or {})),
+        "mass2": (mass_fmu, MASS, {}),
         "spring": (spring_fmu, SPRING, {"k": k, "d": d}),
     }, [("mass1.x", "spring.x1"), ("mass1.v", "spring.v1"), ("mass2.x", "spring.x2"),
         ("mass2.v", "spring.v2"), ("spring.F1", "mass1.F"), ("spring.F2", "mass2.F")], stop=stop)
@@ -81,7 +81,7 @@ def fmi3_masses(directory: Path, mass_fmu: Path, spring_fmu: Path, k=4.0, d=0.0,
 @pytest.fixture
 def mixed(tmp_path, fmi3_fmu, c_fmu):
     """Two FMI 3.0 masses on the FMI 2.0 spring-damper."""
-    return fmi3_masses(tmp_path / "mixed", fmi3_fmu("Mass"), c_fmu("SpringDamper"))
+    return mass_spring_mass(tmp_path / "mixed", fmi3_fmu("Mass"), c_fmu("SpringDamper"))
 
 
 def test_the_fmus_are_valid_fmi3(fmi3_fmu):
@@ -123,7 +123,7 @@ def test_gauss_seidel_order_comes_from_the_fmi3_dependencies(tmp_path, fmi3_fmu,
 
 
 def test_mixed_fmi2_fmi3_system_matches_the_analytic_solution(mixed, tmp_path, c_fmu):
-    fmi2_only = fmi3_masses(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"))
+    fmi2_only = mass_spring_mass(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"))
     errors = {}
     for algorithm in ("jacobi", "gauss-seidel", "iterative"):
         result = cosimulate(mixed, step=2.5e-4, stop=2.0, algorithm=algorithm)
@@ -142,8 +142,8 @@ def test_mixed_fmi2_fmi3_system_matches_the_analytic_solution(mixed, tmp_path, c
 
 
 def test_all_fmi3_system_with_multirate(tmp_path, fmi3_fmu, c_fmu):
-    ssd = fmi3_masses(tmp_path / "fmi3", fmi3_fmu("Mass"), fmi3_fmu("SpringDamper"), d=0.5)
-    fmi2_only = fmi3_masses(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"), d=0.5)
+    ssd = mass_spring_mass(tmp_path / "fmi3", fmi3_fmu("Mass"), fmi3_fmu("SpringDamper"), d=0.5)
+    fmi2_only = mass_spring_mass(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"), d=0.5)
     for algorithm, multiples in (("jacobi", None), ("gauss-seidel", ["mass2=4"]), ("iterative", None)):
         result = cosimulate(ssd, step=1e-3, stop=1.0, algorithm=algorithm, multiples=multiples)
         reference = cosimulate(fmi2_only, step=1e-3, stop=1.0, algorithm=algorithm, multiples=multiples)
@@ -249,3 +249,16 @@ def test_fmi3_enumeration_parameter(mixed):
                        params=["mass1.integration=2", "mass2.integration=2"])
     assert np.allclose(euler.column("mass1.x"), euler_two_masses(4.0, 0.0, 1.0, 1e-2, 100), rtol=0, atol=1e-12)
     assert not np.allclose(euler.column("mass1.x"), exact.column("mass1.x"), rtol=0, atol=1e-3)
+
+
+def test_fmi3_fmu_replaces_an_fmi2_component(tmp_path, fmi3_fmu, c_fmu, capsys):
+    ssd = mass_spring_mass(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"), d=0.5)
+    original = cosimulate(ssd, step=1e-3, stop=0.2, algorithm="iterative")
+    replaced = cosimulate(ssd, step=1e-3, stop=0.2, algorithm="iterative",
+                          replace={"spring": str(fmi3_fmu("SpringDamper")), "mass2": str(fmi3_fmu("Mass"))})
+    assert np.array_equal(original.data, replaced.data)
+    # the compatibility check reads the FMI 3.0 interface: the mass has none of the spring's connectors
+    status = main(["run", "--ssp", str(ssd), "--stop", "0.01", "--replace", f"spring={fmi3_fmu('Mass')}",
+                   "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert status != 0 and "\n" not in err and "no input 'x1'" in err and "no output 'F2'" in err
