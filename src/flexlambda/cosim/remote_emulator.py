@@ -16,7 +16,9 @@ protocol, but it behaves as a real machine behind a real-time target does:
   ``hil_time`` reports that time.
 - ``do_step(t, h)`` does not compute anything: it waits until the plant has
   reached ``t + h`` and returns at once when the plant is already past it
-  (the master was late). The master thus runs at the plant's pace.
+  (the master was late). The master thus runs at the plant's pace. The
+  first ``do_step`` starts the plant's real-time loop (until then it rests at
+  its initial state, as a robot waits for its controller).
 
 Safety, as a drive amplifier provides it: limits on inputs or outputs (say
 |u| above a force limit, a cart beyond its rail) latch a fault, and so does a
@@ -206,6 +208,14 @@ class HilEmulator(Component):
             self._outputs = dict(self._plant.outputs())
         except Exception as exc:
             raise ComponentError(f"{self.name}: cannot build the plant: {exc}") from None
+
+    def _start(self) -> None:
+        """Start the real-time loop: the master's first step is the start signal.
+
+        Until then the robot rests at its initial state with the drives off, as a
+        real one waits for its controller: the other components' set-up (loading
+        FMUs, a feedforward) neither eats into the run nor trips the watchdog.
+        """
         self._running = True
         self._thread = threading.Thread(target=self._run, name="hil-plant", daemon=True)
         self._thread.start()
@@ -213,6 +223,8 @@ class HilEmulator(Component):
 
     def do_step(self, current_time: float, step_size: float) -> None:
         self._touch()
+        if self._thread is None and self._plant is not None and self.fault is None:
+            self._start()
         target = current_time + step_size - 1e-9 * max(1.0, abs(current_time))
         with self._lock:
             while self.fault is None and self._running and self._time < target:
