@@ -28,7 +28,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "every combination of the --grid options runs (repeatable)")
     parser.add_argument("--sample", action="append", default=[], metavar="COMPONENT.PARAM=DIST",
                         help="draw the parameter from DIST: uniform:LO:HI, normal:MEAN:STD, uniform%%:P "
-                             "(±P %% around nominal), normal%%:P (std P %% of nominal) (repeatable)")
+                             "(±P %% around nominal), normal%%:P (std P %% of nominal); A.X,B.Y=uniform%%:P "
+                             "draws one relative factor for both (repeatable)")
     parser.add_argument("--samples", type=int, help="number of Monte Carlo draws (with --sample)")
     parser.add_argument("--seed", type=int, help="seed of the draws (default 0)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
