@@ -140,10 +140,12 @@ def test_a_worker_killed_mid_sweep_has_its_run_retried_and_the_sweep_completes(s
     killed = []
 
     def kill_one_worker(row, dask_client):
-        if not killed:
-            pids = sorted(dask_client.run(os.getpid).values())
-            os.kill(pids[0], signal.SIGKILL)
-            killed.append(pids[0])
+        if not killed:  # after the first row: a worker that has a run in hand, else any
+            pids = dask_client.run(os.getpid)
+            busy = [address for address, keys in dask_client.processing().items() if keys and address in pids]
+            pid = pids[(busy or sorted(pids))[0]]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
 
     config = config_for(system, tmp_path / "killed", sample=["friction.Fc=uniform%:50"], samples=6, seed=3)
     outcome = run_sweep(config, client=client, progress=False, on_row=kill_one_worker)
