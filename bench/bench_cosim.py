@@ -12,7 +12,7 @@ disturbed). For each task with nlc-dob, Gauss-Seidel:
   the .ssp, loading, instantiating and initializing the FMUs, the loop,
   freeing them);
 - co-simulation / monolithic wall time: loop over the reference's loop (its
-  run to 0.9 s minus its run to one step, i.e. without its set-up), and
+  wall time minus the set-up it reports), and
   whole run over whole run; the reference is timed with and without its
   Lyapunov probe (a diagnostic column; without it every other column is
   unchanged, which is checked);
@@ -49,7 +49,6 @@ import flexlambda.study.cosim_profile  # noqa: E402,F401  (the robot's result co
 from flexlambda.cosim.run import cosimulate  # noqa: E402
 from flexlambda.parameters import project_ssp_dir, read_ssv  # noqa: E402
 from flexlambda.ssp import read_system  # noqa: E402
-from flexlambda.study import reference as reference_module  # noqa: E402
 from flexlambda.study.reference import run_reference  # noqa: E402
 from flexlambda.study.system import component_parameters  # noqa: E402
 
@@ -74,32 +73,12 @@ def ours(ssp: Path, scenario: str, repeat: int) -> dict:
 
 # -- the monolithic reference ----------------------------------------------------------
 
-class _NoProbe:
-    """Stands in for the reference's LyapunovProbe: the lyapunov column becomes NaN, nothing else changes."""
-
-    def __init__(self, *args, **kwargs):
-        pass
-
-    def value(self, *args) -> float:
-        return float("nan")
-
-
 def reference(scenario: str, repeat: int, probe: bool) -> dict:
     params = component_parameters(scenario, CONTROLLER)
-    saved = reference_module.LyapunovProbe
-    if not probe:
-        reference_module.LyapunovProbe = _NoProbe
-    try:
-        def timed(stop):
-            t0 = time.perf_counter()
-            result = run_reference(params, step=STEP, stop=stop, scenario=scenario)
-            return time.perf_counter() - t0, result
-        whole = [timed(STOP) for _ in range(repeat)]
-        setup = min(timed(STEP)[0] for _ in range(repeat))  # model, plant, controller and one step
-    finally:
-        reference_module.LyapunovProbe = saved
-    wall, result = min(whole, key=lambda item: item[0])
-    return {"wall_s": wall, "loop_s": wall - setup, "columns": result.columns}
+    runs = [run_reference(params, step=STEP, stop=STOP, scenario=scenario, lyapunov=probe) for _ in range(repeat)]
+    fastest = min(runs, key=lambda r: r.summary["wall_time_s"] - r.summary["setup_time_s"])
+    s = fastest.summary
+    return {"wall_s": s["wall_time_s"], "loop_s": s["wall_time_s"] - s["setup_time_s"], "columns": fastest.columns}
 
 
 def same_columns(a: dict, b: dict) -> bool:

@@ -177,7 +177,16 @@ class NlcMomentumObserver(NonlinearController):
     def __init__(self, model, traj, params, **kwargs):
         super().__init__(model, traj, params, **kwargs)
         self.observer = MomentumObserver(model, self.h, float(params["observer_tau"]))
-        self.d_full_hat = np.zeros(model.nq)
+        # The desired configuration is re-solved for the slowly varying part of the
+        # estimate, the load: its fast part is mostly model error (e.g. a wrong EE
+        # mass shows as a force that follows the acceleration), and feeding that
+        # through the inversion of the non-minimum-phase EE output closes a fast loop
+        # that goes unstable once the EE is ~20 % lighter than the model says.
+        load_tau = float(params["load_tau"])
+        if not load_tau >= self.h:
+            raise UserError("controller: load_tau must be at least one sample")
+        self._load_gain = self.h / load_tau
+        self.d_load = np.zeros(2 + model.n)
         self._Kee_inv = np.linalg.inv(model.link.Kee)
 
     def estimated_load(self) -> np.ndarray:
@@ -192,8 +201,9 @@ class NlcMomentumObserver(NonlinearController):
         return np.linalg.lstsq(JT, self.observer.d_hat, rcond=None)[0]
 
     def reference(self, t, q, qd):
+        """q_d, q_d', q_d'' re-solved for the filtered load estimate ``d_load``."""
         q_d, qd_d, qdd_d, _ = self.table.sample(t)
-        d = self.observer.d_hat
+        d = self.d_load
         if not np.any(d[2:]):
             return q_d, qd_d, qdd_d
         # The link deflects under the modal part of the load; move the rigid
@@ -212,6 +222,7 @@ class NlcMomentumObserver(NonlinearController):
         M, f, Bu = (a.copy() for a in self._buffers.reduced(q, qd))
         C = self._buffers.constraint(q, qd)[1].copy()
         self.observer.update(q, qd, self.u if k > 0 else None, M, C)
+        self.d_load = self.d_load + self._load_gain * (self.observer.d_hat - self.d_load)
         q_d, qd_d, qdd_d = self.reference(t, q, qd)
         d = self.observer.d_hat
         d_full = self._constrained(M, C, self.observer.generalized_force(q, d)) if np.any(d) else None
@@ -228,10 +239,12 @@ class NlcMomentumObserver(NonlinearController):
         return Q + C.T @ lam
 
     def get_state(self):
-        return {**super().get_state(), **{f"obs_{k}": v for k, v in self.observer.get_state().items()}}
+        return {**super().get_state(), "d_load": self.d_load.copy(),
+                **{f"obs_{k}": v for k, v in self.observer.get_state().items()}}
 
     def set_state(self, state):
         super().set_state(state)
+        self.d_load = np.array(state["d_load"], float)
         self.observer.set_state({k[4:]: v for k, v in state.items() if k.startswith("obs_")})
 
 

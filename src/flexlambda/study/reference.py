@@ -57,60 +57,80 @@ def _common_substep(step: float, sample: float, limit: float) -> float:
 
 
 def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
-                  coupling_step: float = 1e-4, scenario: str = "", progress=None) -> RunResult:
+                  coupling_step: float = 1e-4, scenario: str = "", progress=None,
+                  lyapunov: bool = True) -> RunResult:
     """Simulate the closed loop; ``parameters`` maps component names (plant,
-    friction, load, controller) to their parameter dicts."""
+    friction, load, controller) to their parameter dicts. ``lyapunov=False``
+    leaves out the Lyapunov column (a diagnostic that costs about as much as
+    the controller)."""
     if not (step > 0 and math.isfinite(step)):
         raise UserError(f"the step must be a positive number, got {step}")
     if not (stop > 0 and math.isfinite(stop)):
         raise UserError(f"the stop time must be a positive number, got {stop}")
     wall0 = time.perf_counter()
-    plant_p, ctrl_p = parameters["plant"], parameters["controller"]
-    model = RobotModel(plant_p)
-    plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
-                  float(plant_p.get("internal_step", 5e-4)))
-    controller_model = model if ctrl_p is plant_p else RobotModel(ctrl_p)
-    controller = build_controller(ctrl_p, model=controller_model)
-    friction_p = LuGreParameters.from_mapping(parameters["friction"])
-    load_p = EEForceParameters.from_mapping(parameters["load"])
-    friction = LuGre(friction_p)
-    disturbed = friction_p.enabled or load_p.enabled
-
-    h_ctrl = controller.h
-    dt = _common_substep(step, h_ctrl, coupling_step if disturbed else min(step, h_ctrl))
-    per_sample = _multiple(h_ctrl, dt, "the controller's sample time")
-    per_record = _multiple(step, dt, "the step")
-    n_sub = int(round(stop / dt))
-    n_rows = n_sub // per_record + 1
-    rows = {name: np.zeros(n_rows) for name in COLUMNS}
-    rows["lyapunov"] = np.zeros(n_rows)
-
-    u = np.zeros(2)
-    F_fric = np.array(friction.force_on_cart(plant.qd[:2])) if friction_p.enabled else np.zeros(2)
-    f_ee = np.zeros(2)
-    lyap = LyapunovProbe(controller, model)
-    row = 0
-    for i in range(n_sub + 1):
-        t = i * dt
-        if i % per_sample == 0:
-            u = controller.update(t, plant.q, plant.qd)
-        if i % per_record == 0:
-            _record(rows, row, t, plant, controller, u, F_fric, f_ee)
-            rows["lyapunov"][row] = lyap.value(t, plant.q, plant.qd, F_fric, f_ee)
-            row += 1
-            if progress is not None:
-                progress(t / stop)
-        if i == n_sub:
-            break
-        if friction_p.enabled:
-            F_fric = np.array(friction.step(plant.qd[:2], dt)[0])
-        f_ee = np.array(ee_force_average(t, dt, load_p)) if load_p.enabled else np.zeros(2)
-        plant.advance(dt, u + F_fric, f_ee)
+    loop = ClosedLoop(parameters, step=step, coupling_step=coupling_step, lyapunov=lyapunov)
+    setup = time.perf_counter() - wall0
+    try:
+        rows = loop.run(stop, progress)
+    except (RuntimeError, ValueError, FloatingPointError) as exc:  # the closed loop left the workspace
+        raise UserError(f"the simulation failed: {exc}") from None
     wall = time.perf_counter() - wall0
-    summary = summarize(rows, scenario=scenario, controller=controller.kind, step=step, stop=stop,
-                        algorithm="monolithic", wall_time=wall, steps=n_rows - 1,
-                        motion_end=controller.traj.t_end)
+    summary = summarize(rows, scenario=scenario, controller=loop.controller.kind, step=step, stop=stop,
+                        algorithm="monolithic", wall_time=wall, steps=len(rows["time"]) - 1,
+                        motion_end=loop.controller.traj.t_end)
+    summary["setup_time_s"] = setup
     return RunResult(rows, summary)
+
+
+class ClosedLoop:
+    """Plant, friction, load and controller of one run, stepped together."""
+
+    def __init__(self, parameters: dict[str, dict], *, step: float, coupling_step: float, lyapunov: bool):
+        plant_p, ctrl_p = parameters["plant"], parameters["controller"]
+        model = RobotModel(plant_p)
+        self.plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
+                           float(plant_p.get("internal_step", 5e-4)))
+        self.controller = build_controller(ctrl_p, model=model if ctrl_p is plant_p else RobotModel(ctrl_p))
+        self.friction_p = LuGreParameters.from_mapping(parameters["friction"])
+        self.load_p = EEForceParameters.from_mapping(parameters["load"])
+        self.friction = LuGre(self.friction_p)
+        self.lyapunov = LyapunovProbe(self.controller, model) if lyapunov else None
+        h_ctrl = self.controller.h
+        disturbed = self.friction_p.enabled or self.load_p.enabled
+        self.dt = _common_substep(step, h_ctrl, coupling_step if disturbed else min(step, h_ctrl))
+        self.per_sample = _multiple(h_ctrl, self.dt, "the controller's sample time")
+        self.per_record = _multiple(step, self.dt, "the step")
+
+    def run(self, stop: float, progress=None) -> dict[str, np.ndarray]:
+        plant, controller, dt = self.plant, self.controller, self.dt
+        n_sub = int(round(stop / dt))
+        n_rows = n_sub // self.per_record + 1
+        rows = {name: np.zeros(n_rows) for name in COLUMNS}
+        if self.lyapunov is not None:
+            rows["lyapunov"] = np.zeros(n_rows)
+        friction_on, load_on = self.friction_p.enabled, self.load_p.enabled
+        F_fric = np.array(self.friction.force_on_cart(plant.qd[:2])) if friction_on else np.zeros(2)
+        f_ee = np.zeros(2)
+        u = np.zeros(2)
+        row = 0
+        for i in range(n_sub + 1):
+            t = i * dt
+            if i % self.per_sample == 0:
+                u = controller.update(t, plant.q, plant.qd)
+            if i % self.per_record == 0:
+                _record(rows, row, t, plant, controller, u, F_fric, f_ee)
+                if self.lyapunov is not None:
+                    rows["lyapunov"][row] = self.lyapunov.value(t, plant.q, plant.qd, F_fric, f_ee)
+                row += 1
+                if progress is not None:
+                    progress(t / stop)
+            if i == n_sub:
+                break
+            if friction_on:
+                F_fric = np.array(self.friction.step(plant.qd[:2], dt)[0])
+            f_ee = np.array(ee_force_average(t, dt, self.load_p)) if load_on else np.zeros(2)
+            plant.advance(dt, u + F_fric, f_ee)
+        return rows
 
 
 def _record(rows, k, t, plant, controller, u, F_fric, f_ee):
