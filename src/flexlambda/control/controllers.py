@@ -77,10 +77,19 @@ class SampledController:
         return self._hold_correction[k] if k < len(self._hold_correction) else np.zeros(2)
 
     def desired(self, t: float) -> tuple[float, float, float]:
-        """x_ee_d, y_ee_d, strain_d at t (the path and the flexible feedforward's strain)."""
+        """x_ee_d, y_ee_d, strain_d at t (the path and the flexible feedforward's strain).
+
+        Looked up in the feedforward table, which holds the path on its grid
+        (and its end point beyond); off the grid the path is evaluated.
+        """
+        table = self.flexible
+        x = (t - table.t[0]) / table.dt
+        k = int(round(x))
+        if k >= len(table.t) - 1 or (k >= 0 and abs(x - k) < 1e-9):
+            k = min(k, len(table.t) - 1)
+            return float(table.r[k, 0]), float(table.r[k, 1]), float(table.strain[k])
         pos = self.traj.evaluate(t)[0]
-        k = min(self.flexible.index(t), len(self.flexible.t) - 1)
-        return float(pos[0]), float(pos[1]), float(self.flexible.strain[k])
+        return float(pos[0]), float(pos[1]), float(table.strain[table.index(t)])
 
     def update(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         raise NotImplementedError
