@@ -1,10 +1,17 @@
-"""pythonfmu 0.7.0's reference bugs (see flexlambda/fmu/wrapper_guard.py) and our work-around.
+"""pythonfmu 0.7.0's reference and exit-time bugs (see flexlambda/fmu/wrapper_guard.py) and our work-arounds.
 
 Reproducer: many short runs, each in a fresh process that instantiates, steps
 and frees a toy FMU several times and exits; every exit status must be 0.
 FLEXLAMBDA_ABORT_RUNS raises the number of runs (200 for the full check).
+
+The exit-time release of a stale static (point 4 of wrapper_guard) aborts only
+when the heap happens to be laid out for it, so it is checked directly: after
+the master freed a pythonfmu FMU, the copy of the binary that stays loaded
+until exit must hold no interpreter guard for its exit hooks to release.
 """
 import os
+import struct
+import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
@@ -98,3 +105,91 @@ def test_a_raising_slave_fails_cleanly_and_says_why(tmp_path):
         """, str(fmu))
     assert logged.returncode == 0, logged.stderr[-500:]
     assert "do_step: RuntimeError: deliberate failure" in logged.stdout
+
+
+# pythonfmu 0.7.0's `static std::shared_ptr<PyState> pyState` (an anonymous namespace in PySlaveInstance.cpp).
+PYSTATE_SYMBOL = b"_ZN12_GLOBAL__N_17pyStateE"
+
+GUARDS_LEFT_AT_EXIT = """
+import ctypes, struct, sys
+from pathlib import Path
+import pythonfmu
+
+def symbol_offset(path, name):
+    \"\"\"st_value of a local symbol from an ELF64 file's .symtab (None when stripped).\"\"\"
+    data = Path(path).read_bytes()
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
+    for _, kind, _, _, offset, size, link, _, _, entsize in sections:
+        if kind == 2:  # SHT_SYMTAB
+            strings = sections[link][4]
+            for pos in range(offset, offset + size, entsize):
+                name_at, _, _, _, value, _ = struct.unpack_from("<IBBHQQ", data, pos)
+                start = strings + name_at
+                if data[start:data.index(b"\\0", start)] == name:
+                    return value
+    return None
+
+export = Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+offset = symbol_offset(export, SYMBOL)
+if offset is None:
+    print("stripped", flush=True)
+    sys.exit(0)
+
+path, how = sys.argv[1], sys.argv[2]
+if how == "master":
+    from flexlambda.cosim.fmu_component import LocalFMU
+    fmu = LocalFMU("x", path)
+    fmu.instantiate()
+    fmu.setup_experiment(0.0)
+    fmu.enter_initialization_mode()
+    fmu.exit_initialization_mode()
+    fmu.do_step(0.0, 0.1)
+    fmu.terminate()
+    fmu.free()
+else:  # fmpy's own free: fmi2FreeInstance, then dlclose
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="x")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.1)
+    fmu.terminate()
+    fmu.freeInstance()
+
+# The binaries still mapped after their dlclose, with their load address.
+bases = {}
+for line in open("/proc/self/maps"):
+    fields = line.split()
+    if len(fields) >= 6 and "/binaries/linux64/" in line and int(fields[2], 16) == 0:
+        bases.setdefault(" ".join(fields[5:]), int(fields[0].split("-")[0], 16))
+left = [name for name, base in bases.items() if ctypes.string_at(base + offset, 16) != bytes(16)]
+print(len(bases), len(left), flush=True)
+""".replace("SYMBOL", repr(PYSTATE_SYMBOL))
+
+
+def _guards_left(fmu, how):
+    result = subprocess.run([sys.executable, "-c", GUARDS_LEFT_AT_EXIT, str(fmu), how], capture_output=True,
+                            text=True, timeout=120)
+    if result.stdout.strip() == "stripped":
+        pytest.skip("pythonfmu's binary has no symbol table to find its static guard in")
+    assert result.stdout.strip(), result.stderr[-500:]
+    still_loaded, with_guard = map(int, result.stdout.split())
+    return still_loaded, with_guard
+
+
+def test_fmpy_leaves_a_stale_guard_in_the_binary_that_outlives_dlclose(integrator_fmu):
+    """The hazard: the first pythonfmu binary of a process stays loaded (its STB_GNU_UNIQUE symbols make
+    it undeletable) and keeps its interpreter guard until the exit hooks release it twice."""
+    still_loaded, with_guard = _guards_left(integrator_fmu, "fmpy")
+    assert (still_loaded, with_guard) == (1, 1)
+
+
+def test_the_master_releases_the_guard_before_it_unloads_the_binary(integrator_fmu):
+    still_loaded, with_guard = _guards_left(integrator_fmu, "master")
+    assert (still_loaded, with_guard) == (1, 0)

@@ -101,6 +101,30 @@ def _fmi2_callbacks():
     return _FMI2_CALLBACKS
 
 
+# pythonfmu 0.7.0's binary keeps a static shared_ptr to its interpreter guard and
+# clears it again in an __attribute__((destructor)). When the library is still
+# loaded at process exit, that hook runs after the C++ static destructors have
+# already freed the guard, and the shared_ptr's reference count is decremented in
+# freed heap memory: glibc aborts later ("corrupted double-linked list"). It is
+# still loaded at exit because its STB_GNU_UNIQUE symbols make the first copy
+# loaded in a process impossible to unload, whatever dlclose does. The library
+# exports the reset itself; run while the static is alive, it leaves nothing for
+# the two exit-time releases (see flexlambda/fmu/wrapper_guard.py, point 4). In a
+# Python host the guard owns no interpreter, so dropping it has no other effect.
+_PYTHONFMU_RESET = "finalizePythonInterpreter"
+
+
+def release_pythonfmu_state(dll) -> bool:
+    """Release a pythonfmu FMU binary's static interpreter guard before the library is unloaded."""
+    try:
+        reset = getattr(dll, _PYTHONFMU_RESET)
+    except AttributeError:  # not a pythonfmu binary (or one without the guard)
+        return False
+    reset.argtypes, reset.restype = [], None
+    reset()
+    return True
+
+
 class LocalFMU(Component):
     """One FMU instance in this process."""
 
@@ -215,7 +239,10 @@ class LocalFMU(Component):
             del _LOG_ROUTES[self.name]
         if fmu is not None:
             try:
-                fmu.freeInstance()  # fmpy: fmiXFreeInstance, then freeLibrary
+                # fmpy's freeInstance, written out so the library's statics can be released in between.
+                (fmu.fmi3FreeInstance if self._fmi3 else fmu.fmi2FreeInstance)(fmu.component)
+                release_pythonfmu_state(fmu.dll)
+                fmu.freeLibrary()
             finally:
                 self._keepalive.clear()
         if self._owns_unzip_dir and self._unzip_dir is not None:

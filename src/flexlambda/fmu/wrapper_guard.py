@@ -29,11 +29,33 @@ often only at exit, read from PythonFMU 0.7.0's ``PySlaveInstance.cpp``:
    shipped file raises inside ``findClass``, which the wrapper does not handle:
    the host segfaults in fmi2Instantiate.
 
-Neither 1 nor 2 is about the GIL, ``Py_Finalize`` or ``dlclose``: in a Python host
-the wrapper never initializes or finalizes the interpreter (it sees
-``Py_IsInitialized()``) and holds no Python object across a dlclose once the
-instance is freed. The fix belongs in the wrapper; until then, our FMUs work
-around both from the Python side:
+4. The binary keeps a static ``std::shared_ptr<PyState> pyState`` (the
+   interpreter guard ``createInstance`` makes) and an ``__attribute__((destructor))``
+   that clears it (``finalizePythonInterpreter``: ``pyState = nullptr``). That
+   is right at a dlclose that unloads the library, but the first copy of the
+   binary loaded in a process is never unloaded: it defines ``STB_GNU_UNIQUE``
+   symbols (libstdc++'s ``make_shared`` tag and ``<regex>`` statics), which glibc
+   makes process-wide and the library undeletable, so every later dlclose of it
+   is a no-op. At exit, ``exit()`` first runs the C++ static destructors, and
+   ``pyState``'s frees the guard's 128-byte block; then ``_dl_fini`` runs the
+   destructor hook, whose ``pyState = nullptr`` releases the already destroyed
+   shared_ptr once more and decrements its use count, the int at offset 8 of the
+   freed block. When that block has gone to glibc's unsorted bin, offset 8 is
+   the bin's ``bk`` link: the next consolidation (libgfortran's ``close_units``
+   at exit) finds ``fd->bk != p`` and aborts with ``corrupted double-linked
+   list``, after every result was written. Whether the block lands there is a
+   matter of the heap's layout (tcache full or not, its neighbours free or not),
+   hence the rare aborts; with ``GLIBC_TUNABLES=glibc.malloc.tcache_count=0:
+   glibc.malloc.mxfast=0`` the robot run aborts every time, and valgrind
+   reports the invalid read in ``finalizePythonInterpreter`` of a block freed
+   by ``__run_exit_handlers`` and allocated in ``createInstance``.
+
+Only 4 involves ``dlclose`` and static destruction, and none involves the GIL or
+``Py_Finalize``: in a Python host the wrapper never initializes or finalizes
+the interpreter (it sees ``Py_IsInitialized()``), its guard owns nothing, and
+the wrapper holds no Python object across a dlclose once the instance is freed.
+The fixes belong in the wrapper; until then, our FMUs work around 1-3 from the
+Python side and our master avoids 4:
 
 1. the builder ends every adapter module with a call to
    :func:`balance_module_dict`, which returns the reference exactly when the
@@ -44,10 +66,17 @@ around both from the Python side:
 3. the builder puts :data:`FOLLOW_RESOURCES` before the adapter's imports,
    which points the bundled package at the copy being instantiated, and
    :func:`balance_module_dict` drops the slave module from ``sys.modules``
-   once the wrapper holds it, so the next instantiation imports it afresh.
+   once the wrapper holds it, so the next instantiation imports it afresh;
+4. ``flexlambda.cosim.fmu_component.LocalFMU.free`` calls the binary's exported
+   ``finalizePythonInterpreter`` between fmi2FreeInstance and the dlclose, while
+   the static is alive: the shared_ptr is empty at exit and both exit-time
+   releases do nothing. Being the host's step, it covers third-party pythonfmu
+   FMUs too; an FMU cannot do it for itself, because its code runs inside
+   ``createInstance`` and in a non-Python host the guard owns the interpreter.
 
 A host that loads third-party pythonfmu FMUs can avoid bug 2 by not calling
-fmi2FreeInstance on an instance that returned fmi2Error or fmi2Fatal.
+fmi2FreeInstance on an instance that returned fmi2Error or fmi2Fatal, and bug 4
+by calling ``finalizePythonInterpreter`` before it unloads the binary.
 """
 from __future__ import annotations
 
