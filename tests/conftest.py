@@ -20,3 +20,12 @@ def c_lugre_fmu(tmp_path_factory) -> Path:
     from flexlambda.fmu.c_lugre import build_c_lugre_fmu
 
     return build_c_lugre_fmu(tmp_path_factory.mktemp("c_lugre"))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    # Tests that drive pythonfmu FMUs through fmpy directly leave the guard of the
+    # never-unloaded first binary in place (fmu/wrapper_guard.py, point 4): release it,
+    # so this process does not abort at exit after a green run.
+    from flexlambda.cosim.fmu_component import release_loaded_pythonfmu_binaries
+
+    release_loaded_pythonfmu_binaries()

@@ -114,6 +114,30 @@ def _fmi2_callbacks():
 _PYTHONFMU_RESET = "finalizePythonInterpreter"
 
 
+def release_loaded_pythonfmu_binaries() -> int:
+    """Release the guard in every pythonfmu binary still mapped in this process.
+
+    For hosts that loaded pythonfmu FMUs without this module (fmpy used
+    directly, e.g. in tests): call it once before the interpreter exits. The
+    first such binary is never unloaded (see wrapper_guard, point 4), so it is
+    still there to be reset. Linux only (it reads /proc/self/maps); elsewhere
+    it does nothing. Returns how many binaries were reset.
+    """
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split(None, 5)[5].strip() for line in maps if len(line.split(None, 5)) == 6}
+    except OSError:
+        return 0
+    count = 0
+    for path in sorted(p for p in paths if p.endswith(".so") and "/binaries/" in p):
+        try:
+            if release_pythonfmu_state(ctypes.CDLL(path)):  # the loaded copy: dlopen returns its handle
+                count += 1
+        except OSError:
+            continue
+    return count
+
+
 def release_pythonfmu_state(dll) -> bool:
     """Release a pythonfmu FMU binary's static interpreter guard before the library is unloaded."""
     try:
