@@ -4,6 +4,15 @@ from pathlib import Path
 import pytest
 
 
+@pytest.fixture(scope="session", autouse=True)
+def fresh_feedforward_cache(tmp_path_factory):
+    """Feedforward tables computed in this session: one cached by older code must not hide a change
+    (and the suite leaves nothing in the user's cache)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("FLEXLAMBDA_CACHE", str(tmp_path_factory.mktemp("ff-cache")))
+        yield
+
+
 @pytest.fixture(scope="session")
 def robot_build(tmp_path_factory) -> Path:
     """The four robot FMUs and LambdaRobot.ssp, built once per test session; returns the folder."""

@@ -26,14 +26,6 @@ from flexlambda.parameters import load_parameter_set, read_ssv
 H = 1e-3  # the controller's sample time under test
 
 
-@pytest.fixture(scope="module", autouse=True)
-def fresh_cache(tmp_path_factory):
-    """Compute the feedforward here: a table cached by older code must not hide a change."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("FLEXLAMBDA_CACHE", str(tmp_path_factory.mktemp("ff-cache")))
-        yield
-
-
 @pytest.fixture(scope="module")
 def robot():
     return load_parameter_set("robot")

@@ -22,14 +22,6 @@ from flexlambda.study.reference import run_reference
 from flexlambda.study.system import component_parameters
 
 
-@pytest.fixture(scope="module", autouse=True)
-def fresh_cache(tmp_path_factory):
-    """Compute the feedforward here: a table cached by older code must not hide a change."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("FLEXLAMBDA_CACHE", str(tmp_path_factory.mktemp("ff-cache")))
-        yield
-
-
 @pytest.fixture(scope="module")
 def run():
     """``run(scenario, controller)``: the summary and columns of one reference run, each run once."""
