@@ -212,7 +212,7 @@ def test_controller_fmu_matches_controllers(built, kind):
         for j in range(2):
             u = ctrl.update((2 * k + j) * 1e-3, m[:5], m[5:])
         expected.append([u[0], u[1], ctrl.d_hat[0], ctrl.d_hat[1], *ctrl.desired((k + 1) * 2e-3)])
-    assert np.abs(rows - np.array(expected)).max() <= 1e-9 * max(1.0, np.abs(expected).max())
+    assert np.abs(rows - np.array(expected)).max() <= 1e-12 * max(1.0, np.abs(expected).max()), np.abs(rows - np.array(expected)).max()
     assert np.abs(rows[:, 2:4]).max() > 0  # the observer estimated something
 
 
