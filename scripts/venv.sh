@@ -14,7 +14,8 @@ stamp="$venv_dir/.installed"
 digest=$(cat "$root/pyproject.toml" "$root/setup.py" "$root"/src/flexlambda/model/kernel/*.c 2>/dev/null | sha256sum | cut -c1-16)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$digest" ]; then
     "$venv_dir/bin/python" -m pip install -q --upgrade pip >/dev/null
-    "$venv_dir/bin/python" -m pip install -q -e "$root[$extras]"
+    if [ -n "$extras" ]; then target="$root[$extras]"; else target="$root"; fi
+    "$venv_dir/bin/python" -m pip install -q -e "$target"
     echo "$digest" >"$stamp"
 fi
 export PATH="$venv_dir/bin:$PATH"
