@@ -198,10 +198,6 @@ class NlcMomentumObserver(NonlinearController):
         self.d_load = np.zeros(2 + model.n)
         self._Kee_inv = np.linalg.inv(model.link.Kee)
 
-    def estimated_load(self) -> np.ndarray:
-        """Independent-coordinate disturbance estimate [cart1, cart2, modal...]."""
-        return self.observer.d_hat.copy()
-
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate (no friction assumed): least squares."""
         _, J, _ = self.model.ee(q)

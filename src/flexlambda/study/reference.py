@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.controllers import NlcMomentumObserver, NlcPaperObserver, build_controller
+from ..control.controllers import build_controller
+from ..control.observers import PaperObserver
 from ..errors import UserError
 from ..model.friction import LuGre, LuGreParameters
 from ..model.loads import EEForceParameters, ee_force_average
@@ -159,9 +160,9 @@ class LyapunovProbe:
         self.active = hasattr(controller, "K_P")
         if self.active:
             obs = getattr(controller, "observer", None)
-            self.P = obs.P if isinstance(obs, PaperObserver_) else np.eye(2)
+            self.P = obs.P if isinstance(obs, PaperObserver) else np.eye(2)
             self.A = self.P @ controller.K_P[:2, :2]
-            self.H = np.linalg.inv(obs.gain_matrix) if isinstance(obs, PaperObserver_) else None
+            self.H = np.linalg.inv(obs.gain_matrix) if isinstance(obs, PaperObserver) else None
 
     def value(self, t, q, qd, F_fric, f_ee) -> float:
         if not self.active:
@@ -179,12 +180,3 @@ class LyapunovProbe:
             e_d = d_a - self.controller.d_hat
             V += e_d @ self.H @ e_d
         return float(V)
-
-
-PaperObserver_ = type(None)
-try:  # the observer class of nlc-dob (kept apart so the probe stays optional)
-    from ..control.observers import PaperObserver as PaperObserver_  # noqa: F811
-except ImportError:  # pragma: no cover
-    pass
-
-__all__ = ["run_reference", "RunResult", "LyapunovProbe", "NlcMomentumObserver", "NlcPaperObserver"]
