@@ -97,11 +97,12 @@ def test_emulator_do_step_waits_for_the_wall_clock():
         assert time.perf_counter() - emulator.started >= 0.05  # the plant cannot be ahead of the wall clock
         assert emulator.get_real([vr["hil_time"]])[0] >= 0.05 - 1e-9
         time.sleep(0.2)  # the master falls behind; the plant does not wait for it
-        plant_time = emulator.get_real([vr["hil_time"]])[0]
-        assert plant_time >= 0.2
         start = time.perf_counter()
         emulator.do_step(0.05, 0.05)  # long past: returns without waiting
         assert time.perf_counter() - start < 0.1
+        # ... and reports the sample latched at the cycle it asked about, not the newest one
+        assert emulator.get_real([vr["hil_time"]])[0] == pytest.approx(0.1, abs=1e-9)
+        assert emulator._time >= 0.2  # the plant ran on meanwhile
     finally:
         emulator.free()
 

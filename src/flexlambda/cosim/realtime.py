@@ -7,6 +7,12 @@ pacer holds the loop until the wall clock reaches the deadline of ``t``
 busy-waits the last fraction of a millisecond, because ``time.sleep`` on a
 general-purpose kernel wakes up tens of microseconds late.
 
+The first step is the start-up: first calls cost more (caches, lazy set-up),
+and a remote real-time component (the HIL emulator) starts its own clock at
+its first step. When the first step overruns its deadline, the schedule is
+moved back by the overrun instead of counting a miss, so the deadlines that
+follow are those of the running loop, not of its start.
+
 Lateness of a step is how far past its deadline the loop was released:
 the arrival time when the master arrived late (a missed deadline), else the
 wake-up jitter. With ``overrun="stop"`` a missed deadline raises
@@ -51,6 +57,7 @@ class RealTimePacer:
         self._wall0: float | None = None
         self._lateness: list[float] = []
         self._missed = 0
+        self.startup_overrun = 0.0
 
     def start(self, t0: float) -> None:
         """Tie simulated time ``t0`` to now."""
@@ -58,6 +65,7 @@ class RealTimePacer:
         self._wall0 = self._clock()
         self._lateness.clear()
         self._missed = 0
+        self.startup_overrun = 0.0
 
     def deadline(self, t_sim: float) -> float:
         return self._wall0 + (t_sim - self._t0) / self.speed
@@ -68,6 +76,10 @@ class RealTimePacer:
             raise RuntimeError("RealTimePacer.wait_until() before start()")
         deadline = self.deadline(t_sim)
         now = arrival = self._clock()
+        if not self._lateness and arrival > deadline:  # the start-up step: re-anchor the schedule
+            self.startup_overrun = arrival - deadline
+            self._wall0 += self.startup_overrun
+            deadline = arrival
         if now < deadline:
             if deadline - now > self.spin:
                 self._sleep(deadline - now - self.spin)
@@ -93,4 +105,5 @@ class RealTimePacer:
             "lateness_p99_s": float(np.percentile(late, 99)) if late.size else 0.0,
             "lateness_max_s": float(late.max()) if late.size else 0.0,
             "missed_deadlines": self._missed,
+            "startup_overrun_s": self.startup_overrun,
         }

@@ -11,9 +11,12 @@ protocol, but it behaves as a real machine behind a real-time target does:
 - ``set_real`` on an input takes effect from the next internal step on; the
   plant always applies the last inputs it received (held, as a drive holds its
   last command).
-- ``get_real`` reports the state the plant has now: the outputs of the last
-  internal step, which lies at or after the time the master asked for.
-  ``hil_time`` reports that time.
+- ``get_real`` reports the measurement the plant latched at the cycle
+  boundary the last ``do_step`` asked for (a real-time target samples its
+  sensors at every cycle and keeps the samples), so a master that arrives
+  late still gets the state at the time it asks about, and only its commands
+  take effect late; before the first step, the initial state. ``hil_time``
+  reports the time of the sample.
 - ``do_step(t, h)`` does not compute anything: it waits until the plant has
   reached ``t + h`` and returns at once when the plant is already past it
   (the master was late). The master thus runs at the plant's pace. The
@@ -35,6 +38,7 @@ mode; the robot is one such plant (``hil_command``), a point mass another
 """
 from __future__ import annotations
 
+import collections
 import threading
 import time
 from dataclasses import dataclass
@@ -129,6 +133,9 @@ class HilEmulator(Component):
         self._t0 = 0.0
         self._time = 0.0
         self.fault: str | None = None
+        # (time, outputs) of the last cycles, and the sample the last do_step latched
+        self._history: collections.deque = collections.deque(maxlen=256)
+        self._latched: tuple[float, dict[str, float]] | None = None
         self.max_lag = 0.0
         self.late_steps = 0
         self._last_call = clock()
@@ -167,6 +174,7 @@ class HilEmulator(Component):
             with self._lock:
                 self._outputs = outputs
                 self._time = self._t0 + steps * dt
+                self._history.append((self._time, outputs))
                 if fault is not None and self.fault is None:
                     self.fault = fault
                     self._say(f"FAULT at t = {self._time:.4f} s: {fault}; drive inputs held at zero")
@@ -233,7 +241,15 @@ class HilEmulator(Component):
                 raise HardwareFault(f"{self.name}: {self.fault}")
             if self._time < target:
                 raise ComponentError(f"{self.name}: the plant is not running")
+            self._latched = self._sample_at(target)
         self._touch()
+
+    def _sample_at(self, t: float) -> tuple[float, dict[str, float]]:
+        """The sample of the first cycle at or after t (the newest one if t has left the history)."""
+        for time_, outputs in self._history:
+            if time_ >= t:
+                return time_, outputs
+        return self._time, self._outputs
 
     def _stop(self) -> None:
         self._running = False
@@ -259,15 +275,16 @@ class HilEmulator(Component):
     def _get(self, vrs: Sequence[int]) -> list:
         self._touch()
         with self._lock:
+            sample_time, outputs = self._latched if self._latched is not None else (self._time, self._outputs)
             values = []
             for vr in vrs:
                 name = self._variable(vr).name
                 if name in self._inputs:
                     values.append(self._inputs[name])
-                elif name in self._outputs:
-                    values.append(self._outputs[name])
+                elif name in outputs:
+                    values.append(outputs[name])
                 elif name == "hil_time":
-                    values.append(self._time)
+                    values.append(sample_time)
                 elif name == "hil_fault":
                     values.append(int(self.fault is not None))
                 else:

@@ -1,0 +1,64 @@
+"""The closed loop against the hardware stand-in, in real time, beside the in-process run.
+
+Starts `flexlambda hil-emulator` (the robot plant against the wall clock) on a
+free loopback port, runs `flexlambda run --realtime` with the plant replaced by
+it, and prints the lateness figures of the paced loop and the EE error next to
+the same run with every FMU in-process. Run it on a quiet machine: it measures
+the machine as much as the code.
+
+    python bench/bench_hil.py [--scenario S] [--controller C] [--friction-inside]
+"""
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FLEXLAMBDA = [sys.executable, "-m", "flexlambda.cli"]
+
+
+def run(args: list[str], out: Path) -> dict:
+    subprocess.run([*FLEXLAMBDA, "run", *args, "--out", str(out)], check=True, capture_output=True, text=True,
+                   timeout=300)
+    return json.loads((out / "summary.json").read_text())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="undisturbed")
+    parser.add_argument("--controller", default="nlc-dob")
+    parser.add_argument("--friction-inside", action="store_true",
+                        help="LuGre inside the emulated drives (the system's friction component disabled)")
+    args = parser.parse_args()
+    common = ["--scenario", args.scenario, "--controller", args.controller, "--step", "0.001", "--stop", "0.9"]
+    if args.friction_inside:
+        common += ["--param", "friction.enabled=false"]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        local = run(common, tmp / "in_process")
+        emulator = subprocess.Popen([*FLEXLAMBDA, "hil-emulator", "--port", "0", "--once",
+                                     *(["--friction"] if args.friction_inside else [])],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            address = emulator.stdout.readline().split()[-1]  # the first line names the address
+            remote = address if address.startswith("remote://") else f"remote://{address}"
+            hil = run([*common, "--replace", f"plant={remote}", "--realtime"], tmp / "hil")
+        finally:
+            emulator.kill()
+            emulator.wait(timeout=10)
+    rt = hil["realtime"]
+    print(f"{args.scenario} x {args.controller}, 1 ms, plant = hil-emulator"
+          + (" with friction inside" if args.friction_inside else ""))
+    print(f"  real-time factor of the loop   {hil['real_time_factor']:.3f}")
+    print(f"  lateness mean / p99 / max      {rt['lateness_mean_s'] * 1e3:.3f} / {rt['lateness_p99_s'] * 1e3:.3f} / "
+          f"{rt['lateness_max_s'] * 1e3:.3f} ms")
+    print(f"  missed deadlines               {rt['missed_deadlines']} of {rt['paced_steps']} "
+          f"(start-up overrun {rt.get('startup_overrun_s', 0.0) * 1e3:.2f} ms, not counted)")
+    print(f"  max e-abs against the emulator {hil['e_abs_max'] * 1e3:.4f} mm")
+    print(f"  max e-abs in-process           {local['e_abs_max'] * 1e3:.4f} mm")
+
+
+if __name__ == "__main__":
+    main()
