@@ -33,8 +33,9 @@ def main() -> None:
                         help="LuGre inside the emulated drives (the system's friction component disabled)")
     args = parser.parse_args()
     common = ["--scenario", args.scenario, "--controller", args.controller, "--step", "0.001", "--stop", "0.9"]
-    if args.friction_inside:
-        common += ["--param", "friction.enabled=false"]
+    # With friction inside the drives the system's friction component is off; the
+    # in-process run keeps it, so both see the same friction.
+    hil_only = ["--param", "friction.enabled=false"] if args.friction_inside else []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         local = run(common, tmp / "in_process")
@@ -44,7 +45,7 @@ def main() -> None:
         try:
             address = emulator.stdout.readline().split()[-1]  # the first line names the address
             remote = address if address.startswith("remote://") else f"remote://{address}"
-            hil = run([*common, "--replace", f"plant={remote}", "--realtime"], tmp / "hil")
+            hil = run([*common, *hil_only, "--replace", f"plant={remote}", "--realtime"], tmp / "hil")
         finally:
             emulator.kill()
             emulator.wait(timeout=10)
