@@ -190,7 +190,8 @@ class NlcMomentumObserver(NonlinearController):
         # estimate, the load: its fast part is mostly model error (e.g. a wrong EE
         # mass shows as a force that follows the acceleration), and feeding that
         # through the inversion of the non-minimum-phase EE output closes a fast loop
-        # that goes unstable once the EE is ~20 % lighter than the model says.
+        # (unfiltered it went unstable for an EE 16 % lighter than modelled, with
+        # load_tau = 15 ms at about 30 %: docs/sweep.md).
         load_tau = float(params["load_tau"])
         if not load_tau >= self.h:
             raise UserError("controller: load_tau must be at least one sample")
@@ -213,10 +214,9 @@ class NlcMomentumObserver(NonlinearController):
             return q_d, qd_d, qdd_d
         # The link deflects under the modal part of the load; move the rigid
         # configuration so that the deflected EE stays on the path.
-        n = self.model.n
         qe = q_d[4:] + self._Kee_inv @ d[2:]
         pos, vel, acc, _, _ = self.traj.evaluate(t)
-        Q = self.observer.generalized_force(q, d)
+        Q = self.observer.generalized_force(d)
         q_r, qd_r, qdd_r, _ = self._buffers.servo(qe, qd_d[4:], pos, vel, acc, Q)
         qdd_r = qdd_r.copy()
         qdd_r[4:] = qdd_d[4:]
@@ -230,7 +230,7 @@ class NlcMomentumObserver(NonlinearController):
         self.d_load = self.d_load + self._load_gain * (self.observer.d_hat - self.d_load)
         q_d, qd_d, qdd_d = self.reference(t, q, qd)
         d = self.observer.d_hat
-        d_full = self._constrained(M, C, self.observer.generalized_force(q, d)) if np.any(d) else None
+        d_full = self._constrained(M, C, self.observer.generalized_force(d)) if np.any(d) else None
         self.u = self.law(q, qd, q_d, qd_d, qdd_d, d_full=d_full, dynamics=(M, f, Bu)) + self.hold_correction(k)
         self.d_hat = d[:2].copy()
         self.observer.commit(q, qd, self.u)

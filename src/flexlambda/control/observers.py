@@ -57,19 +57,19 @@ class MomentumObserver:
         self.m = 2 + model.n
         self.d_hat = np.zeros(self.m)
         self._buffers = DynamicsBuffers(model)
-        self._last = None  # (q, qd, u, predicted acceleration) at the previous sample
+        self._last = None  # (q, qd, predicted acceleration) at the previous sample
         self._select = np.r_[0, 1, 4:model.nq]  # full -> independent coordinates
         self._T = np.zeros((model.nq, self.m))
         self._T[self._select, np.arange(self.m)] = 1.0
 
-    def generalized_force(self, q: np.ndarray, d: np.ndarray) -> np.ndarray:
+    def generalized_force(self, d: np.ndarray) -> np.ndarray:
         """Full-coordinate applied force whose independent projection is d."""
         Q = np.zeros(self.model.nq)
         Q[self._select] = d
         return Q
 
     def _acceleration(self, q, qd, u):
-        Q = self.generalized_force(q, self.d_hat)
+        Q = self.generalized_force(self.d_hat)
         Q[:2] += u
         return self._buffers.accel(q, qd, Q)[self._select].copy()
 
