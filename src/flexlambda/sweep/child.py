@@ -1,14 +1,13 @@
 """One sweep run in a process of its own: ``python -m flexlambda.sweep.child`` (RunSpec JSON on stdin).
 
-Why a process per run: a Python FMU built with pythonfmu 0.7.0 cannot be
-instantiated again in a process that has loaded and freed it once (the second
-fmi2Instantiate segfaults: the wrapper finds the adapter module of the first
-load still imported), and a pythonfmu host process may abort at exit. A fresh
-process per run makes every run as independent as ``flexlambda run`` itself,
-and a crashing FMU takes only its own run down, not the Dask worker.
+Why a process per run: it makes every run as independent as ``flexlambda
+run`` itself: a crashing FMU (native code, a segfault) takes only its own run
+down, not the Dask worker, and whatever an FMU leaves behind in the
+interpreter (pythonfmu's FMUs share one per process) goes with the run.
 
-The child prints the row as one JSON line on stdout and leaves with
-``os._exit`` so that no interpreter shutdown follows the run.
+The child prints the row as one JSON line on stdout and exits normally (the
+master frees its FMUs so that the interpreter's shutdown is safe: see
+flexlambda/fmu/wrapper_guard.py, point 4).
 """
 from __future__ import annotations
 
@@ -43,8 +42,6 @@ def main() -> None:
     row = run_in_this_process(RunSpec(**fields))
     sys.stdout.write(ROW_MARK + json.dumps(row) + "\n")
     sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
 
 
 if __name__ == "__main__":
