@@ -1,10 +1,11 @@
 """Test FMUs written in C (tests/data/c_fmus), compiled once per source version with fmpy's builder."""
 import hashlib
 import shutil
-import zipfile
 from pathlib import Path
 
 import pytest
+
+from flexlambda.fmu.archive import zip_folder
 
 C_FMUS = Path(__file__).resolve().parents[1] / "data" / "c_fmus"
 MODELS = {"Mass": "mass.c", "SpringDamper": "spring_damper.c", "Gain": "gain.c"}
@@ -25,10 +26,7 @@ def _build(model: str, out: Path, patch: dict[str, str] | None = None) -> Path:
     shutil.copy(source_dir / MODELS[model], unzip / "sources")
     shutil.copy(C_FMUS / "common" / "fmu_common.h", unzip / "sources")
     build_platform_binary(unzip, build_dir=None)
-    with zipfile.ZipFile(out, "w") as archive:
-        for file in sorted(unzip.rglob("*")):
-            if file.is_file():
-                archive.write(file, file.relative_to(unzip).as_posix())
+    zip_folder(unzip, out)
     shutil.rmtree(unzip)
     return out
 

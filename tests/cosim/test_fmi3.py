@@ -7,7 +7,6 @@ FMUs in the order and modes FMI 3.0 requires.
 import hashlib
 import json
 import shutil
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ from flexlambda.cosim.algorithms import gauss_seidel_order
 from flexlambda.cosim.fmu_component import LocalFMU
 from flexlambda.cosim.run import cosimulate
 from flexlambda.cosim.system import CosimulationError, build_system
+from flexlambda.fmu.archive import zip_folder
 from flexlambda.ssp import read_system
 
 from cosim_ssd import MASS, SPRING, write_ssd
@@ -45,10 +45,7 @@ def _build(model: str, out: Path) -> Path:
     for file in (build_description, source, header):
         shutil.copy(file, unzip / "sources")
     build_platform_binary(unzip, build_dir=None)
-    with zipfile.ZipFile(out, "w") as archive:
-        for file in sorted(unzip.rglob("*")):
-            if file.is_file():
-                archive.write(file, file.relative_to(unzip).as_posix())
+    zip_folder(unzip, out)
     shutil.rmtree(unzip)
     return out
 

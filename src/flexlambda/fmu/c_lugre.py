@@ -12,10 +12,10 @@ import os
 import shutil
 import subprocess
 import tempfile
-import zipfile
 from pathlib import Path
 
 from ..errors import UserError
+from .archive import zip_folder
 
 MODEL_IDENTIFIER = "LuGreFriction"
 SOURCE_DIR = Path(__file__).resolve().parents[3] / "fmus" / "c" / MODEL_IDENTIFIER
@@ -80,11 +80,7 @@ def build_c_lugre_fmu(out_dir: str | Path, source_dir: str | Path = SOURCE_DIR) 
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, target)
         _compile(unzipdir, Path(tmp) / "build")
-        archive = Path(tmp) / fmu.name
-        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
-            for path in sorted(unzipdir.rglob("*")):
-                if path.is_file():
-                    zf.write(path, path.relative_to(unzipdir).as_posix())
+        archive = zip_folder(unzipdir, Path(tmp) / fmu.name)
         os.replace(archive, fmu)  # atomic: a reader never sees a half-written FMU
     stamp.write_text(digest + "\n")
     return fmu
