@@ -28,6 +28,21 @@ assert importlib.util.find_spec("flexlambda") is None, "flexlambda is importable
 from fmpy import extract, read_model_description as _read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+def _release_pythonfmu_guards():
+    # A host that frees pythonfmu FMUs must reset the binaries' static interpreter guard
+    # before exit (flexlambda/fmu/wrapper_guard.py, point 4; the master does it in
+    # LocalFMU.free, which this flexlambda-free child cannot import): else it may abort.
+    import ctypes
+    with open("/proc/self/maps") as maps:
+        paths = {{line.split(None, 5)[5].strip() for line in maps if len(line.split(None, 5)) == 6}}
+    for path in sorted(p for p in paths if p.endswith(".so") and "/binaries/" in p):
+        reset = getattr(ctypes.CDLL(path), "finalizePythonInterpreter", None)
+        if reset is not None:
+            reset()
+
+import atexit
+atexit.register(_release_pythonfmu_guards)
+
 _read = {{}}
 
 def read_model_description(path):
