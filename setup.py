@@ -1,7 +1,9 @@
-"""Builds the compiled dynamics kernel of the robot model.
+"""Builds the two compiled pieces: the robot model's dynamics kernel and the master's step loop.
 
-The kernel is a plain C library (no Python C-API), loaded with ctypes, so the
-same shared object also travels inside the FMUs and works in any host Python.
+Both are plain C libraries (no Python C-API), loaded with ctypes: the kernel
+travels inside the FMUs and works in any host Python; the step loop
+(cosim/kernel/exchange_loop.c) must reproduce the Python loop's arithmetic
+exactly, hence -ffp-contract=off.
 """
 from setuptools import Extension, setup
 
@@ -11,6 +13,11 @@ setup(
             "flexlambda.model._robot_kernel",
             sources=["src/flexlambda/model/kernel/robot_kernel.c"],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
-        )
+        ),
+        Extension(
+            "flexlambda.cosim._exchange_loop",
+            sources=["src/flexlambda/cosim/kernel/exchange_loop.c"],
+            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
+        ),
     ]
 )

@@ -10,8 +10,8 @@ if [ ! -x "$venv_dir/bin/python" ]; then
     "$python" -m venv "$venv_dir"
 fi
 stamp="$venv_dir/.installed"
-# Reinstall when the project's packaging or its C kernel changed.
-digest=$(cat "$root/pyproject.toml" "$root/setup.py" "$root"/src/flexlambda/model/kernel/*.c 2>/dev/null | sha256sum | cut -c1-16)
+# Reinstall when the project's packaging or its C sources changed.
+digest=$(cat "$root/pyproject.toml" "$root/setup.py" "$root"/src/flexlambda/model/kernel/*.c "$root"/src/flexlambda/cosim/kernel/*.c 2>/dev/null | sha256sum | cut -c1-16)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$digest" ]; then
     "$venv_dir/bin/python" -m pip install -q --upgrade pip >/dev/null
     if [ -n "$extras" ]; then target="$root[$extras]"; else target="$root"; fi

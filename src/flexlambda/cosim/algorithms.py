@@ -18,6 +18,7 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import UserError
+from . import native_loop
 from .component import ComponentError
 from .system import CosimulationError, System
 
@@ -55,6 +56,7 @@ class LoopStatistics:
     iterations_total: int = 0
     iterations_max: int = 0
     init_iterations: int = 0
+    loop: str = "python"  # which step loop ran: "python" or "native" (compiled, see native_loop)
 
 
 # -- ordering -------------------------------------------------------------------
@@ -216,6 +218,9 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
                     observer.record(n + 1, start + (n + 1) * step, y)
                 if pacer is not None:
                     pacer.wait_until(start + (n + 1) * step)
+        elif _native_possible(plan, observer):
+            stats.loop = "native"
+            _native_exchange_loop(system, plan, algorithm == "jacobi", step, start, steps, observer, pacer, at)
         else:
             _exchange_loop(plan, y, algorithm == "jacobi", step, start, steps, observer, pacer, at)
         at[0] = steps
@@ -225,6 +230,35 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
         stats.steps = at[0]
         stats.wall_time_s += perf() - wall_start
     return stats
+
+
+def _native_possible(plan, observer) -> bool:
+    """Can the compiled loop run this system (see native_loop)?"""
+    if not native_loop.enabled() or native_loop.load() is None:
+        return False
+    if observer is not None and not hasattr(observer, "native_target"):
+        return False
+    return all(entry[1].native_calls() is not None for entry in plan)
+
+
+def _native_exchange_loop(system, plan, jacobi, step, start, steps, observer, pacer, at) -> None:
+    """``_exchange_loop`` in compiled code: in chunks, or one step at a time when paced."""
+    loop = native_loop.NativeLoop(system, plan, jacobi, step, start, observer)
+    chunk = 1 if pacer is not None else native_loop.CHUNK
+    try:
+        n = 0
+        while n < steps:
+            at[0] = n
+            count = min(chunk, steps - n)
+            try:
+                n += loop.run(n, count)
+            except ComponentError:
+                at[0] = n + loop.completed
+                raise
+            if pacer is not None:
+                pacer.wait_until(start + n * step)
+    finally:
+        loop.flush_timing()
 
 
 def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at) -> None:

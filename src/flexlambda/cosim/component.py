@@ -47,6 +47,26 @@ class ComponentError(RuntimeError):
     """A component refused a call or returned an error status."""
 
 
+@dataclass(frozen=True)
+class NativeCalls:
+    """The C entry points of a component in this process, for the compiled step loop.
+
+    ``do_step``, ``get_real`` and ``set_real`` are the addresses of the FMI
+    functions (fmi2DoStep / fmi2GetReal / fmi2SetReal, or their FMI 3.0
+    Float64 counterparts when ``fmi3``) and ``instance`` the instance they take.
+    ``fail(call, detail)`` makes the component's ComponentError for a failed
+    call and ``label(status)`` names an FMI status.
+    """
+
+    instance: int
+    do_step: int
+    get_real: int
+    set_real: int
+    fmi3: bool
+    fail: Callable[[str, str], ComponentError]
+    label: Callable[[int], str]
+
+
 class Component(ABC):
     """A steppable co-simulation unit with FMI 2.0 co-simulation semantics."""
 
@@ -116,6 +136,10 @@ class Component(ABC):
     def real_writer(self, vrs: Sequence[int]) -> Callable[["np.ndarray"], None]:
         vrs = list(vrs)
         return lambda values: self.set_real(vrs, [float(v) for v in values])
+
+    def native_calls(self) -> NativeCalls | None:
+        """The C functions the compiled loop may call directly; None (the default): go through Python."""
+        return None
 
     # -- state (rollback) ---------------------------------------------------
     def get_state(self) -> Any:

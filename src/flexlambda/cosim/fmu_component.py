@@ -16,7 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .component import Capabilities, Component, ComponentError, Variable
+from .component import Capabilities, Component, ComponentError, NativeCalls, Variable
 
 # FMI 3.0 type names folded onto the FMI 2.0 names the master works with.
 _FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
@@ -312,6 +312,13 @@ class LocalFMU(Component):
                 raise fail("setReal", f"failed with status {_status_label(status)}")
         write.buffer = values  # the loop may fill this in place and pass it back
         return write
+
+    def native_calls(self) -> NativeCalls:
+        def address(function) -> int:
+            return ctypes.cast(function, ctypes.c_void_p).value
+        return NativeCalls(instance=self._instance, do_step=address(self._do_step_c),
+                           get_real=address(self._get_real_c), set_real=address(self._set_real_c),
+                           fmi3=self._fmi3, fail=self._fail, label=_status_label)
 
     # -- values -----------------------------------------------------------------
     def get_real(self, vrs: Sequence[int]) -> list[float]:

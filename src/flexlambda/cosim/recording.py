@@ -52,6 +52,13 @@ class Recorder:
         line[1:] = y[self.index]
         self.rows = row + 1
 
+    # The compiled step loop writes rows itself: into ``buffer``, columns time + y[index].
+    def native_target(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.buffer, self.index
+
+    def native_recorded(self, rows: int) -> None:
+        self.rows = rows
+
     @property
     def data(self) -> np.ndarray:
         return self.buffer[:self.rows]

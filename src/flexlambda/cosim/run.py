@@ -193,7 +193,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                "multiples": multiples, "replace": replace, "params": params, "steps": stats.steps,
                "wall_time_s": wall, "loop_wall_time_s": stats.wall_time_s,
                "real_time_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
-               "init_iterations": stats.init_iterations,
+               "init_iterations": stats.init_iterations, "loop": stats.loop,
                "timing": {n: t.as_dict() for n, t in stats.timing.items()}}
     if algorithm == "iterative":
         summary.update(iterations_total=stats.iterations_total, iterations_max=stats.iterations_max)
