@@ -8,6 +8,8 @@ first, so the figures are those of the current sources. Every figure is the
 best of --repeat runs (the machine is shared; the best run is the one least
 disturbed). For each task with nlc-dob, Gauss-Seidel:
 
+- which step loop ran (the compiled one unless it could not) and the Python
+  loop's time per step on the same run, for comparison;
 - real-time factor of the loop (steps only), and of the whole run (reading
   the .ssp, loading, instantiating and initializing the FMUs, the loop,
   freeing them);
@@ -31,6 +33,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -63,12 +66,21 @@ def best(runs, key):
 
 # -- our master ------------------------------------------------------------------------
 
-def ours(ssp: Path, scenario: str, repeat: int) -> dict:
-    runs = [cosimulate(ssp, scenario=scenario, controller=CONTROLLER, step=STEP, stop=STOP,
-                       algorithm="gauss-seidel").summary for _ in range(repeat)]
+def ours(ssp: Path, scenario: str, repeat: int, native: bool = True) -> dict:
+    """Our master; ``native=False`` forces the Python step loop (FLEXLAMBDA_NATIVE_LOOP=0)."""
+    before = os.environ.get("FLEXLAMBDA_NATIVE_LOOP")
+    os.environ["FLEXLAMBDA_NATIVE_LOOP"] = "1" if native else "0"
+    try:
+        runs = [cosimulate(ssp, scenario=scenario, controller=CONTROLLER, step=STEP, stop=STOP,
+                           algorithm="gauss-seidel").summary for _ in range(repeat)]
+    finally:
+        if before is None:
+            del os.environ["FLEXLAMBDA_NATIVE_LOOP"]
+        else:
+            os.environ["FLEXLAMBDA_NATIVE_LOOP"] = before
     fastest_loop = best(runs, lambda s: s["loop_wall_time_s"])
     return {"loop_s": fastest_loop["loop_wall_time_s"], "wall_s": min(s["wall_time_s"] for s in runs),
-            "steps": fastest_loop["steps"], "timing": fastest_loop["timing"]}
+            "steps": fastest_loop["steps"], "timing": fastest_loop["timing"], "loop": fastest_loop["loop"]}
 
 
 # -- the monolithic reference ----------------------------------------------------------
@@ -209,6 +221,7 @@ def verdict(value: float, target: float, larger_is_better: bool) -> str:
 def report(scenario: str, ssp: Path, repeat: int) -> None:
     print(f"\n== {scenario} x {CONTROLLER}, {STEP * 1e3:g} ms, {STOP:g} s, Gauss-Seidel, best of {repeat} ==")
     co = ours(ssp, scenario, repeat)
+    python_loop = ours(ssp, scenario, repeat, native=False)
     mono = reference(scenario, repeat, probe=True)
     bare = reference(scenario, repeat, probe=False)
     lc = libcosim(ssp, scenario, max(1, min(repeat, 3)))
@@ -219,6 +232,8 @@ def report(scenario: str, ssp: Path, repeat: int) -> None:
     outside = 1 - do_step / loop
     print(f"real-time factor, loop only          {STOP / loop:7.2f} {verdict(STOP / loop, TARGETS['rtf'], True)}"
           f"   loop {loop * 1e3:.1f} ms, {loop / steps * 1e6:.1f} us/step")
+    print(f"step loop                            {co['loop']:>7s}   the Python loop on the same run: "
+          f"{python_loop['loop_s'] / steps * 1e6:.1f} us/step (compiled / Python {loop / python_loop['loop_s']:.2f})")
     print(f"real-time factor, FMU loading too    {STOP / wall:7.2f}   whole run {wall * 1e3:.0f} ms "
           f"(loading, instantiation, initialization {(wall - loop) * 1e3:.0f} ms)")
     print(f"co-simulation / monolithic, loops    {loop / bare['loop_s']:7.2f} "
