@@ -66,3 +66,44 @@ def test_interpreter_exits_cleanly_after_runs(oscillator, tmp_path):
     for _ in range(3):
         done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr[-500:]
+
+
+@pytest.mark.parametrize("native", ["1", "0"], ids=["compiled-loop", "python-loop"])
+def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, native):
+    """SIGINT mid-run: a one-line reason, the rows so far, the FMUs freed, a clean exit (no abort)."""
+    import json
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "o"
+    marker = tmp_path / "started"
+    script = textwrap.dedent(f"""
+        import sys
+        from flexlambda.cli import main
+        from flexlambda.cosim import algorithms
+        run_steps = algorithms.run_steps
+
+        def announced(*args, **kwargs):  # tell the test the loop has started
+            open({str(marker)!r}, "w").close()
+            return run_steps(*args, **kwargs)
+        algorithms.run_steps = announced
+        import flexlambda.cosim.run as run
+        run.run_steps = announced
+        sys.exit(main(["run", "--ssp", {str(oscillator)!r}, "--step", "1e-4", "--stop", "300",
+                       "--out", {str(out)!r}]))
+    """)
+    child = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
+                             env={**os.environ, "FLEXLAMBDA_NATIVE_LOOP": native})
+    deadline = time.monotonic() + 60
+    while not marker.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    child.send_signal(signal.SIGINT)
+    _, err = child.communicate(timeout=60)
+    assert child.returncode == 2, err[-2000:]  # a UserError: one line, not a traceback or an abort
+    assert err.strip().count("\n") == 0 and "interrupted (Ctrl-C)" in err
+    summary = json.loads((out / "summary.json").read_text())
+    rows = np.loadtxt(out / "result.csv", delimiter=",", skiprows=1)
+    assert 0 < summary["steps"] < 3e6 and len(rows) == summary["steps"] + 1
+    assert "interrupted" in summary["error"]

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import UserError
 from . import native_loop
 from .component import ComponentError
+from .interrupts import deferred_interrupt
 from .system import CosimulationError, System
 
 ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
@@ -209,20 +210,23 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
     wall_start = perf()
     at = [0]  # the macro step being taken (after a failure: the one that failed)
     try:
-        if algorithm == "iterative":
-            for n in range(steps):
-                at[0] = n
-                t = start + n * step
-                _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n)
-                if observer is not None:
-                    observer.record(n + 1, start + (n + 1) * step, y)
-                if pacer is not None:
-                    pacer.wait_until(start + (n + 1) * step)
-        elif _native_possible(plan, observer):
-            stats.loop = "native"
-            _native_exchange_loop(system, plan, algorithm == "jacobi", step, start, steps, observer, pacer, at)
-        else:
-            _exchange_loop(plan, y, algorithm == "jacobi", step, start, steps, observer, pacer, at)
+        with deferred_interrupt() as interrupt:
+            if algorithm == "iterative":
+                for n in range(steps):
+                    at[0] = n
+                    interrupt.check()
+                    t = start + n * step
+                    _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n)
+                    if observer is not None:
+                        observer.record(n + 1, start + (n + 1) * step, y)
+                    if pacer is not None:
+                        pacer.wait_until(start + (n + 1) * step)
+            elif _native_possible(plan, observer):
+                stats.loop = "native"
+                _native_exchange_loop(system, plan, algorithm == "jacobi", step, start, steps, observer, pacer,
+                                      at, interrupt)
+            else:
+                _exchange_loop(plan, y, algorithm == "jacobi", step, start, steps, observer, pacer, at, interrupt)
         at[0] = steps
     except ComponentError as exc:
         raise CosimulationError(str(exc)) from None
@@ -241,7 +245,7 @@ def _native_possible(plan, observer) -> bool:
     return all(entry[1].native_calls() is not None for entry in plan)
 
 
-def _native_exchange_loop(system, plan, jacobi, step, start, steps, observer, pacer, at) -> None:
+def _native_exchange_loop(system, plan, jacobi, step, start, steps, observer, pacer, at, interrupt) -> None:
     """``_exchange_loop`` in compiled code: in chunks, or one step at a time when paced."""
     loop = native_loop.NativeLoop(system, plan, jacobi, step, start, observer)
     chunk = 1 if pacer is not None else native_loop.CHUNK
@@ -249,6 +253,7 @@ def _native_exchange_loop(system, plan, jacobi, step, start, steps, observer, pa
         n = 0
         while n < steps:
             at[0] = n
+            interrupt.check()
             count = min(chunk, steps - n)
             try:
                 n += loop.run(n, count)
@@ -261,7 +266,7 @@ def _native_exchange_loop(system, plan, jacobi, step, start, steps, observer, pa
         loop.flush_timing()
 
 
-def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at) -> None:
+def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at, interrupt) -> None:
     """Jacobi and Gauss-Seidel: write, step, read per component, the exchange written out inline.
 
     This is the hot path of every run, so each component costs three C calls,
@@ -281,6 +286,8 @@ def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at) -> 
     try:
         for n in range(steps):
             at[0] = n
+            if interrupt.requested:
+                raise KeyboardInterrupt
             t = start + n * step
             if multirate:
                 for i, entry in enumerate(entries):

@@ -98,7 +98,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     """Run one co-simulation; with ``out`` write result.csv and summary.json there.
 
     On a failure after the start (an FMU error, a loop that does not converge,
-    a lost remote component) the safe state (the SSD's annotation
+    a lost remote component, Ctrl-C) the safe state (the SSD's annotation
     org.flexlambda.safe-state, plus ``safe`` NAME=VALUE pairs) is commanded to
     every component still reachable, the rows recorded so far are still
     written, and ``CosimulationError``
@@ -165,6 +165,9 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         error = None
     except CosimulationError as exc:
         error = exc
+    except KeyboardInterrupt:
+        # taken between steps (cosim/interrupts.py): a failure like any other, safe state included
+        error = CosimulationError(f"interrupted (Ctrl-C) after {stats.steps} steps")
     except UserError:
         raise
     except Exception as exc:  # a ComponentError during instantiation or initialization
