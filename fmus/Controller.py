@@ -65,6 +65,8 @@ class Controller(StatefulSlave):
         names = [name for name, _ in coordinates(BUILD_MODES)]
         # q then q', in flat lists (one slice per batched get/set, see StatefulSlave)
         self.measured = [0.0] * len(names)
+        self._sampled = np.zeros(len(names))  # the inputs as do_step samples them
+        self._sampled_q, self._sampled_qd = self._sampled[:self.n_modes + 4], self._sampled[self.n_modes + 4:]
         self.register_real_slots("measured", [Real(name, causality=Fmi2Causality.input, start=0.0)
                                               for name in names], writable=True)
         # u1, u2, d_hat1, d_hat2 (held over the last step); x_ee_d, y_ee_d, strain_d (at its end)
@@ -113,14 +115,17 @@ class Controller(StatefulSlave):
     def do_step(self, current_time, step_size):
         ctrl = self._controller if self._controller is not None else self._ensure_controller()
         Ts = ctrl.h
-        nq = ctrl.model.nq
-        measured = np.array(self.measured)  # a fresh copy: the inputs may change before the next step
-        q, qd = measured[:nq], measured[nq:]
         # sample instants k*Ts in [t, t + h), with round-off slack on both ends
         first = math.ceil(current_time / Ts - 1e-6)
         end = math.ceil((current_time + step_size) / Ts - 1e-6)
-        for k in range(first, end):
-            u = ctrl.update(k * Ts, q, qd)
-            self.held = u[:2].tolist() + ctrl.d_hat[:2].tolist()
+        if first < end:
+            # a copy of the inputs at t: they may change before the next step (the
+            # controllers copy what they keep of q and qd, so one buffer will do)
+            self._sampled[:] = self.measured
+            q, qd = self._sampled_q, self._sampled_qd
+            for k in range(first, end):
+                u = ctrl.update(k * Ts, q, qd)
+            self.held = u.tolist() + ctrl.d_hat.tolist()
         self.desired = list(ctrl.desired(current_time + step_size))
         return True
+

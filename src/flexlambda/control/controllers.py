@@ -26,9 +26,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UserError
+from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
 from .feedforward import FeedforwardTable, feedforward
-from .linalg import solve2
 from .observers import MomentumObserver, PaperObserver
 from .trajectory import Trajectory, TrajectoryParameters
 
@@ -61,6 +61,10 @@ class SampledController:
         self._buffers = DynamicsBuffers(model)
         self.d_hat = np.zeros(2)
         self.u = np.zeros(2)
+        # desired() at a grid point is one list look-up
+        self._grid = (float(flexible.t[0]), flexible.dt, len(flexible.t))
+        self._desired_rows = list(zip(flexible.r[:, 0].tolist(), flexible.r[:, 1].tolist(),
+                                      flexible.strain.tolist()))
 
     def _setup_hold(self, table: FeedforwardTable) -> None:
         self.table = table
@@ -69,6 +73,26 @@ class SampledController:
         at_samples = table.u[: len(means) * per : per]
         self._hold_means = means
         self._hold_correction = means - at_samples
+        self._hold_floats = [tuple(row) for row in self._hold_correction.tolist()]
+        self._setup_sample_rows(table, per)
+
+    def _setup_sample_rows(self, table: FeedforwardTable, per: int) -> None:
+        """[q_d, q_d', q_d''] at every sample instant, one row each, for the kernel's control laws.
+
+        The last row is the table's end, where sample() holds the motion.
+        """
+        if table.t[0] != 0.0:
+            raise ValueError("the feedforward table must start at t = 0, the first sample")
+        picks = list(range(0, len(table.t), per))
+        if picks[-1] != len(table.t) - 1:
+            picks.append(len(table.t) - 1)
+        self._sample_rows = np.ascontiguousarray(np.hstack([table.q[picks], table.qd[picks], table.qdd[picks]]))
+        self._rows_address = address(self._sample_rows)
+        self._row_bytes = self._sample_rows.strides[0]
+        self._last_row = len(picks) - 1
+        self._on_sample = 1e-9 * table.dt  # what sample() takes for a grid point
+        self._off_sample_row = np.zeros(self._sample_rows.shape[1])
+        self._off_sample_address = address(self._off_sample_row)
 
     def sample_index(self, t: float) -> int:
         return int(round(t / self.h))
@@ -76,20 +100,38 @@ class SampledController:
     def hold_correction(self, k: int) -> np.ndarray:
         return self._hold_correction[k] if k < len(self._hold_correction) else np.zeros(2)
 
+    def _hold(self, k: int) -> tuple[float, float]:
+        """hold_correction(k) as plain floats."""
+        return self._hold_floats[k] if k < len(self._hold_floats) else (0.0, 0.0)
+
+    def _reference_address(self, t: float, k: int) -> int:
+        """Address of [q_d, q_d', q_d''] at t, the instant of sample k (or off the samples)."""
+        if k >= 0 and abs(t - k * self.h) < self._on_sample:
+            return self._rows_address + min(k, self._last_row) * self._row_bytes
+        q_d, qd_d, qdd_d, _ = self.table.sample(t)
+        return self._reference_row(q_d, qd_d, qdd_d)
+
+    def _reference_row(self, q_d, qd_d, qdd_d) -> int:
+        """Address of a row holding the given q_d, q_d', q_d''."""
+        row, nq = self._off_sample_row, self.model.nq
+        row[:nq], row[nq:2 * nq], row[2 * nq:] = q_d, qd_d, qdd_d
+        return self._off_sample_address
+
     def desired(self, t: float) -> tuple[float, float, float]:
         """x_ee_d, y_ee_d, strain_d at t (the path and the flexible feedforward's strain).
 
         Looked up in the feedforward table, which holds the path on its grid
         (and its end point beyond); off the grid the path is evaluated.
         """
-        table = self.flexible
-        x = (t - table.t[0]) / table.dt
+        t0, dt, size = self._grid
+        x = (t - t0) / dt
         k = int(round(x))
-        if k >= len(table.t) - 1 or (k >= 0 and abs(x - k) < 1e-9):
-            k = min(k, len(table.t) - 1)
-            return float(table.r[k, 0]), float(table.r[k, 1]), float(table.strain[k])
+        if k >= size - 1:
+            return self._desired_rows[-1]
+        if k >= 0 and abs(x - k) < 1e-9:
+            return self._desired_rows[k]
         pos = self.traj.evaluate(t)[0]
-        return float(pos[0]), float(pos[1]), float(table.strain[table.index(t)])
+        return float(pos[0]), float(pos[1]), self._desired_rows[self.flexible.index(t)][2]
 
     def update(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -116,7 +158,10 @@ class FeedforwardOnly(SampledController):
 
 
 class NonlinearController(SampledController):
-    """Eq. (5): u = B_u^+ (M (q_d'' - K_P e - K_D e') - f) (+ the hold correction)."""
+    """Eq. (5): u = B_u^+ (M (q_d'' - K_P e - K_D e') - f) (+ the hold correction).
+
+    The law is evaluated by the kernel (lr_nlc_law) in one call per sample.
+    """
 
     kind = "nlc"
 
@@ -124,28 +169,21 @@ class NonlinearController(SampledController):
         super().__init__(model, traj, params, **kwargs)
         self._setup_hold(self.flexible)
         nq = model.nq
-        self.K_P = matrix_parameter(params, "KP", nq, nq)
-        self.K_D = matrix_parameter(params, "KD", nq, nq)
+        # K_P, K_D stacked for the kernel, and views of them
+        self._gains = np.vstack([matrix_parameter(params, "KP", nq, nq), matrix_parameter(params, "KD", nq, nq)])
+        self._gains_address = address(self._gains)
+        self.K_P, self.K_D = self._gains[:nq], self._gains[nq:]
 
-    def reference(self, t: float, q, qd):
-        """q_d, q_d', q_d'' at the sample (the flexible feedforward)."""
-        q_d, qd_d, qdd_d, _ = self.table.sample(t)
-        return q_d, qd_d, qdd_d
-
-    def law(self, q, qd, q_d, qd_d, qdd_d, d_full=None, dynamics=None) -> np.ndarray:
-        """Eq. (5) at (q, qd); ``dynamics`` = (M, f, B_u) at (q, qd) if the caller has them."""
-        M, f, Bu = dynamics if dynamics is not None else self._buffers.reduced(q, qd)
-        e, ed = q - q_d, qd - qd_d
-        rhs = M @ (qdd_d - self.K_P @ e - self.K_D @ ed) - f
-        if d_full is not None:
-            rhs = rhs - d_full
-        # left inverse (B_u^T B_u)^-1 B_u^T: B_u has full column rank
-        return solve2(Bu.T @ Bu, Bu.T @ rhs)
+    def law(self, q, qd, q_d, qd_d, qdd_d, Q=None) -> np.ndarray:
+        """Eq. (5) at (q, qd) towards (q_d, q_d', q_d''), less a known applied generalized force Q."""
+        out = self._buffers.nlc_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), self._gains_address, Q)
+        return np.array(out[:2])
 
     def update(self, t, q, qd):
-        k = self.sample_index(t)
-        q_d, qd_d, qdd_d = self.reference(t, q, qd)
-        self.u = self.law(q, qd, q_d, qd_d, qdd_d) + self.hold_correction(k)
+        k = int(round(t / self.h))
+        u1, u2 = self._buffers.nlc_law(q, qd, self._reference_address(t, k), self._gains_address)[:2]
+        h1, h2 = self._hold(k)
+        self.u = np.array((u1 + h1, u2 + h2))
         return self.u
 
 
@@ -161,13 +199,15 @@ class NlcPaperObserver(NonlinearController):
         self.observer = PaperObserver(H, P, self.h)
 
     def update(self, t, q, qd):
-        k = self.sample_index(t)
-        q_d, qd_d, qdd_d = self.reference(t, q, qd)
-        u = self.law(q, qd, q_d, qd_d, qdd_d) + self.hold_correction(k)
-        self.u = u - self.observer.d_hat
-        self.d_hat = self.observer.d_hat.copy()
-        # eq. (15) advanced over the sample that starts now
-        self.observer.update(self._buffers.M, (qd - qd_d)[:2])
+        k = int(round(t / self.h))
+        u1, u2, *observed = self._buffers.nlc_law(q, qd, self._reference_address(t, k), self._gains_address)
+        h1, h2 = self._hold(k)
+        # the observer replaces its d_hat at each update, so the controller may share it
+        self.d_hat = self.observer.d_hat
+        d1, d2 = self.d_hat.tolist()
+        self.u = np.array((u1 + h1 - d1, u2 + h2 - d2))
+        # eq. (15) advanced over the sample that starts now, with M_a(q) and e_a'
+        self.observer.advance(*observed)
         return self.u
 
     def get_state(self):
@@ -210,7 +250,7 @@ class NlcMomentumObserver(NonlinearController):
         """q_d, q_d', q_d'' re-solved for the filtered load estimate ``d_load``."""
         q_d, qd_d, qdd_d, _ = self.table.sample(t)
         d = self.d_load
-        if not np.any(d[2:]):
+        if not d[2:].any():
             return q_d, qd_d, qdd_d
         # The link deflects under the modal part of the load; move the rigid
         # configuration so that the deflected EE stays on the path.
@@ -224,24 +264,18 @@ class NlcMomentumObserver(NonlinearController):
 
     def update(self, t, q, qd):
         k = self.sample_index(t)
-        M, f, Bu = (a.copy() for a in self._buffers.reduced(q, qd))
+        M = self._buffers.reduced(q, qd)[0].copy()
         C = self._buffers.constraint(q, qd)[1].copy()
         self.observer.update(q, qd, self.u if k > 0 else None, M, C)
         self.d_load = self.d_load + self._load_gain * (self.observer.d_hat - self.d_load)
         q_d, qd_d, qdd_d = self.reference(t, q, qd)
         d = self.observer.d_hat
-        d_full = self._constrained(M, C, self.observer.generalized_force(d)) if np.any(d) else None
-        self.u = self.law(q, qd, q_d, qd_d, qdd_d, d_full=d_full, dynamics=(M, f, Bu)) + self.hold_correction(k)
+        # the estimate enters the law as a known applied force (the kernel adds its constraint force)
+        Q = self.observer.generalized_force(d) if d.any() else None
+        self.u = self.law(q, qd, q_d, qd_d, qdd_d, Q) + self.hold_correction(k)
         self.d_hat = d[:2].copy()
         self.observer.commit(q, qd, self.u)
         return self.u
-
-    @staticmethod
-    def _constrained(M, C, Q):
-        """The applied force Q as it enters eq. (4): M q'' = f + B_u u + P Q (lambda eliminated)."""
-        X = np.linalg.solve(M, np.column_stack([Q, C.T]))
-        lam = solve2(C @ X[:, 1:], -C @ X[:, 0])
-        return Q + C.T @ lam
 
     def get_state(self):
         return {**super().get_state(), "d_load": self.d_load.copy(),
@@ -266,31 +300,16 @@ class RigidComputedTorque(SampledController):
         w, zeta = float(params["fl_omega"]), float(params["fl_zeta"])
         self.kp, self.kd = w * w, 2.0 * zeta * w
 
+    def law(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
+        """The drive forces that give the rigid mechanism s'' = s_d'' - kp (s - s_d) - kd (s' - s_d')."""
+        return np.array(self._buffers.fl_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), self.kp, self.kd))
+
     def update(self, t, q, qd):
-        k = self.sample_index(t)
-        q_d, qd_d, qdd_d, _ = self.rigid.sample(t)
-        a = qdd_d[:2] - self.kp * (q[:2] - q_d[:2]) - self.kd * (qd[:2] - qd_d[:2])
-        self.u = rigid_drive_forces(self.model, q, qd, a) + self.hold_correction(k)
+        k = int(round(t / self.h))
+        u1, u2 = self._buffers.fl_law(q, qd, self._reference_address(t, k), self.kp, self.kd)
+        h1, h2 = self._hold(k)
+        self.u = np.array((u1 + h1, u2 + h2))
         return self.u
-
-
-def rigid_drive_forces(model: RobotModel, q, qd, s_acc) -> np.ndarray:
-    """Drive forces giving the rigid mechanism the cart accelerations ``s_acc``."""
-    qr, qdr = np.array(q, float), np.array(qd, float)
-    qr[4:] = 0.0
-    qdr[4:] = 0.0
-    M, fp = model.mass_force(qr, qdr)
-    _, C, gamma = model.constraint(qr, qdr)
-    # unknowns [alpha'' (2), u (2), lambda (2)]
-    K = np.zeros((6, 6))
-    rhs = np.zeros(6)
-    K[:4, :2] = M[:4, 2:4]
-    K[0, 2] = K[1, 3] = -1.0
-    K[:4, 4:] = -C[:, :4].T
-    rhs[:4] = fp[:4] - M[:4, :2] @ s_acc
-    K[4:, :2] = C[:, 2:4]
-    rhs[4:] = gamma - C[:, :2] @ s_acc
-    return np.linalg.solve(K, rhs)[2:4]
 
 
 _CLASSES = {c.kind: c for c in (FeedforwardOnly, RigidComputedTorque, NonlinearController, NlcPaperObserver,

@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import DynamicsBuffers, RobotModel
-from .linalg import solve2
 
 
 class PaperObserver:
@@ -26,12 +25,27 @@ class PaperObserver:
         self.P = np.asarray(P, float)
         self.h = h
         self.d_hat = np.zeros(2)
+        # the 2 x 2 algebra of a sample in plain floats: numpy costs a microsecond per operation here
+        self._G = tuple(self.gain_matrix.ravel().tolist())
+        self._P = tuple(self.P.ravel().tolist())
 
     def update(self, M: np.ndarray, ed_a: np.ndarray) -> np.ndarray:
         """One sample of eq. (15) with the actuated block M_a of M(q) and e_a'."""
-        Ma = M[:2, :2]
-        rate = self.gain_matrix @ solve2(Ma.T, self.P @ ed_a)
-        self.d_hat = self.d_hat + self.h * rate
+        return self.advance(*M[:2, :2].ravel().tolist(), *np.asarray(ed_a, float).tolist())
+
+    def advance(self, m11: float, m12: float, m21: float, m22: float, e1: float, e2: float) -> np.ndarray:
+        """:meth:`update` from M_a = [[m11, m12], [m21, m22]] and e_a' = (e1, e2).
+
+        d_hat += h H^-1 M_a^-T P e_a'; the array d_hat is replaced, never written into.
+        """
+        p11, p12, p21, p22 = self._P
+        g11, g12, g21, g22 = self._G
+        v1, v2 = p11 * e1 + p12 * e2, p21 * e1 + p22 * e2
+        det = m11 * m22 - m21 * m12  # M_a^T = [[m11, m21], [m12, m22]] (Cramer's rule)
+        w1, w2 = (m22 * v1 - m21 * v2) / det, (m11 * v2 - m12 * v1) / det
+        d1, d2 = self.d_hat.tolist()
+        h = self.h
+        self.d_hat = np.array((d1 + h * (g11 * w1 + g12 * w2), d2 + h * (g21 * w1 + g22 * w2)))
         return self.d_hat
 
     def get_state(self) -> dict:

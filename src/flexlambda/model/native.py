@@ -45,6 +45,8 @@ def load() -> ctypes.CDLL:
             "lr_plant_outputs": ([P, P, P, P, P, P], I),
             "lr_servo": ([P, P, P, P, P, P, P, P, P, P, P], I),
             "lr_servo_batch": ([P, I, P, P, P, P, P, P, P, P, P], I),
+            "lr_nlc_law": ([P, P, P, P, P, P], I),
+            "lr_fl_law": ([P, P, P, D, D, P], I),
         }
         for name, (args, res) in signatures.items():
             fn = getattr(lib, name)

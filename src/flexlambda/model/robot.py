@@ -213,7 +213,9 @@ class DynamicsBuffers:
     def __init__(self, model: RobotModel):
         nq = model.nq
         self.model = model
-        self.q, self.qd, self.Q = np.zeros(nq), np.zeros(nq), np.zeros(nq)
+        # q and qd side by side: the control laws take the state x = [q, qd] as one array
+        self.x = np.zeros(2 * nq)
+        self.q, self.qd, self.Q = self.x[:nq], self.x[nq:], np.zeros(nq)
         self.M, self.f, self.Bu = np.zeros((nq, nq)), np.zeros(nq), np.zeros((nq, 2))
         self.lam_q, self.lam_u = np.zeros(2), np.zeros((2, 2))
         self.qdd, self.lam = np.zeros(nq), np.zeros(2)
@@ -234,6 +236,12 @@ class DynamicsBuffers:
         self._servo_args = (model._pa, a(self.qe), a(self.qed), a(self.yd), a(self.yd_d), a(self.yd_dd),
                             a(self.Qext), a(self.q_s), a(self.qd_s), a(self.qdd_s), a(self.u_s))
         self._servo_fn = model._lib.lr_servo
+        # control laws: u (2), then what the paper's observer needs (M_a row by row, e_a')
+        self.law_out = np.zeros(8)
+        self._pa, self._xa, self._Qa = model._pa, a(self.x), a(self.Q)
+        self._out_a = a(self.law_out)
+        self._nlc_fn = model._lib.lr_nlc_law
+        self._fl_fn = model._lib.lr_fl_law
 
     def reduced(self, q, qd):
         """M, f, B_u at (q, qd)."""
@@ -270,3 +278,29 @@ class DynamicsBuffers:
         if self._accel_fn(*self._accel_args):
             raise ValueError("singular configuration")
         return self.qdd
+
+    def nlc_law(self, q, qd, ref: int, gains: int, Q=None) -> list[float]:
+        """Eq. (5) in the kernel (lr_nlc_law): [u1, u2, M_a (4, row by row), e_a' (2)] as floats.
+
+        ``ref`` is the address of [q_d, q_d', q_d''] (3 nq contiguous floats),
+        ``gains`` that of [K_P, K_D] (2 nq x nq, C-contiguous); ``Q`` a known
+        applied generalized force (nq) or None.
+        """
+        self.q[:] = q
+        self.qd[:] = qd
+        if Q is not None:
+            self.Q[:] = Q
+        if self._nlc_fn(self._pa, self._xa, ref, gains, None if Q is None else self._Qa, self._out_a):
+            raise ValueError("singular configuration")
+        return self.law_out.tolist()
+
+    def fl_law(self, q, qd, ref: int, kp: float, kd: float) -> list[float]:
+        """The rigid computed torque of ``fl`` in the kernel (lr_fl_law): [u1, u2] as floats.
+
+        ``ref`` is the address of [q_d, q_d', q_d''] of the rigid feedforward.
+        """
+        self.q[:] = q
+        self.qd[:] = qd
+        if self._fl_fn(self._pa, self._xa, ref, kp, kd, self._out_a):
+            raise ValueError("singular configuration")
+        return self.law_out[:2].tolist()

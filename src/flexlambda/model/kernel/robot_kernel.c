@@ -493,3 +493,124 @@ int lr_servo_batch(const double *p, int N, const double *qe, const double *qed, 
     }
     return 0;
 }
+
+/* ---- control laws ------------------------------------------------------ */
+/*
+ * The sampled controllers evaluate these once per sample; in numpy the same
+ * few dozen operations on 6-vectors cost a microsecond each.
+ */
+
+/* The paper's eq. (5), the nonlinear controller, at x = [q, qd] (2 nq):
+ *     u = B_u^+ (M (qdd_d - K_P e - K_D e') - f - d),   e = q - q_d,
+ * M, f, B_u of eq. (4) at (q, qd), B_u^+ = (B_u^T B_u)^-1 B_u^T the left
+ * inverse (B_u has full column rank).  ref = [q_d, qd_d, qdd_d] (3 nq);
+ * gains = [K_P, K_D] (2 nq x nq, row-major).  Q (nq, NULL for none) is a
+ * known applied generalized force (an observer's estimate); d is what it
+ * adds to eq. (4): Q and the constraint force it causes.  Output out (8): u
+ * (2), then what the paper's observer (eq. 15) needs at this sample: the
+ * actuated block M[:2, :2] (4, row-major) and e'_a = qd[:2] - qd_d[:2] (2). */
+int lr_nlc_law(const double *p, const double *x, const double *ref, const double *gains, const double *Q,
+               double *out) {
+    const int n = (int)p[0], nq = 4 + n;
+    const double *q = x, *qd = x + nq, *q_d = ref, *qd_d = ref + nq, *qdd_d = ref + 2 * nq;
+    const double *KP = gains, *KD = gains + nq * nq;
+    double M[NQMAX * NQMAX], f[NQMAX], Bu[2 * NQMAX];
+    if (lr_reduced(p, q, qd, M, f, Bu, NULL, NULL)) return -1;
+    double e[NQMAX], ed[NQMAX], a[NQMAX], rhs[NQMAX];
+    for (int i = 0; i < nq; ++i) { e[i] = q[i] - q_d[i]; ed[i] = qd[i] - qd_d[i]; }
+    for (int i = 0; i < nq; ++i) { /* a = qdd_d - K_P e - K_D e' */
+        double s = qdd_d[i];
+        for (int j = 0; j < nq; ++j) s -= KP[i * nq + j] * e[j] + KD[i * nq + j] * ed[j];
+        a[i] = s;
+    }
+    for (int i = 0; i < nq; ++i) {
+        double s = 0.0;
+        for (int j = 0; j < nq; ++j) s += M[i * nq + j] * a[j];
+        rhs[i] = s - f[i];
+    }
+    if (Q) { /* d = Q + C^T lambda, lambda = -(C M^-1 C^T)^-1 C M^-1 Q */
+        double L[NQMAX * NQMAX], C[2 * NQMAX], MQ[NQMAX], MCt[2][NQMAX], W[4], r[2];
+        lr_constraint(p, q, NULL, NULL, C, NULL);
+        memcpy(L, M, sizeof(double) * nq * nq);
+        if (chol(L, nq)) return -1;
+        memcpy(MQ, Q, sizeof(double) * nq);
+        chol_solve(L, nq, MQ);
+        for (int k = 0; k < 2; ++k) {
+            memcpy(MCt[k], C + k * nq, sizeof(double) * nq);
+            chol_solve(L, nq, MCt[k]);
+        }
+        for (int i = 0; i < 2; ++i) {
+            r[i] = 0.0;
+            for (int j = 0; j < nq; ++j) r[i] -= C[i * nq + j] * MQ[j];
+            for (int k = 0; k < 2; ++k) {
+                double s = 0.0;
+                for (int j = 0; j < nq; ++j) s += C[i * nq + j] * MCt[k][j];
+                W[i * 2 + k] = s;
+            }
+        }
+        const double det = W[0] * W[3] - W[1] * W[2];
+        if (fabs(det) < 1e-300) return -2;
+        const double l0 = (W[3] * r[0] - W[1] * r[1]) / det, l1 = (W[0] * r[1] - W[2] * r[0]) / det;
+        for (int i = 0; i < nq; ++i) rhs[i] -= Q[i] + C[i] * l0 + C[nq + i] * l1;
+    }
+    double BtB[4] = {0.0, 0.0, 0.0, 0.0}, Btr[2] = {0.0, 0.0};
+    for (int i = 0; i < nq; ++i) {
+        const double b0 = Bu[i * 2], b1 = Bu[i * 2 + 1];
+        BtB[0] += b0 * b0; BtB[1] += b0 * b1; BtB[3] += b1 * b1;
+        Btr[0] += b0 * rhs[i]; Btr[1] += b1 * rhs[i];
+    }
+    BtB[2] = BtB[1];
+    const double det = BtB[0] * BtB[3] - BtB[1] * BtB[2];
+    if (fabs(det) < 1e-300) return -2;
+    out[0] = (BtB[3] * Btr[0] - BtB[1] * Btr[1]) / det;
+    out[1] = (BtB[0] * Btr[1] - BtB[2] * Btr[0]) / det;
+    out[2] = M[0]; out[3] = M[1]; out[4] = M[nq]; out[5] = M[nq + 1];
+    out[6] = ed[0]; out[7] = ed[1];
+    return 0;
+}
+
+/* Drive forces u (2) that give the rigid mechanism (qe = 0, qe' = 0) at
+ * (q, qd) the cart accelerations s_acc (2): the rigid rows of eq. (1) with the
+ * constraint at acceleration level, for [alpha'' (2), u (2), lambda (2)]. */
+static int rigid_drive_forces(const double *p, const double *q, const double *qd, const double *s_acc,
+                              double *u) {
+    const int n = (int)p[0], nq = 4 + n;
+    double qr[NQMAX], qdr[NQMAX], M[NQMAX * NQMAX], fp[NQMAX], C[2 * NQMAX], gamma[2];
+    memset(qr, 0, sizeof(double) * nq);
+    memset(qdr, 0, sizeof(double) * nq);
+    memcpy(qr, q, sizeof(double) * 4);
+    memcpy(qdr, qd, sizeof(double) * 4);
+    lr_mass_force(p, qr, qdr, M, fp);
+    lr_constraint(p, qr, qdr, NULL, C, gamma);
+    double K[36], rhs[6];
+    memset(K, 0, sizeof K);
+    for (int i = 0; i < 4; ++i) {
+        K[i * 6 + 0] = M[i * nq + 2];
+        K[i * 6 + 1] = M[i * nq + 3];
+        K[i * 6 + 4] = -C[i];
+        K[i * 6 + 5] = -C[nq + i];
+        rhs[i] = fp[i] - M[i * nq] * s_acc[0] - M[i * nq + 1] * s_acc[1];
+    }
+    K[0 * 6 + 2] = K[1 * 6 + 3] = -1.0;
+    for (int r = 0; r < 2; ++r) {
+        K[(4 + r) * 6 + 0] = C[r * nq + 2];
+        K[(4 + r) * 6 + 1] = C[r * nq + 3];
+        rhs[4 + r] = gamma[r] - C[r * nq] * s_acc[0] - C[r * nq + 1] * s_acc[1];
+    }
+    if (gauss_solve(K, rhs, 6)) return -1;
+    u[0] = rhs[2];
+    u[1] = rhs[3];
+    return 0;
+}
+
+/* The ``fl`` controller, computed torque on the carts with the rigid model, at
+ * x = [q, qd]: the drive forces that give the rigid mechanism the cart
+ * accelerations s'' = s''_d - kp (s - s_d) - kd (s' - s'_d).
+ * ref = [q_d, qd_d, qdd_d] (3 nq) of the rigid feedforward; output u (2). */
+int lr_fl_law(const double *p, const double *x, const double *ref, double kp, double kd, double *u) {
+    const int nq = 4 + (int)p[0];
+    const double *q = x, *qd = x + nq, *q_d = ref, *qd_d = ref + nq, *qdd_d = ref + 2 * nq;
+    double s_acc[2];
+    for (int i = 0; i < 2; ++i) s_acc[i] = qdd_d[i] - kp * (q[i] - q_d[i]) - kd * (qd[i] - qd_d[i]);
+    return rigid_drive_forces(p, q, qd, s_acc, u);
+}

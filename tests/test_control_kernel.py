@@ -1,0 +1,147 @@
+"""The control laws the kernel evaluates (lr_nlc_law, lr_fl_law) against their numpy statement.
+
+The readable numpy versions below are the laws as written in
+control/controllers.py's docstring; the controllers call the kernel, which
+must give the same forces to round-off (~1e-12 relative) at random states
+off the desired motion, at and between the sample instants.
+"""
+import numpy as np
+import pytest
+
+from flexlambda.control.controllers import build_controller
+from flexlambda.model.robot import RobotModel
+from flexlambda.parameters import load_parameter_set
+
+H = 1e-3
+RTOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def model():
+    return RobotModel(load_parameter_set("robot"))
+
+
+@pytest.fixture(scope="module")
+def make(model):
+    params = {**load_parameter_set("robot"), **load_parameter_set("gains"), **load_parameter_set("controller"),
+              "sample_time": H}
+
+    def make(kind):
+        return build_controller({**params, "controller": kind}, model=model)
+    return make
+
+
+def numpy_nlc_law(model, K_P, K_D, q, qd, q_d, qd_d, qdd_d, Q=None):
+    """Eq. (5): u = B_u^+ (M (q_d'' - K_P e - K_D e') - f - d), d = Q + C^T lambda(Q)."""
+    M, f, Bu = model.reduced(q, qd)
+    rhs = M @ (qdd_d - K_P @ (q - q_d) - K_D @ (qd - qd_d)) - f
+    if Q is not None:
+        C = model.constraint(q)[1]
+        X = np.linalg.solve(M, np.column_stack([Q, C.T]))
+        lam = np.linalg.solve(C @ X[:, 1:], -C @ X[:, 0])
+        rhs = rhs - (Q + C.T @ lam)
+    return np.linalg.solve(Bu.T @ Bu, Bu.T @ rhs)
+
+
+def numpy_fl_law(model, kp, kd, q, qd, q_d, qd_d, qdd_d):
+    """Drive forces giving the rigid mechanism s'' = s_d'' - kp (s - s_d) - kd (s' - s_d')."""
+    s_acc = qdd_d[:2] - kp * (q[:2] - q_d[:2]) - kd * (qd[:2] - qd_d[:2])
+    qr, qdr = np.array(q, float), np.array(qd, float)
+    qr[4:] = 0.0
+    qdr[4:] = 0.0
+    M, fp = model.mass_force(qr, qdr)
+    _, C, gamma = model.constraint(qr, qdr)
+    K = np.zeros((6, 6))  # unknowns [alpha'' (2), u (2), lambda (2)]
+    rhs = np.zeros(6)
+    K[:4, :2] = M[:4, 2:4]
+    K[0, 2] = K[1, 3] = -1.0
+    K[:4, 4:] = -C[:, :4].T
+    rhs[:4] = fp[:4] - M[:4, :2] @ s_acc
+    K[4:, :2] = C[:, 2:4]
+    rhs[4:] = gamma - C[:, :2] @ s_acc
+    return np.linalg.solve(K, rhs)[2:4]
+
+
+def random_states(model, table, count, seed):
+    """(t, q, qd) at sample instants during the motion, the state off the table's by a random amount."""
+    rng = np.random.default_rng(seed)
+    per = int(round(H / table.dt))
+    for k in rng.integers(0, (len(table.t) - 1) // per, size=count):
+        i = k * per
+        x = model.state_from(table.q[i], table.qd[i])
+        m = len(x) // 2
+        x += np.r_[rng.normal(scale=2e-3, size=2), rng.normal(scale=5e-4, size=m - 2),
+                   rng.normal(scale=0.05, size=2), rng.normal(scale=0.3, size=m - 2)]
+        yield k * H, *model.expand(x)
+
+
+def assert_close(got, want, what):
+    scale = np.abs(want).max()
+    assert np.abs(got - want).max() <= RTOL * scale, f"{what}: {got} vs {want}"
+
+
+@pytest.mark.parametrize("kind", ["nlc", "nlc-dob", "nlc-mdob"])
+def test_kernel_law_is_eq_5(make, model, kind):
+    c = make(kind)
+    tab = c.table
+    rng = np.random.default_rng(3)
+    for t, q, qd in random_states(model, tab, 40, seed=7):
+        q_d, qd_d, qdd_d, _ = tab.sample(t)
+        assert_close(c.law(q, qd, q_d, qd_d, qdd_d), numpy_nlc_law(model, c.K_P, c.K_D, q, qd, q_d, qd_d, qdd_d),
+                     f"{kind} at t = {t}")
+        # with a known applied force, as nlc-mdob's estimate enters it
+        Q = rng.normal(scale=5.0, size=model.nq)
+        assert_close(c.law(q, qd, q_d, qd_d, qdd_d, Q),
+                     numpy_nlc_law(model, c.K_P, c.K_D, q, qd, q_d, qd_d, qdd_d, Q), f"{kind} with Q at t = {t}")
+
+
+@pytest.mark.parametrize("kind", ["nlc", "nlc-dob"])
+def test_sampled_update_is_the_law_plus_the_hold_correction(make, model, kind):
+    """update() reads q_d from its per-sample rows; between samples it interpolates the table."""
+    c = make(kind)
+    tab = c.table
+    for t, q, qd in random_states(model, tab, 20, seed=11):
+        for when in (t, t + 0.37 * H):  # a sample instant, and one off the samples
+            d0 = np.array(c.observer.d_hat) if kind == "nlc-dob" else None  # the estimate u subtracts
+            u = c.update(when, q, qd)
+            k = c.sample_index(when)
+            q_d, qd_d, qdd_d, _ = tab.sample(when)
+            want = numpy_nlc_law(model, c.K_P, c.K_D, q, qd, q_d, qd_d, qdd_d) + c.hold_correction(k)
+            if kind == "nlc-dob":
+                want = want - d0
+            assert_close(u, want, f"{kind} at t = {when}")
+
+
+def test_nlc_dob_observer_step_matches_numpy(make, model):
+    """The float 2 x 2 algebra of eq. (15) inside update() against numpy's."""
+    c = make("nlc-dob")
+    tab = c.table
+    G, P = c.observer.gain_matrix, c.observer.P
+    for t, q, qd in random_states(model, tab, 20, seed=5):
+        d0 = np.array(c.observer.d_hat)
+        c.update(t, q, qd)
+        Ma = model.reduced(q, qd)[0][:2, :2]
+        ed_a = (qd - tab.sample(t)[1])[:2]
+        assert_close(c.observer.d_hat, d0 + H * G @ np.linalg.solve(Ma.T, P @ ed_a), f"d_hat at t = {t}")
+
+
+def test_fl_kernel_law_is_the_rigid_computed_torque(make, model):
+    c = make("fl")
+    tab = c.table  # the rigid feedforward
+    for t, q, qd in random_states(model, tab, 40, seed=9):
+        q_d, qd_d, qdd_d, _ = tab.sample(t)
+        want = numpy_fl_law(model, c.kp, c.kd, q, qd, q_d, qd_d, qdd_d)
+        assert_close(c.law(q, qd, q_d, qd_d, qdd_d), want, f"fl law at t = {t}")
+        assert_close(c.update(t, q, qd), want + c.hold_correction(c.sample_index(t)), f"fl update at t = {t}")
+
+
+def test_desired_is_the_table_on_its_grid_and_the_path_between(make):
+    c = make("nlc")
+    tab, traj = c.flexible, c.traj
+    for i in (0, 1, 2345, len(tab.t) - 1):
+        assert c.desired(tab.t[i]) == (tab.r[i, 0], tab.r[i, 1], tab.strain[i])
+    assert c.desired(tab.t[-1] + 0.3) == (tab.r[-1, 0], tab.r[-1, 1], tab.strain[-1])  # the end held
+    t = 0.3 + 0.43 * tab.dt
+    x, y, strain = c.desired(t)
+    assert (x, y) == tuple(traj.evaluate(t)[0])
+    assert strain == tab.strain[tab.index(t)]
