@@ -200,14 +200,12 @@ class NlcPaperObserver(NonlinearController):
 
     def update(self, t, q, qd):
         k = int(round(t / self.h))
-        u1, u2, *observed = self._buffers.nlc_law(q, qd, self._reference_address(t, k), self._gains_address)
+        # u = law - d_hat, then the kernel advances d_hat (eq. 15) over the sample that starts now
+        u1, u2, d1, d2 = self._buffers.nlc_dob_law(q, qd, self._reference_address(t, k), self._gains_address,
+                                                   self.observer.address)
         h1, h2 = self._hold(k)
-        # the observer replaces its d_hat at each update, so the controller may share it
-        self.d_hat = self.observer.d_hat
-        d1, d2 = self.d_hat.tolist()
-        self.u = np.array((u1 + h1 - d1, u2 + h2 - d2))
-        # eq. (15) advanced over the sample that starts now, with M_a(q) and e_a'
-        self.observer.advance(*observed)
+        self.u = np.array((u1 + h1, u2 + h2))
+        self.d_hat = np.array((d1, d2))
         return self.u
 
     def get_state(self):

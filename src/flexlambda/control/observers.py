@@ -16,43 +16,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
 
 
 class PaperObserver:
+    """Eq. (15), sampled. The nlc-dob controller advances it in the kernel
+    (lr_nlc_dob_law), which reads and updates :attr:`block` in place."""
+
     def __init__(self, H: np.ndarray, P: np.ndarray, h: float):
         self.gain_matrix = np.linalg.inv(H)  # H^-1
         self.P = np.asarray(P, float)
         self.h = h
-        self.d_hat = np.zeros(2)
-        # the 2 x 2 algebra of a sample in plain floats: numpy costs a microsecond per operation here
-        self._G = tuple(self.gain_matrix.ravel().tolist())
-        self._P = tuple(self.P.ravel().tolist())
+        # [h H^-1 (4), P (4), d_hat (2)], row-major, as the kernel takes them
+        self.block = np.concatenate([(h * self.gain_matrix).ravel(), self.P.ravel(), np.zeros(2)])
+        self.address = address(self.block)
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        return self.block[8:].copy()
 
     def update(self, M: np.ndarray, ed_a: np.ndarray) -> np.ndarray:
         """One sample of eq. (15) with the actuated block M_a of M(q) and e_a'."""
-        return self.advance(*M[:2, :2].ravel().tolist(), *np.asarray(ed_a, float).tolist())
-
-    def advance(self, m11: float, m12: float, m21: float, m22: float, e1: float, e2: float) -> np.ndarray:
-        """:meth:`update` from M_a = [[m11, m12], [m21, m22]] and e_a' = (e1, e2).
-
-        d_hat += h H^-1 M_a^-T P e_a'; the array d_hat is replaced, never written into.
-        """
-        p11, p12, p21, p22 = self._P
-        g11, g12, g21, g22 = self._G
-        v1, v2 = p11 * e1 + p12 * e2, p21 * e1 + p22 * e2
-        det = m11 * m22 - m21 * m12  # M_a^T = [[m11, m21], [m12, m22]] (Cramer's rule)
-        w1, w2 = (m22 * v1 - m21 * v2) / det, (m11 * v2 - m12 * v1) / det
-        d1, d2 = self.d_hat.tolist()
-        h = self.h
-        self.d_hat = np.array((d1 + h * (g11 * w1 + g12 * w2), d2 + h * (g21 * w1 + g22 * w2)))
+        rate = self.gain_matrix @ np.linalg.solve(M[:2, :2].T, self.P @ ed_a)
+        self.block[8:] += self.h * rate
         return self.d_hat
 
     def get_state(self) -> dict:
-        return {"d_hat": self.d_hat.copy()}
+        return {"d_hat": self.d_hat}
 
     def set_state(self, state: dict) -> None:
-        self.d_hat = np.array(state["d_hat"], float)
+        self.block[8:] = state["d_hat"]
 
 
 class MomentumObserver:
@@ -101,7 +95,7 @@ class MomentumObserver:
             mismatch = qd[self._select] - predicted
             T = self.coordinate_map(C)
             # momentum mismatch over the sample (M_r = T^T M T) -> the force the model missed
-            self.d_hat = self.d_hat + self.L * (T.T @ M @ T @ mismatch) / self.h
+            self.d_hat = self.d_hat + self.L * (T.T @ (M @ (T @ mismatch))) / self.h
         return self.d_hat
 
     def coordinate_map(self, C: np.ndarray) -> np.ndarray:
@@ -111,10 +105,12 @@ class MomentumObserver:
         T_alpha = -C_alpha^-1 C[:, (s, qe)].
         """
         T = self._T
-        Ca = C[:, 2:4]
-        det = Ca[0, 0] * Ca[1, 1] - Ca[0, 1] * Ca[1, 0]
-        inv = np.array([[Ca[1, 1], -Ca[0, 1]], [-Ca[1, 0], Ca[0, 0]]]) / det
-        T[2:4] = -inv @ C[:, self._select]
+        (a, b), (c, d) = C[:, 2:4].tolist()
+        Cs = C[:, self._select]
+        # -C_alpha^-1 Cs by Cramer's rule, C_alpha = [[a, b], [c, d]]
+        det = a * d - b * c
+        T[2] = (b * Cs[1] - d * Cs[0]) / det
+        T[3] = (c * Cs[0] - a * Cs[1]) / det
         return T
 
     def commit(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> None:

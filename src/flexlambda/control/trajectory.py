@@ -115,7 +115,7 @@ class Trajectory:
 
     def evaluate(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration, jerk, snap), each shape(t) + (2,) [m, m/s, …]."""
-        if np.ndim(t) == 0:
+        if isinstance(t, float) or np.ndim(t) == 0:  # a controller's sample: np.ndim alone costs ~1 us
             return self._evaluate_scalar(float(t))
         s = self.path_parameter(t)[..., None]  # (5, ..., 1)
         pos = (1.0 - s[0]) * self.start + s[0] * self.end  # exactly the end points when held

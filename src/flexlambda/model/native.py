@@ -47,6 +47,7 @@ def load() -> ctypes.CDLL:
             "lr_servo_batch": ([P, I, P, P, P, P, P, P, P, P, P], I),
             "lr_nlc_law": ([P, P, P, P, P, P], I),
             "lr_fl_law": ([P, P, P, D, D, P], I),
+            "lr_nlc_dob_law": ([P, P, P, P, P, P], I),
         }
         for name, (args, res) in signatures.items():
             fn = getattr(lib, name)

@@ -241,6 +241,7 @@ class DynamicsBuffers:
         self._pa, self._xa, self._Qa = model._pa, a(self.x), a(self.Q)
         self._out_a = a(self.law_out)
         self._nlc_fn = model._lib.lr_nlc_law
+        self._nlc_dob_fn = model._lib.lr_nlc_dob_law
         self._fl_fn = model._lib.lr_fl_law
 
     def reduced(self, q, qd):
@@ -293,6 +294,19 @@ class DynamicsBuffers:
         if self._nlc_fn(self._pa, self._xa, ref, gains, None if Q is None else self._Qa, self._out_a):
             raise ValueError("singular configuration")
         return self.law_out.tolist()
+
+    def nlc_dob_law(self, q, qd, ref: int, gains: int, observer: int) -> list[float]:
+        """Eq. (13)-(15) in the kernel (lr_nlc_dob_law): [u1, u2, d_hat1, d_hat2] as floats.
+
+        u is eq. (5) less d_hat, the estimate before this sample advanced it;
+        ``observer`` is the address of [h H^-1, P, d_hat] (10 floats), whose
+        d_hat the kernel advances.
+        """
+        self.q[:] = q
+        self.qd[:] = qd
+        if self._nlc_dob_fn(self._pa, self._xa, ref, gains, observer, self._out_a):
+            raise ValueError("singular configuration")
+        return self.law_out[:4].tolist()
 
     def fl_law(self, q, qd, ref: int, kp: float, kd: float) -> list[float]:
         """The rigid computed torque of ``fl`` in the kernel (lr_fl_law): [u1, u2] as floats.

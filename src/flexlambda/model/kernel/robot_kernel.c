@@ -39,18 +39,20 @@ int lr_nmax(void) { return NMAX; }
 
 /* ---- small dense linear algebra ------------------------------------- */
 
-/* In-place Cholesky of the SPD matrix A (n x n, row-major); 0 on success. */
+/* In-place Cholesky of the SPD matrix A (n x n, row-major); 0 on success.
+ * The diagonal holds the reciprocals 1 / L_jj: the solves then multiply,
+ * and a division costs as much as the rest of a small solve. */
 static int chol(double *A, int n) {
     for (int j = 0; j < n; ++j) {
         double d = A[j * n + j];
         for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
         if (d <= 0.0) return -1;
-        d = sqrt(d);
-        A[j * n + j] = d;
+        const double inv = 1.0 / sqrt(d);
+        A[j * n + j] = inv;
         for (int i = j + 1; i < n; ++i) {
             double s = A[i * n + j];
             for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
-            A[i * n + j] = s / d;
+            A[i * n + j] = s * inv;
         }
     }
     return 0;
@@ -61,12 +63,12 @@ static void chol_solve(const double *L, int n, double *b) {
     for (int i = 0; i < n; ++i) {
         double s = b[i];
         for (int k = 0; k < i; ++k) s -= L[i * n + k] * b[k];
-        b[i] = s / L[i * n + i];
+        b[i] = s * L[i * n + i];
     }
     for (int i = n - 1; i >= 0; --i) {
         double s = b[i];
         for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * b[k];
-        b[i] = s / L[i * n + i];
+        b[i] = s * L[i * n + i];
     }
 }
 
@@ -247,14 +249,14 @@ int lr_reduced(const double *p, const double *q, const double *qd, double *M, do
     lr_constraint(p, q, qd, NULL, C, gamma);
     memcpy(L, Mloc, sizeof(double) * nq * nq);
     if (chol(L, nq)) return -1;
-    /* X = M^-1 [f', C^T, B] */
-    double Mf[NQMAX], MCt[2][NQMAX], MB[2][NQMAX];
+    /* M^-1 [f', C^T]; C M^-1 B needs no solve of its own: B = [e_1, e_2] and M is
+     * symmetric, so (C M^-1 B)_rk = (M^-1 C^T)_kr */
+    double Mf[NQMAX], MCt[2][NQMAX];
     memcpy(Mf, fp, sizeof(double) * nq);
     chol_solve(L, nq, Mf);
     for (int k = 0; k < 2; ++k) {
-        for (int i = 0; i < nq; ++i) { MCt[k][i] = C[k * nq + i]; MB[k][i] = (i == k) ? 1.0 : 0.0; }
+        memcpy(MCt[k], C + k * nq, sizeof(double) * nq);
         chol_solve(L, nq, MCt[k]);
-        chol_solve(L, nq, MB[k]);
     }
     /* W = C M^-1 C^T (2 x 2) */
     double W[4];
@@ -276,8 +278,7 @@ int lr_reduced(const double *p, const double *q, const double *qd, double *M, do
     lq[0] = Wi[0] * rq[0] + Wi[1] * rq[1];
     lq[1] = Wi[2] * rq[0] + Wi[3] * rq[1];
     for (int k = 0; k < 2; ++k) { /* column k of lambda_u = -W^-1 C M^-1 B e_k */
-        double cb0 = 0.0, cb1 = 0.0;
-        for (int i = 0; i < nq; ++i) { cb0 += C[i] * MB[k][i]; cb1 += C[nq + i] * MB[k][i]; }
+        const double cb0 = MCt[0][k], cb1 = MCt[1][k];
         lu[0 * 2 + k] = -(Wi[0] * cb0 + Wi[1] * cb1);
         lu[1 * 2 + k] = -(Wi[2] * cb0 + Wi[3] * cb1);
     }
@@ -613,4 +614,30 @@ int lr_fl_law(const double *p, const double *x, const double *ref, double kp, do
     double s_acc[2];
     for (int i = 0; i < 2; ++i) s_acc[i] = qdd_d[i] - kp * (q[i] - q_d[i]) - kd * (qd[i] - qd_d[i]);
     return rigid_drive_forces(p, q, qd, s_acc, u);
+}
+
+/* ``nlc-dob`` at one sample, the paper's eq. (13)-(15): u = eq. (5) - d_hat,
+ * then d_hat advanced over the sample that starts, d_hat += h H^-1 M_a^-T P e'_a.
+ * observer = [h H^-1 (4), P (4), d_hat (2)], row-major, d_hat updated in place.
+ * Output out (4): u (2) and the d_hat it subtracted (2). */
+int lr_nlc_dob_law(const double *p, const double *x, const double *ref, const double *gains, double *observer,
+                   double *out) {
+    double law[8];
+    const int err = lr_nlc_law(p, x, ref, gains, NULL, law);
+    if (err) return err;
+    const double *G = observer, *P = observer + 4;
+    double *d = observer + 8;
+    out[0] = law[0] - d[0];
+    out[1] = law[1] - d[1];
+    out[2] = d[0];
+    out[3] = d[1];
+    const double m11 = law[2], m12 = law[3], m21 = law[4], m22 = law[5], e1 = law[6], e2 = law[7];
+    const double v1 = P[0] * e1 + P[1] * e2, v2 = P[2] * e1 + P[3] * e2;
+    /* w = M_a^-T v by Cramer's rule, M_a^T = [[m11, m21], [m12, m22]] */
+    const double det = m11 * m22 - m21 * m12;
+    if (fabs(det) < 1e-300) return -2;
+    const double w1 = (m22 * v1 - m21 * v2) / det, w2 = (m11 * v2 - m12 * v1) / det;
+    d[0] += G[0] * w1 + G[1] * w2;
+    d[1] += G[2] * w1 + G[3] * w2;
+    return 0;
 }
