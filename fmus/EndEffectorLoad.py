@@ -13,7 +13,7 @@ bundled load.ssv.
 from pythonfmu import Fmi2Causality, Real
 
 from flexlambda.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
-from flexlambda.fmu.slave import StatefulSlave
+from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.model.loads import EEForceParameters, ee_force, ee_force_average
 
 
@@ -28,7 +28,6 @@ class EndEffectorLoad(StatefulSlave):
         self.description = "External EE force of eq. (19)-(20); outputs are its mean over the last step"
         self.parameters = {}
         self._load = None
-        self.force = None  # the outputs after the last step; None before the first one
         register_parameter_set(self, resource(self, "load.ssv"), self.parameters, on_change=self._invalidate)
         self.register_real_slots("output_values", [Real(name, causality=Fmi2Causality.output)
                                                    for name in ("f_ee_x", "f_ee_y")])
@@ -41,12 +40,25 @@ class EndEffectorLoad(StatefulSlave):
             self._load = EEForceParameters.from_mapping(self.parameters)
         return self._load
 
-    @property
+    # Each step assigns its outputs; before the first one they are computed.
+    @computed_until_assigned
     def output_values(self) -> list[float]:
-        if self.force is None:
-            return list(ee_force(self.time, self._parameters()))
-        return self.force
+        """Before the first step: the force at the start time."""
+        return list(ee_force(self.time, self._parameters()))
+
+    @property
+    def force(self) -> list[float] | None:
+        """The outputs after the last step; None before the first one (the saved state)."""
+        return self.__dict__.get("output_values")
+
+    @force.setter
+    def force(self, value) -> None:
+        if value is None:
+            self.__dict__.pop("output_values", None)
+        else:
+            self.output_values = list(value)
 
     def do_step(self, current_time, step_size):
-        self.force = list(ee_force_average(current_time, step_size, self._parameters()))
+        load = self._load if self._load is not None else self._parameters()
+        self.output_values = list(ee_force_average(current_time, step_size, load))
         return True

@@ -17,7 +17,7 @@ from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 from flexlambda.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
                                                 register_parameter_set, resource)
 from flexlambda.fmu.robot_interface import PLANT_INPUTS as INPUTS, plant_outputs as output_names
-from flexlambda.fmu.slave import StatefulSlave
+from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.model.plant import Plant, equilibrium_state
 from flexlambda.model.robot import RobotModel
 
@@ -43,7 +43,6 @@ class LambdaRobot(StatefulSlave):
         self.description = "Flexible parallel lambda robot (one elastic long link), inputs held over a step"
         self.parameters = {}
         self._plant = None  # built when first needed, again after a parameter changed
-        self._out = []
         register_parameter_set(self, resource(self, "robot.ssv"), self.parameters, on_change=self._invalidate)
         self.n_modes = BUILD_MODES
         self.parameters["internal_step"] = DEFAULT_INTERNAL_STEP
@@ -61,6 +60,7 @@ class LambdaRobot(StatefulSlave):
     # -- the plant, built from the parameters the master set -------------------
     def _invalidate(self) -> None:
         self._plant = None
+        self.__dict__.pop("output_values", None)  # computed from the new plant when next asked for
 
     def _set_internal_step(self, value) -> None:
         if value != self.parameters["internal_step"]:
@@ -80,14 +80,13 @@ class LambdaRobot(StatefulSlave):
         return self._plant
 
     def _refresh(self) -> None:
-        plant = self._plant
-        self._out = plant.q.tolist() + plant.qd.tolist() + plant.r_ee.tolist() + [plant.strain]
+        # A new list each time: the hosted get of all outputs hands out this very list (StatefulSlave).
+        self.output_values = self._plant.outputs.tolist()  # q, q', r_ee, strain: the order of plant_outputs
 
-    @property
+    @computed_until_assigned
     def output_values(self) -> list[float]:
-        if self._plant is None:
-            self._ensure_plant()  # outputs asked for in initialization mode
-        return self._out
+        """The outputs, asked for before the plant exists (initialization mode); building it assigns them."""
+        return self._ensure_plant().outputs.tolist()
 
     @property
     def plant_state(self):
@@ -106,5 +105,5 @@ class LambdaRobot(StatefulSlave):
         u1, u2, F_fric1, F_fric2, f_ee_x, f_ee_y = self.input_values  # the order of PLANT_INPUTS
         plant = self._plant if self._plant is not None else self._ensure_plant()
         plant.advance(step_size, (u1 + F_fric1, u2 + F_fric2), (f_ee_x, f_ee_y))
-        self._refresh()
+        self.output_values = plant.outputs.tolist()  # _refresh, inlined: it runs at every step
         return True

@@ -17,7 +17,7 @@ first step. Parameters: the bundled friction.ssv (both drives alike).
 from pythonfmu import Fmi2Causality, Real
 
 from flexlambda.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
-from flexlambda.fmu.slave import StatefulSlave
+from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.model.friction import LuGre, LuGreParameters
 
 
@@ -35,7 +35,6 @@ class LuGreFriction(StatefulSlave):
         self.description = "LuGre friction on both drives; outputs are the step-average force on the carts"
         self.parameters = {}
         self._lugre = None
-        self._force = None  # held output after initialization; None while it follows v (initialization)
         register_parameter_set(self, resource(self, "friction.ssv"), self.parameters, on_change=self._invalidate)
         self.v = [0.0, 0.0]
         self.register_real_slots("v", [Real(f"v{i}", causality=Fmi2Causality.input, start=0.0) for i in (1, 2)],
@@ -51,25 +50,30 @@ class LuGreFriction(StatefulSlave):
             self._lugre = LuGre(LuGreParameters.from_mapping(self.parameters))  # bristles at rest, z = 0
         return self._lugre
 
-    @property
+    # The held output after initialization is assigned; until then it follows v.
+    @computed_until_assigned
     def output_values(self) -> list[float]:
-        if self._force is None:
-            return self._ensure_lugre().force_on_cart(self.v)
-        return self._force
+        """In initialization mode: the instantaneous force for the velocities set now."""
+        return self._ensure_lugre().force_on_cart(self.v)
 
     @property
     def friction_state(self):
-        return self._ensure_lugre().get_state(), None if self._force is None else list(self._force)
+        held = self.__dict__.get("output_values")  # None in initialization mode
+        return self._ensure_lugre().get_state(), None if held is None else list(held)
 
     @friction_state.setter
     def friction_state(self, state) -> None:
         z, force = state
         self._ensure_lugre().set_state(z)
-        self._force = None if force is None else list(force)
+        if force is None:
+            self.__dict__.pop("output_values", None)
+        else:
+            self.output_values = list(force)
 
     def exit_initialization_mode(self):
-        self._force = self._ensure_lugre().force_on_cart(self.v)
+        self.output_values = self._ensure_lugre().force_on_cart(self.v)
 
     def do_step(self, current_time, step_size):
-        self._force, _ = self._ensure_lugre().step(self.v, step_size)
+        lugre = self._lugre if self._lugre is not None else self._ensure_lugre()
+        self.output_values = lugre.step(self.v, step_size)[0]
         return True

@@ -29,6 +29,14 @@ outputs in a flat list registers them with ``register_real_slots``; a batch
 of value references that all live in one such list then costs one slice or
 one ``itemgetter`` call. Every variable keeps its getter and setter, so the
 mixed batches, the saved state and the builder see no difference.
+
+Cost per call: a master repeats the same batches at every step, so get_real
+and set_real first compare the value references with those of the previous
+call and reuse its plan; hosted, a batch of a whole slot list in order is
+the list itself (get) or replaces it (set: the C wrapper passes a fresh
+list). These two methods catch their exceptions themselves and do_step has
+one wrapper for its guard and its time keeping: each Python frame between
+the C wrapper and the adapter costs about what the fast path costs.
 """
 from __future__ import annotations
 
@@ -65,24 +73,46 @@ _ENTRY_POINTS: dict[str, Callable[..., Any]] = {
 
 
 def _guard(name: str, method: Callable) -> Callable:
+    """``method`` with its exceptions caught and logged when hosted (see the module doc)."""
     failed_result = _ENTRY_POINTS[name]
 
     @functools.wraps(method)
     def guarded(self, *args):
-        if not getattr(self, "_hosted", False):
-            return method(self, *args)
-        if name == "do_step" and self._failure is not None:
-            self.log(f"{self.instance_name}: cannot step after an earlier failure: {self._failure}",
-                     Fmi2Status.error)
-            return False
         try:
             return method(self, *args)
         except Exception as exc:  # everything: nothing may reach the C wrapper (see module doc)
+            if not self._hosted:
+                raise
             self._record_failure(name, exc)
             return failed_result(*args)
 
     guarded.__fmi_guarded__ = True
     return guarded
+
+
+def _guard_step(step: Callable) -> Callable:
+    """``do_step`` guarded like every entry point, keeping ``self.time`` at the end of the last
+    successful step (it is part of the state); one wrapper frame, as it runs at every step."""
+
+    @functools.wraps(step)
+    def do_step(self, current_time: float, step_size: float):
+        if self._failure is not None:
+            self.log(f"{self.instance_name}: cannot step after an earlier failure: {self._failure}",
+                     Fmi2Status.error)
+            return False
+        try:
+            ok = step(self, current_time, step_size)
+            if ok:
+                self.time = current_time + step_size
+            return ok
+        except Exception as exc:  # everything: nothing may reach the C wrapper (see module doc)
+            if not self._hosted:
+                raise
+            self._record_failure("do_step", exc)
+            return False
+
+    do_step.__fmi_guarded__ = True
+    return do_step
 
 
 def _attribute(owner: Any, path: str) -> Any:
@@ -96,6 +126,25 @@ def _set_attribute(owner: Any, path: str, value: Any) -> None:
     for part in parents:
         owner = getattr(owner, part)
     setattr(owner, last, value)
+
+
+class computed_until_assigned:
+    """An attribute computed by the decorated method until a value is assigned to it.
+
+    For an output list that a step assigns (``self.output_values = [...]``)
+    but that must be computed when asked for before any step (initialization
+    mode): once assigned, reading it is a plain attribute read, the cheapest a
+    batched get can have (a property costs a call at every read); ``del
+    self.output_values`` returns to computing. It is a non-data descriptor:
+    the instance's own value, once there, takes precedence.
+    """
+
+    def __init__(self, compute: Callable[[Any], Any]):
+        self._compute = compute
+        self.__doc__ = compute.__doc__
+
+    def __get__(self, instance, owner=None):
+        return self if instance is None else self._compute(instance)
 
 
 # Batches of value references remembered per slave (a master asks for the same few at every step).
@@ -137,36 +186,60 @@ class StatefulSlave(Fmi2Slave):
     can_get_and_set_state: ClassVar[bool] = True
     can_serialize_state: ClassVar[bool] = True
 
+    # Class defaults, so a guard that runs before __init__ has set them finds them.
+    _hosted = False
+    _failure: str | None = None
+
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         # Guard the entry points a subclass redefines, so no adapter can forget it.
         for name in _ENTRY_POINTS:
             method = cls.__dict__.get(name)
             if callable(method) and not getattr(method, "__fmi_guarded__", False):
-                setattr(cls, name, _guard(name, method))
-        step = cls.__dict__.get("do_step")
-        if step is not None and not getattr(step, "__tracks_time__", False):
-            setattr(cls, "do_step", _tracking_time(step))
+                setattr(cls, name, _guard_step(method) if name == "do_step" else _guard(name, method))
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         # Only pythonfmu's C wrapper passes `logger`; the builder and tests do not.
         self._hosted = "logger" in kwargs
-        self._failure: str | None = None
+        self._failure = None
         self.time = 0.0
         self._real_slots: dict[int, tuple[str, int]] = {}  # value reference -> (list attribute, index)
-        self._real_reads: dict[tuple, Callable[[], list]] = {}
-        self._real_writes: dict[tuple, Callable[[Sequence[float]], None]] = {}
+        self._slot_sizes: dict[str, int] = {}  # list attribute -> how many variables live in it
+        # batch -> plan: a function, or (hosted) the name of the slot list that is the whole batch
+        self._real_reads: dict[tuple, Callable[[], list] | str] = {}
+        self._real_writes: dict[tuple, Callable[[Sequence[float]], None] | str] = {}
+        # The last batches of get_real / set_real and their plans: a master repeats its batches
+        # at every step, and a list comparison is the cheapest way to recognize one. Hosted,
+        # the last batch that is a whole slot list has a slot of its own, without a plan call.
+        self._read_vrs: list[int] | None = None
+        self._read: Callable[[], list] | None = None
+        self._whole_read_vrs: list[int] | None = None
+        self._whole_read = ""
+        self._write_vrs: list[int] | None = None
+        self._write: Callable[[Sequence[float]], None] | None = None
+        self._whole_write_vrs: list[int] | None = None
+        self._whole_write = ""
 
     # -- batched real values --------------------------------------------------
     def register_real_slots(self, attribute: str, variables: Sequence[Real], *, writable: bool = False) -> None:
         """Register Reals whose values are ``getattr(self, attribute)[i]``, i their position in ``variables``.
 
-        The attribute holds a list of floats (or is a property that returns
-        one); ``writable`` variables are set by storing into that list, with
-        no other effect, so use it for inputs, never for parameters whose
-        change must be noticed.
+        The attribute holds a list of as many floats (or is a property or a
+        :class:`computed_until_assigned` that returns one); one call per
+        attribute. ``writable`` variables are set by storing into that list,
+        with no other effect, so use it for inputs, never for parameters whose
+        change must be noticed; their attribute must be a plain one, because a
+        hosted set of the whole list in order replaces the list.
+
+        Hosted, a get of the whole list in order returns the list itself,
+        not a copy (the C wrapper only reads it): an adapter that changes its
+        outputs assigns a new list rather than changing the old one in place.
         """
+        if writable and isinstance(getattr(type(self), attribute, None), property):
+            raise TypeError(f"{attribute}: writable real slots live in a plain attribute, not a property")
+        if attribute in self._slot_sizes:
+            raise ValueError(f"{attribute}: its real slots are registered already")
         for index, var in enumerate(variables):
             if not isinstance(var, Real):
                 raise TypeError(f"{var.name}: only Real variables live in a real slot")
@@ -175,6 +248,7 @@ class StatefulSlave(Fmi2Slave):
                           if writable else None)
             self.register_variable(var)
             self._real_slots[var.value_reference] = (attribute, index)
+        self._slot_sizes[attribute] = len(variables)
 
     def _real_variable(self, vr: int):
         var = self.vars[vr]
@@ -189,7 +263,19 @@ class StatefulSlave(Fmi2Slave):
             return None
         return slots[0][0], [slot[1] for slot in slots]
 
-    def _real_read_plan(self, key: tuple) -> Callable[[], list]:
+    def _whole_list(self, key: tuple) -> str | None:
+        """The attribute when ``key`` is all of one slot list, in order."""
+        found = self._slice_of_one_list(key)
+        if found is None or found[1] != list(range(self._slot_sizes[found[0]])):
+            return None
+        return found[0]
+
+    def _real_read_plan(self, key: tuple) -> Callable[[], list] | str:
+        """A function returning the values of ``key``, or (hosted) the name of the list that is them."""
+        if self._hosted:
+            whole = self._whole_list(key)
+            if whole is not None:
+                return whole
         found = self._slice_of_one_list(key)
         if found is None:
             getters = [self._real_variable(vr).getter for vr in key]
@@ -206,7 +292,8 @@ class StatefulSlave(Fmi2Slave):
             return lambda: [pick(getattr(self, attribute))]
         return lambda: list(pick(getattr(self, attribute)))
 
-    def _real_write_plan(self, key: tuple) -> Callable[[Sequence[float]], None]:
+    def _real_write_plan(self, key: tuple) -> Callable[[Sequence[float]], None] | str:
+        """A function storing the values of ``key``, or (hosted) the name of the list they replace."""
         found = self._slice_of_one_list(key)
         setters = [self._real_variable(vr).setter for vr in key]
         if found is None or any(setter is None for setter in setters):
@@ -214,6 +301,10 @@ class StatefulSlave(Fmi2Slave):
                 for set_value, value in zip(setters, values):
                     set_value(value)
             return write_each
+        if self._hosted:
+            whole = self._whole_list(key)
+            if whole is not None:
+                return whole
         attribute, indices = found
         first, n = indices[0], len(indices)
         contiguous = indices == list(range(first, first + n))
@@ -228,22 +319,74 @@ class StatefulSlave(Fmi2Slave):
         return write
 
     def get_real(self, vrs: Sequence[int]) -> list[float]:
+        try:
+            if type(vrs) is list:
+                if vrs == self._whole_read_vrs:
+                    values = getattr(self, self._whole_read)
+                    return values if type(values) is list else list(values)
+                if vrs == self._read_vrs:
+                    return self._read()
+            return self._read_batch(vrs)
+        except Exception as exc:  # everything: nothing may reach the C wrapper (see module doc)
+            if not self._hosted:
+                raise
+            self._record_failure("get_real", exc)
+            return [0.0] * len(vrs)
+
+    def _read_batch(self, vrs: Sequence[int]) -> list[float]:
+        """get_real of a batch other than the last ones: through its plan, which becomes the last one."""
         key = tuple(vrs)
-        read = self._real_reads.get(key)
-        if read is None:
-            read = self._real_read_plan(key)
-            if len(self._real_reads) < _MAX_PLANS:
-                self._real_reads[key] = read
-        return read()
+        plan = self._real_reads.get(key)
+        if plan is None:
+            plan = self._real_read_plan(key)
+            if len(self._real_reads) >= _MAX_PLANS:
+                self._real_reads.clear()  # a host with ever new batches: bounded memory, fresh plans
+            self._real_reads[key] = plan
+        if type(plan) is str:
+            self._whole_read_vrs, self._whole_read = list(key), plan
+            values = getattr(self, plan)
+            return values if type(values) is list else list(values)
+        self._read_vrs, self._read = list(key), plan
+        return plan()
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        try:
+            if type(vrs) is list:
+                if vrs == self._whole_write_vrs and type(values) is list and len(values) == len(vrs):
+                    # The C wrapper hands over a new list per call and keeps no reference to it.
+                    setattr(self, self._whole_write, values)
+                    return
+                if vrs == self._write_vrs:
+                    self._write(values)
+                    return
+            self._write_batch(vrs, values)
+        except Exception as exc:  # everything: nothing may reach the C wrapper (see module doc)
+            if not self._hosted:
+                raise
+            self._record_failure("set_real", exc)
+
+    def _write_batch(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        """set_real of a batch other than the last ones: through its plan, which becomes the last one."""
         key = tuple(vrs)
-        write = self._real_writes.get(key)
-        if write is None:
-            write = self._real_write_plan(key)
-            if len(self._real_writes) < _MAX_PLANS:
-                self._real_writes[key] = write
-        write(values)
+        plan = self._real_writes.get(key)
+        if plan is None:
+            plan = self._real_write_plan(key)
+            if len(self._real_writes) >= _MAX_PLANS:
+                self._real_writes.clear()
+            self._real_writes[key] = plan
+        if type(plan) is str:
+            self._whole_write_vrs, self._whole_write = list(key), plan
+            if len(values) != len(key):
+                raise ValueError(f"set_real: {len(values)} values for {len(key)} value references")
+            setattr(self, plan, values if type(values) is list else list(values))
+            return
+        self._write_vrs, self._write = list(key), plan
+        plan(values)
+
+    # get_real and set_real catch their own exceptions: a wrapper frame costs as much as the
+    # fast path itself, and they run several times per step.
+    get_real.__fmi_guarded__ = True
+    set_real.__fmi_guarded__ = True
 
     def _record_failure(self, entry_point: str, exc: BaseException) -> None:
         where = traceback.extract_tb(exc.__traceback__)[-1]
@@ -295,24 +438,8 @@ class StatefulSlave(Fmi2Slave):
 
 # The base class's own entry points are guarded too (do_step is the subclass's).
 for _name in _ENTRY_POINTS:
-    if _name == "do_step":
+    _method = StatefulSlave.__dict__.get(_name)
+    if _name == "do_step" or getattr(_method, "__fmi_guarded__", False):
         continue
-    if _name in StatefulSlave.__dict__:
-        setattr(StatefulSlave, _name, _guard(_name, StatefulSlave.__dict__[_name]))
-    else:
-        setattr(StatefulSlave, _name, _guard(_name, getattr(Fmi2Slave, _name)))
+    setattr(StatefulSlave, _name, _guard(_name, _method if _method is not None else getattr(Fmi2Slave, _name)))
 
-
-def _tracking_time(step: Callable) -> Callable:
-    """Keep ``self.time`` at the end of the last successful step (it is part of the state)."""
-
-    @functools.wraps(step)
-    def do_step(self, current_time: float, step_size: float):
-        ok = step(self, current_time, step_size)
-        if ok:
-            self.time = current_time + step_size
-        return ok
-
-    do_step.__tracks_time__ = True
-    do_step.__fmi_guarded__ = getattr(step, "__fmi_guarded__", False)
-    return do_step

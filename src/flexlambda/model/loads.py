@@ -91,8 +91,11 @@ def ee_force_average(t: float, h: float, p: EEForceParameters) -> tuple[float, f
         return ee_force(t, p)
     if not p.enabled:
         return 0.0, 0.0
-    lo = max(t - p.t_m, 0.0)  # zero before the motion start
-    hi = t - p.t_m + h
+    # The max/min of the interval ends written as comparisons that pick what max and min
+    # pick (ties and all): the builtins' calls cost more than the arithmetic, at every step.
+    tau = t - p.t_m
+    lo = 0.0 if 0.0 > tau else tau  # max(tau, 0.0): zero before the motion start
+    hi = tau + h
     if hi <= lo:
         return 0.0, 0.0
     w = p.omega
@@ -100,6 +103,9 @@ def ee_force_average(t: float, h: float, p: EEForceParameters) -> tuple[float, f
         sine = 0.0
     else:  # ∫ sin(w s) ds over [lo, hi] = (cos(w lo) − cos(w hi)) / w
         sine = 2.0 * math.sin(0.5 * w * (lo + hi)) * math.sin(0.5 * w * (hi - lo)) / w
-    overlap = max(0.0, min(hi, p.t_off) - max(lo, p.t_on))
+    t_off, t_on = p.t_off, p.t_on
+    overlap = (t_off if t_off < hi else hi) - (t_on if t_on > lo else lo)  # min(hi, t_off) - max(lo, t_on)
+    if not overlap > 0.0:  # max(0.0, overlap)
+        overlap = 0.0
     f = (p.A_sin * sine + p.A_step * overlap) / h
     return p.dir_x * f, p.dir_y * f

@@ -55,6 +55,10 @@ class Plant:
     x0 : initial independent state
     internal_step : the largest Runge-Kutta substep [s]; a step of h takes
         ceil(h / internal_step) equal substeps.
+
+    After every step ``q``, ``qd``, ``r_ee`` and ``strain`` hold the outputs;
+    ``outputs`` is all of them in that order, one array (the first three are
+    views of it).
     """
 
     def __init__(self, model: RobotModel, x0, internal_step: float = 2.5e-4):
@@ -67,7 +71,10 @@ class Plant:
         self._F = np.zeros(2)
         self._fee = np.zeros(2)
         nq = model.nq
-        self.q, self.qd, self.r_ee, self._strain = np.zeros(nq), np.zeros(nq), np.zeros(2), np.zeros(1)
+        # q, q', r_ee and the strain are views of one buffer, so a host copies them out at once.
+        self.outputs = np.zeros(2 * nq + 3)
+        self.q, self.qd = self.outputs[:nq], self.outputs[nq:2 * nq]
+        self.r_ee, self._strain = self.outputs[2 * nq:2 * nq + 2], self.outputs[2 * nq + 2:]
         a = native.address
         self._step_fn = model._lib.lr_plant_step
         self._step_args = (model._pa, a(self.x), a(self._F), a(self._fee))
@@ -77,8 +84,9 @@ class Plant:
 
     def advance(self, h: float, F_cart, f_ee=(0.0, 0.0)) -> None:
         """Advance by h with the cart forces (drive + friction) and the EE force held."""
-        self._F[:] = F_cart
-        self._fee[:] = f_ee
+        # Element-wise: a third of the time of a slice assignment from a tuple, at every step.
+        self._F[0], self._F[1] = F_cart
+        self._fee[0], self._fee[1] = f_ee
         nsub = max(1, math.ceil(h / self.internal_step - 1e-9))
         if self._step_fn(*self._step_args, float(h), nsub):
             raise RuntimeError(f"the mechanism cannot close at t = {self.time + h:.6g} s")
