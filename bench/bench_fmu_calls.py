@@ -12,7 +12,9 @@ blocks of --calls calls (the machine is shared; the least disturbed block
 counts). The steps start at t = 0.5 s, with the friction sliding. The floor is an FMU whose get_real returns a stored list, set_real
 stores the values and do_step returns True: what ctypes and the C wrapper
 cost by themselves for a batch of that size. "python" is our figure minus
-the floor's for the same batch size, the part our Python code adds.
+the floor's for the same batch size, the part our Python code adds. The
+"slave floor" is the same trivial FMU written as a StatefulSlave with slot
+lists: what the base class adds by itself.
 """
 from __future__ import annotations
 
@@ -62,6 +64,35 @@ FLOOR_SOURCE = textwrap.dedent('''
 
         def set_real(self, vrs, values):
             self.values = values
+
+        def do_step(self, current_time, step_size):
+            return True
+''')
+
+
+# The same with StatefulSlave's slot lists and guards around nothing: what the base class adds.
+SLAVE_FLOOR_SOURCE = textwrap.dedent('''
+    from pythonfmu import Fmi2Causality, Real
+
+    from flexlambda.fmu.slave import StatefulSlave
+
+    N = {n}
+
+
+    class SlaveFloor(StatefulSlave):
+        """Slot lists, guarded entry points, a step that does nothing."""
+
+        units = {{**{{f"x{{i}}": "1" for i in range(N)}}, **{{f"y{{i}}": "1" for i in range(N)}}}}
+        output_dependencies = {{f"y{{i}}": [] for i in range(N)}}
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.inputs = [0.0] * N
+            self.outputs = [0.0] * N
+            self.register_real_slots("inputs", [Real(f"x{{i}}", causality=Fmi2Causality.input, start=0.0)
+                                                for i in range(N)], writable=True)
+            self.register_real_slots("outputs", [Real(f"y{{i}}", causality=Fmi2Causality.output)
+                                                 for i in range(N)])
 
         def do_step(self, current_time, step_size):
             return True
@@ -149,13 +180,14 @@ def library_step(component: str, parameters: dict, internal_step: float) -> Call
     return None  # the controller's doStep is the control law's
 
 
-def floor_figures(folder: Path, sizes: set[int], calls: int, repeat: int) -> dict[int, dict]:
+def floor_figures(folder: Path, sizes: set[int], calls: int, repeat: int,
+                  template: str = FLOOR_SOURCE, name: str = "Floor") -> dict[int, dict]:
     figures = {}
     for n in sorted(sizes):
-        source = folder / f"floor{n}" / "Floor.py"
+        source = folder / f"{name}{n}" / f"{name}.py"
         source.parent.mkdir()
-        source.write_text(FLOOR_SOURCE.format(n=n))
-        fmu = hosted(f"floor{n}", build_fmu(source, source.parent), {})
+        source.write_text(template.format(n=n))
+        fmu = hosted(f"{name}{n}", build_fmu(source, source.parent), {})
         try:
             figures[n] = measure(fmu, calls, repeat, {})
         finally:
@@ -191,6 +223,7 @@ def main() -> int:
                 library[component] = per_call(call, max(1, args.calls // 4), args.repeat)
         sizes = {r["n_out"] for r in results.values()} | {r["n_in"] for r in results.values() if r["n_in"]}
         floor = floor_figures(Path(tmp), sizes, args.calls, args.repeat)
+        slave_floor = floor_figures(Path(tmp), sizes, args.calls, args.repeat, SLAVE_FLOOR_SOURCE, "SlaveFloor")
 
     print(f"us per call through pythonfmu's C wrapper (best of {args.repeat} x {args.calls} calls; "
           f"doStep of {STEP * 1e3:g} ms; python = ours - floor of the same batch size)")
@@ -211,6 +244,10 @@ def main() -> int:
         print(row)
     for n, r in floor.items():
         print(f"{'floor':11s} {r['get']:8.2f} ({n:2d}) {'':7s} {r['set']:8.2f} ({n:2d}) {'':7s} {r['doStep']:8.2f}")
+    for n, r in slave_floor.items():
+        f = floor[n]
+        print(f"{'slave floor':11s} {r['get']:8.2f} ({n:2d}) {r['get'] - f['get']:7.2f} {r['set']:8.2f} ({n:2d}) "
+              f"{r['set'] - f['set']:7.2f} {r['doStep']:8.2f} {r['doStep'] - f['doStep']:7.2f}")
     print("doStep: python = ours - floor; library = the call the adapter makes (Plant.advance, LuGre.step,")
     print("ee_force_average) timed alone in this process; adapter = python - library (the controller's is")
     print("its control law)")

@@ -352,8 +352,9 @@ class StatefulSlave(Fmi2Slave):
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
         try:
             if type(vrs) is list:
-                if vrs == self._whole_write_vrs and type(values) is list and len(values) == len(vrs):
-                    # The C wrapper hands over a new list per call and keeps no reference to it.
+                if vrs == self._whole_write_vrs and type(values) is list:
+                    # Only the C wrapper calls a hosted slave: it builds the two lists from one
+                    # count, new at every call, and keeps no reference to them.
                     setattr(self, self._whole_write, values)
                     return
                 if vrs == self._write_vrs:

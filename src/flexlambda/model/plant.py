@@ -65,7 +65,8 @@ class Plant:
         if not internal_step > 0:
             raise ValueError("internal_step must be positive")
         self.model = model
-        self.internal_step = float(internal_step)
+        self._internal_step = float(internal_step)
+        self._substeps = (None, 1)  # (h, substeps for h): a host steps with one h, at every step
         self.x = np.array(x0, float)
         self.time = 0.0
         self._F = np.zeros(2)
@@ -87,11 +88,20 @@ class Plant:
         # Element-wise: a third of the time of a slice assignment from a tuple, at every step.
         self._F[0], self._F[1] = F_cart
         self._fee[0], self._fee[1] = f_ee
-        nsub = max(1, math.ceil(h / self.internal_step - 1e-9))
+        last_h, nsub = self._substeps
+        if h != last_h:
+            nsub = max(1, math.ceil(h / self._internal_step - 1e-9))
+            self._substeps = (h, nsub)
         if self._step_fn(*self._step_args, float(h), nsub):
             raise RuntimeError(f"the mechanism cannot close at t = {self.time + h:.6g} s")
         self.time += h
-        self.update_outputs()
+        if self._out_fn(*self._out_args):  # update_outputs, inlined: it runs at every step
+            raise RuntimeError("the mechanism cannot close")
+
+    @property
+    def internal_step(self) -> float:
+        """The largest substep, fixed at construction (a new one needs a new Plant)."""
+        return self._internal_step
 
     def update_outputs(self) -> None:
         if self._out_fn(*self._out_args):
