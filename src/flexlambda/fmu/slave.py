@@ -36,7 +36,10 @@ call and reuse its plan; hosted, a batch of a whole slot list in order is
 the list itself (get) or replaces it (set: the C wrapper passes a fresh
 list). These two methods catch their exceptions themselves and do_step has
 one wrapper for its guard and its time keeping: each Python frame between
-the C wrapper and the adapter costs about what the fast path costs.
+the C wrapper and the adapter costs about what the fast path costs. An
+output list that every step assigns anew is best a
+:class:`computed_until_assigned` attribute: a plain attribute read once a
+step has assigned it, computed before (initialization mode).
 """
 from __future__ import annotations
 
