@@ -15,6 +15,8 @@ SCRIPT = textwrap.dedent("""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
+    plant = {}  # the plant's outputs after initialization
+
     def one(path):
         folder = extract(path)
         md = read_model_description(folder)
@@ -24,6 +26,13 @@ SCRIPT = textwrap.dedent("""
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
+        # the controller steps on the plant's initial state (all zeros is a degenerate mechanism)
+        if md.coSimulation.modelIdentifier == "LambdaRobot":
+            outputs = [v for v in md.modelVariables if v.causality == "output"]
+            plant.update(zip([v.name for v in outputs], fmu.getReal([v.valueReference for v in outputs])))
+        inputs = [v for v in md.modelVariables if v.causality == "input" and v.name in plant]
+        if inputs:
+            fmu.setReal([v.valueReference for v in inputs], [plant[v.name] for v in inputs])
         fmu.doStep(0.0, 1e-3)
         fmu.terminate()
         fmu.freeInstance()
@@ -39,7 +48,7 @@ SCRIPT = textwrap.dedent("""
 def test_second_copies_of_the_robot_fmus_instantiate_in_one_process(robot_build):
     # The load first: it imports only part of the bundled package, which the
     # controller's copy must then find through its own folder.
-    fmus = [str(robot_build / f"{name}.fmu") for name in ("EndEffectorLoad", "Controller", "LambdaRobot",
+    fmus = [str(robot_build / f"{name}.fmu") for name in ("EndEffectorLoad", "LambdaRobot", "Controller",
                                                           "LuGreFriction")]
     run = subprocess.run([sys.executable, "-W", "ignore", "-c", SCRIPT, *fmus], capture_output=True, text=True,
                          timeout=300)
