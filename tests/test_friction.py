@@ -144,6 +144,16 @@ def test_disabled_friction_gives_zero_force():
     assert LuGre(off).step([0.1, -0.1], 1e-3)[0] == [0.0, 0.0]
 
 
+def test_one_drive_disabled_still_steps_the_other(p):
+    off = LuGreParameters(1e5, 300, 15, 8, 12, 0.01, enabled=False)
+    mixed, alone = LuGre((off, p)), LuGre(p, n_drives=1)
+    for _ in range(5):
+        forces, z = mixed.step([0.1, 0.05], 1e-3)
+        expected, z_alone = alone.step([0.05], 1e-3)
+    assert forces[0] == 0.0 and z[0] == 0.0
+    assert forces[1] == expected[0] != 0.0 and z[1] == z_alone[0]
+
+
 def test_both_drives_at_once_oppose_the_motion_and_keep_their_state(p):
     friction = LuGre(p)
     assert friction.force_on_cart([0.02, -0.02]) == pytest.approx([-(p.sigma1 + p.sigma2) * 0.02,

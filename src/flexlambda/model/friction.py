@@ -140,6 +140,7 @@ class LuGre:
         if isinstance(parameters, LuGreParameters):
             parameters = (parameters,) * n_drives
         self.parameters = tuple(parameters)
+        self._any_enabled = any(p.enabled for p in self.parameters)
         if len(self.parameters) != n_drives:
             raise UserError(f"LuGre: {len(self.parameters)} parameter sets for {n_drives} drives")
         self.z = [0.0] * n_drives if z0 is None else [float(value) for value in z0]
@@ -151,6 +152,8 @@ class LuGre:
         if not h > 0.0:
             raise ValueError(f"LuGre.step: step size must be positive, got {h}")
         z = self.z
+        if not self._any_enabled:  # what the loop below gives (-0.0 each), at every step of a disabled block
+            return [-0.0] * len(z), list(z)
         forces = [0.0] * len(z)
         for i, p in enumerate(self.parameters):
             force, z[i] = lugre_step(z[i], float(v[i]), h, p)
