@@ -383,6 +383,11 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
         if variable not in outputs[component]:
             outputs[component].append(variable)
 
+    # Each batch in value-reference order: FMUs tend to number their variables in the order
+    # they store them, so a batch in that order is often one contiguous block for the FMU
+    # (ours then hand out or take the whole list; see flexlambda/fmu/slave.py).
+    for name, names in outputs.items():
+        names.sort(key=lambda n, variables=components[name].variables: variables[n].value_reference)
     output_slices, output_names, position = {}, [], 0
     for name, names in outputs.items():
         output_slices[name] = slice(position, position + len(names))
@@ -400,7 +405,8 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
 
     couplings = {}
     for name, component in components.items():
-        mine = [link for link in links if link[2] == name]
+        mine = sorted((link for link in links if link[2] == name),
+                      key=lambda link: component.variables[link[3]].value_reference)
         couplings[name] = Coupling(
             component=name,
             input_vrs=[component.variables[l[3]].value_reference for l in mine],
