@@ -30,7 +30,7 @@ from flexlambda.control.controllers import build_controller
 from flexlambda.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
                                                 register_parameter_set, resource)
 from flexlambda.fmu.robot_interface import CONTROLLER_OUTPUTS, coordinates
-from flexlambda.fmu.slave import StatefulSlave
+from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.model.robot import RobotModel
 
 PARAMETER_FILES = ("robot.ssv", "controller.ssv", "gains.ssv")
@@ -78,6 +78,7 @@ class Controller(StatefulSlave):
     # -- the controller, built from the parameters the master set ----------------
     def _invalidate(self) -> None:
         self._controller = None
+        self.__dict__.pop("output_values", None)  # computed again, from the new controller
 
     def _ensure_controller(self):
         if self._controller is None:
@@ -92,10 +93,12 @@ class Controller(StatefulSlave):
             self.desired = list(self._controller.desired(self.time))
         return self._controller
 
-    @property
+    # Each step assigns the outputs; before the first one (initialization mode, or
+    # after a state was restored) they are computed from what is held.
+    @computed_until_assigned
     def output_values(self) -> list[float]:
         if self._controller is None:
-            self._ensure_controller()  # outputs asked for in initialization mode
+            self._ensure_controller()
         return self.held + self.desired
 
     @property
@@ -107,6 +110,7 @@ class Controller(StatefulSlave):
         inner, desired = state
         self._ensure_controller().set_state(inner)
         self.desired = list(desired)
+        self.__dict__.pop("output_values", None)  # computed from the restored values until the next step
 
     # -- FMI ------------------------------------------------------------------
     def exit_initialization_mode(self):
@@ -127,5 +131,6 @@ class Controller(StatefulSlave):
                 u = ctrl.update(k * Ts, q, qd)
             self.held = u.tolist() + ctrl.d_hat.tolist()
         self.desired = list(ctrl.desired(current_time + step_size))
+        self.output_values = self.held + self.desired
         return True
 
