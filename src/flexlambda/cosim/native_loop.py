@@ -77,7 +77,6 @@ class NativeLoop:
     def __init__(self, system, plan, jacobi: bool, step: float, start: float, observer):
         self.library = load()
         self.y, self.jacobi, self.step, self.start = system.y, jacobi, step, start
-        self.names = [entry[0] for entry in plan]
         self.timings = [entry[10] for entry in plan]
         self.components = [entry[1] for entry in plan]
         self.calls = [component.native_calls() for component in self.components]
