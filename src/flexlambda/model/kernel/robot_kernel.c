@@ -72,6 +72,34 @@ static void chol_solve(const double *L, int n, double *b) {
     }
 }
 
+/* The multipliers of M x = b + C^T lambda, C x = g (C: 2 x n, g NULL for 0),
+ * given L, the Cholesky factor of M (chol): on entry x0 holds b, on return
+ * M^-1 b; X = M^-1 C^T (its two columns); lambda = (C X)^-1 (g - C x0).
+ * Returns -2 when C M^-1 C^T is singular. */
+static int multipliers(const double *L, const double *C, int n, const double *g, double *x0,
+                       double X[2][NQMAX], double lambda[2]) {
+    chol_solve(L, n, x0);
+    for (int k = 0; k < 2; ++k) {
+        memcpy(X[k], C + k * n, sizeof(double) * n);
+        chol_solve(L, n, X[k]);
+    }
+    double W[4], r[2];
+    for (int i = 0; i < 2; ++i) {
+        r[i] = g ? g[i] : 0.0;
+        for (int j = 0; j < n; ++j) r[i] -= C[i * n + j] * x0[j];
+        for (int k = 0; k < 2; ++k) {
+            double s = 0.0;
+            for (int j = 0; j < n; ++j) s += C[i * n + j] * X[k][j];
+            W[i * 2 + k] = s;
+        }
+    }
+    const double det = W[0] * W[3] - W[1] * W[2];
+    if (fabs(det) < 1e-300) return -2;
+    lambda[0] = (W[3] * r[0] - W[1] * r[1]) / det;
+    lambda[1] = (W[0] * r[1] - W[2] * r[0]) / det;
+    return 0;
+}
+
 /* Solve the dense system A x = b (n x n, row-major) by Gaussian elimination
  * with partial pivoting; A and b are overwritten, x returned in b. */
 static int gauss_solve(double *A, double *b, int n) {
@@ -302,28 +330,11 @@ int lr_accel(const double *p, const double *q, const double *qd, const double *Q
     lr_mass_force(p, q, qd, M, fp);
     lr_constraint(p, q, qd, NULL, C, gamma);
     if (chol(M, nq)) return -1;
-    double a0[NQMAX], X[2][NQMAX];
+    double a0[NQMAX], X[2][NQMAX], l[2];
     for (int i = 0; i < nq; ++i) a0[i] = fp[i] + (Q ? Q[i] : 0.0);
-    chol_solve(M, nq, a0);
-    for (int k = 0; k < 2; ++k) {
-        memcpy(X[k], C + k * nq, sizeof(double) * nq);
-        chol_solve(M, nq, X[k]);
-    }
-    double W[4], r[2];
-    for (int i = 0; i < 2; ++i) {
-        r[i] = gamma[i];
-        for (int j = 0; j < nq; ++j) r[i] -= C[i * nq + j] * a0[j];
-        for (int k = 0; k < 2; ++k) {
-            double s = 0.0;
-            for (int j = 0; j < nq; ++j) s += C[i * nq + j] * X[k][j];
-            W[i * 2 + k] = s;
-        }
-    }
-    const double det = W[0] * W[3] - W[1] * W[2];
-    if (fabs(det) < 1e-300) return -2;
-    const double l0 = (W[3] * r[0] - W[1] * r[1]) / det, l1 = (-W[2] * r[0] + W[0] * r[1]) / det;
-    for (int i = 0; i < nq; ++i) qdd[i] = a0[i] + X[0][i] * l0 + X[1][i] * l1;
-    if (lambda) { lambda[0] = l0; lambda[1] = l1; }
+    if (multipliers(M, C, nq, gamma, a0, X, l)) return -2;
+    for (int i = 0; i < nq; ++i) qdd[i] = a0[i] + X[0][i] * l[0] + X[1][i] * l[1];
+    if (lambda) { lambda[0] = l[0]; lambda[1] = l[1]; }
     return 0;
 }
 
@@ -530,29 +541,13 @@ int lr_nlc_law(const double *p, const double *x, const double *ref, const double
         rhs[i] = s - f[i];
     }
     if (Q) { /* d = Q + C^T lambda, lambda = -(C M^-1 C^T)^-1 C M^-1 Q */
-        double L[NQMAX * NQMAX], C[2 * NQMAX], MQ[NQMAX], MCt[2][NQMAX], W[4], r[2];
+        double L[NQMAX * NQMAX], C[2 * NQMAX], MQ[NQMAX], MCt[2][NQMAX], l[2];
         lr_constraint(p, q, NULL, NULL, C, NULL);
         memcpy(L, M, sizeof(double) * nq * nq);
         if (chol(L, nq)) return -1;
         memcpy(MQ, Q, sizeof(double) * nq);
-        chol_solve(L, nq, MQ);
-        for (int k = 0; k < 2; ++k) {
-            memcpy(MCt[k], C + k * nq, sizeof(double) * nq);
-            chol_solve(L, nq, MCt[k]);
-        }
-        for (int i = 0; i < 2; ++i) {
-            r[i] = 0.0;
-            for (int j = 0; j < nq; ++j) r[i] -= C[i * nq + j] * MQ[j];
-            for (int k = 0; k < 2; ++k) {
-                double s = 0.0;
-                for (int j = 0; j < nq; ++j) s += C[i * nq + j] * MCt[k][j];
-                W[i * 2 + k] = s;
-            }
-        }
-        const double det = W[0] * W[3] - W[1] * W[2];
-        if (fabs(det) < 1e-300) return -2;
-        const double l0 = (W[3] * r[0] - W[1] * r[1]) / det, l1 = (W[0] * r[1] - W[2] * r[0]) / det;
-        for (int i = 0; i < nq; ++i) rhs[i] -= Q[i] + C[i] * l0 + C[nq + i] * l1;
+        if (multipliers(L, C, nq, NULL, MQ, MCt, l)) return -2;
+        for (int i = 0; i < nq; ++i) rhs[i] -= Q[i] + C[i] * l[0] + C[nq + i] * l[1];
     }
     double BtB[4] = {0.0, 0.0, 0.0, 0.0}, Btr[2] = {0.0, 0.0};
     for (int i = 0; i < nq; ++i) {
