@@ -310,3 +310,37 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(system, tmp_path, ca
                                "--out", str(tmp_path / "unreachable"))
     assert status == 2 and err.count("\n") == 1 and "cannot connect" in err, err
     assert not (tmp_path / "unreachable").exists()
+
+
+def _children_of(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as stat:
+                    fields = stat.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_run_stopped_by_ctrl_c_is_no_result(system):
+    """SIGINT to a run's process: execute() raises RunInterrupted (nothing stored, the next sweep reruns it)."""
+    from flexlambda.sweep.runs import RunInterrupted, RunSpec, execute
+
+    spec = RunSpec(run_id="interrupted", sample=0, ssp=str(system), scenario="combined", controller="nlc-dob",
+                   params=(), step=1e-4, stop=60.0, algorithm="gauss-seidel")
+    before = set(_children_of(os.getpid()))  # e.g. the module's Dask workers: not to be touched
+    with ThreadPoolExecutor(1) as pool:
+        future = pool.submit(execute, spec)
+        deadline = time.monotonic() + 60
+        while not set(_children_of(os.getpid())) - before and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(5.0)  # into the step loop (imports and FMU loading take about a second)
+        for child in set(_children_of(os.getpid())) - before:
+            os.kill(child, signal.SIGINT)
+        with pytest.raises(RunInterrupted, match="interrupted"):
+            future.result(timeout=120)

@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(modules[args.command].run(args) or 0)
     except UserError as exc:
         print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_status
     except KeyboardInterrupt:
         print(f"flexlambda {args.command}: interrupted", file=sys.stderr)
         return 130

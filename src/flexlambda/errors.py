@@ -3,3 +3,5 @@
 
 class UserError(Exception):
     """Bad input or a failure the user can act on; printed without a traceback."""
+
+    exit_status = 2  # what the command line exits with

@@ -101,7 +101,7 @@ def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, nat
     time.sleep(0.5)
     child.send_signal(signal.SIGINT)
     _, err = child.communicate(timeout=60)
-    assert child.returncode == 2, err[-2000:]  # a UserError: one line, not a traceback or an abort
+    assert child.returncode == 130, err[-2000:]  # one line, not a traceback or an abort
     assert err.strip().count("\n") == 0 and "interrupted (Ctrl-C)" in err
     summary = json.loads((out / "summary.json").read_text())
     rows = np.loadtxt(out / "result.csv", delimiter=",", skiprows=1)

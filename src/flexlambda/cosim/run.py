@@ -21,7 +21,7 @@ from .compatibility import replacement_mismatches
 from .recording import ColumnProfile, KeepAll, Recorder, write_results
 from .remote_protocol import is_remote_source
 from .safe_stop import SafeState, read_safe_state, safe_stop
-from .system import CosimulationError, build_system
+from .system import CosimulationError, Interrupted, build_system
 
 DEFAULT_STEP = 1e-3
 
@@ -167,7 +167,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         error = exc
     except KeyboardInterrupt:
         # taken between steps (cosim/interrupts.py): a failure like any other, safe state included
-        error = CosimulationError(f"interrupted (Ctrl-C) after {stats.steps} steps")
+        error = Interrupted(f"interrupted (Ctrl-C) after {stats.steps} steps")
     except UserError:
         raise
     except Exception as exc:  # a ComponentError during instantiation or initialization
@@ -182,7 +182,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                 report = safe_stop(system.components,
                                    _safe_state(spec).merged(extra_safe))
                 stop_report = report.as_dict()
-                error = CosimulationError(f"{error}; {report.line()}")
+                error = type(error)(f"{error}; {report.line()}")
             system.free()
         spec.close()
 
@@ -216,7 +216,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     if out is not None:
         write_results(out, names, data, summary)
     if error is not None:
-        raise CosimulationError(str(error), partial=result)
+        raise type(error)(str(error), partial=result)
     return result
 
 

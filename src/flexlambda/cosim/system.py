@@ -34,6 +34,12 @@ class CosimulationError(UserError):
         self.partial = partial
 
 
+class Interrupted(CosimulationError):
+    """A run stopped by Ctrl-C (SIGINT), between two steps: not a result, exit status 130."""
+
+    exit_status = 130
+
+
 # -- components ------------------------------------------------------------------
 
 # URI scheme -> factory(spec) -> Component; e.g. the remote engineer registers "remote".

@@ -5,7 +5,9 @@ process (``child.py`` says why) and never raises for a run that fails — an
 FMU error, a loop that does not settle, a diverging case, a crashing FMU —
 but returns the row with status ``failed`` and the one-line reason, so the
 sweep goes on. Only the loss of the worker process itself reaches the
-scheduler, which then retries the task elsewhere.
+scheduler, which then retries the task elsewhere, and a run stopped by
+Ctrl-C raises ``RunInterrupted``: it is no result, so nothing is stored and
+the next invocation of the sweep runs it again.
 """
 from __future__ import annotations
 
@@ -80,6 +82,14 @@ def failed_row(spec: RunSpec, reason: str, wall_time: float = math.nan) -> dict:
     return row
 
 
+# How a run's child process ends when Ctrl-C (SIGINT) stopped it (child.py).
+INTERRUPTED_STATUS = 130
+
+
+class RunInterrupted(RuntimeError):
+    """The run was stopped by Ctrl-C: neither a result nor a failure of the run."""
+
+
 def execute(spec: RunSpec) -> dict:
     """Run ``spec`` in a child process; the row of the table (never raises for a failed run)."""
     from .child import PARENT_ENV, ROW_MARK
@@ -94,6 +104,8 @@ def execute(spec: RunSpec) -> dict:
             row["wall_time_s"] = time.perf_counter() - start  # what the run cost, its process included
             row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
             return row
+    if done.returncode in (INTERRUPTED_STATUS, -signal.SIGINT):
+        raise RunInterrupted(f"run {spec.run_id} was interrupted (Ctrl-C)")
     if done.returncode < 0:
         number = -done.returncode
         name = signal.Signals(number).name if number in signal.valid_signals() else f"signal {number}"
@@ -114,10 +126,14 @@ def run_in_this_process(spec: RunSpec) -> dict:
     from ..cosim.run import cosimulate
     from ..errors import UserError
 
+    from ..cosim.system import Interrupted
+
     where = f"{socket.gethostname()}:{os.getpid()}"
     try:
         result = cosimulate(spec.ssp, scenario=spec.scenario, controller=spec.controller,
                             params=spec.param_texts(), step=spec.step, stop=spec.stop, algorithm=spec.algorithm)
+    except Interrupted:
+        raise KeyboardInterrupt from None  # no row: the child exits with INTERRUPTED_STATUS
     except UserError as exc:  # CosimulationError included: an FMU error, a loop that does not settle
         row = failed_row(spec, str(exc), time.perf_counter() - start)
         row["worker"] = where
