@@ -12,7 +12,11 @@
 #define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
 #include <stddef.h>
 #include <stdbool.h>
+#ifdef _WIN32
+#include <windows.h>
+#else
 #include <time.h>
+#endif
 
 typedef int (*fmi2_do_step)(void *, double, double, int);
 typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
@@ -50,11 +54,19 @@ typedef struct {
     double time;    /* the communication point of the step */
 } fx_failure;
 
+/* A monotonic clock in seconds (what time.perf_counter reads). */
 static double now(void)
 {
+#ifdef _WIN32
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count.QuadPart / (double)frequency.QuadPart;
+#else
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#endif
 }
 
 static int set_inputs(fx_component *c, const double *y)
