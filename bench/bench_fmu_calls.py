@@ -9,9 +9,10 @@ writers), initialized with the nominal closed loop's parameters. Per FMU:
 microseconds per batched fmi2GetReal of all its outputs, fmi2SetReal of all
 its inputs and fmi2DoStep(1 ms); each figure is the best over --repeat
 blocks of --calls calls (the machine is shared; the least disturbed block
-counts). The steps start at t = 0.5 s, with the friction sliding. The floor is an FMU whose get_real returns a stored list, set_real
-stores the values and do_step returns True: what ctypes and the C wrapper
-cost by themselves for a batch of that size. "python" is our figure minus
+counts). The steps start at t = 0.5 s, with the friction sliding. The floor
+is an FMU whose get_real returns a stored list, set_real stores the values
+and do_step returns True: what ctypes and the C wrapper cost by themselves
+for a batch of that size. "python" is our figure minus
 the floor's for the same batch size, the part our Python code adds. The
 "slave floor" is the same trivial FMU written as a StatefulSlave with slot
 lists: what the base class adds by itself.
