@@ -1,4 +1,4 @@
-"""The control laws the kernel evaluates (lr_nlc_law, lr_fl_law) against their numpy statement.
+"""The control laws the kernel evaluates (lr_nlc_law, lr_fl_law, nlc-mdob's observer and reference) against their numpy statement.
 
 The readable numpy versions below are the laws as written in
 control/controllers.py's docstring; the controllers call the kernel, which
@@ -145,3 +145,92 @@ def test_desired_is_the_table_on_its_grid_and_the_path_between(make):
     x, y, strain = c.desired(t)
     assert (x, y) == tuple(traj.evaluate(t)[0])
     assert strain == tab.strain[tab.index(t)]
+
+
+def numpy_momentum_observer_step(model, h, L, d_hat, qd0, a0, u, q, qd):
+    """The momentum observer (control/observers.py), one correction in numpy.
+
+    a1 = p'' at (q, qd) under d_hat and the held u; predicted = p0' + h/2 (a0 + a1);
+    d_hat += L / h T^T M T (p' - predicted), T = dq/dp from C T = 0.
+    """
+    sel = np.r_[0, 1, 4:model.nq]
+    a1 = numpy_momentum_acceleration(model, q, qd, d_hat, u)
+    mismatch = qd[sel] - (qd0[sel] + 0.5 * h * (a0 + a1))
+    C = model.constraint(q)[1]
+    T = np.zeros((model.nq, len(sel)))
+    T[sel, np.arange(len(sel))] = 1.0
+    T[2:4] = -np.linalg.solve(C[:, 2:4], C[:, sel])
+    M = model.mass_force(q, qd)[0]
+    return d_hat + L * (T.T @ M @ T @ mismatch) / h
+
+
+def numpy_momentum_acceleration(model, q, qd, d, u):
+    """p'' with d applied on the independent coordinates and u on the carts."""
+    sel = np.r_[0, 1, 4:model.nq]
+    Q = np.zeros(model.nq)
+    Q[sel] = d
+    Q[:2] += u
+    return model.accel(q, qd, Q)[sel]
+
+
+def numpy_load_reference(model, c, t, d_load):
+    """q_d, q_d', q_d'' re-solved so that the link, deflected by the modal load, keeps the EE on the path."""
+    q_d, qd_d, qdd_d, _ = c.table.sample(t)
+    if not d_load[2:].any():
+        return q_d, qd_d, qdd_d
+    qe = q_d[4:] + np.linalg.solve(model.link.Kee, d_load[2:])
+    pos, vel, acc = c.traj.evaluate(t)[:3]
+    Q = np.zeros(model.nq)
+    Q[np.r_[0, 1, 4:model.nq]] = d_load
+    q_r, qd_r, qdd_r, _ = model.servo(qe, qd_d[4:], pos, vel, acc, Q)
+    qdd_r[4:] = qdd_d[4:]
+    return q_r, qd_r, qdd_r
+
+
+@pytest.mark.parametrize("off_sample", [0.0, 0.37])
+def test_nlc_mdob_step_matches_numpy(make, model, off_sample):
+    """nlc-mdob's kernel step (observer correction, load filter, re-solved reference, law, commit)
+    sample by sample against its numpy statement, along the table with the state perturbed."""
+    c = make("nlc-mdob")
+    obs, tab = c.observer, c.table
+    sel = np.r_[0, 1, 4:model.nq]
+    per = int(round(H / tab.dt))
+    rng = np.random.default_rng(13)
+    for k in range(300):
+        t = (k + (off_sample if k % 7 == 3 else 0.0)) * H
+        i = k * per
+        q = tab.q[i] + rng.normal(scale=1e-5, size=model.nq)
+        qd = tab.qd[i] + rng.normal(scale=1e-3, size=model.nq)
+        before = obs.get_state()
+        d_load0, u0 = c.d_load.copy(), c.u.copy()
+        u = c.update(t, q, qd)
+        if "last_q" in before:
+            d_want = numpy_momentum_observer_step(model, H, obs.L, before["d_hat"], before["last_qd"],
+                                                  before["last_a"], u0, q, qd)
+        else:
+            d_want = before["d_hat"]
+        assert_close(obs.d_hat, d_want, f"d_hat at t = {t}")
+        d = obs.d_hat
+        d_load = d_load0 + c._load_gain * (d - d_load0)
+        assert_close(c.d_load, d_load, f"d_load at t = {t}")
+        Q = np.zeros(model.nq)
+        Q[sel] = d
+        u_want = numpy_nlc_law(model, c.K_P, c.K_D, q, qd, *numpy_load_reference(model, c, t, d_load), Q)
+        assert_close(u, u_want + c.hold_correction(c.sample_index(t)), f"u at t = {t}")
+        after = obs.get_state()
+        assert_close(after["last_a"], numpy_momentum_acceleration(model, q, qd, d, u), f"a0 at t = {t}")
+        assert np.array_equal(after["last_qd"], qd)
+    assert np.abs(obs.d_hat).max() > 0 and np.abs(c.d_load[2:]).max() > 0  # both the observer and the load moved
+
+
+def test_nlc_mdob_state_round_trip(make, model):
+    """get_state/set_state carry the observer and the load filter: a restored controller continues alike."""
+    a, b = make("nlc-mdob"), make("nlc-mdob")
+    tab = a.table
+    per = int(round(H / tab.dt))
+    for k in range(40):
+        a.update(k * H, tab.q[k * per], tab.qd[k * per] * 1.01)
+    b.set_state(a.get_state())
+    for k in range(40, 60):
+        q, qd = tab.q[k * per], tab.qd[k * per] * 1.01
+        assert np.array_equal(a.update(k * H, q, qd), b.update(k * H, q, qd))

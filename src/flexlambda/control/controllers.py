@@ -234,8 +234,16 @@ class NlcMomentumObserver(NonlinearController):
         if not load_tau >= self.h:
             raise UserError("controller: load_tau must be at least one sample")
         self._load_gain = self.h / load_tau
-        self.d_load = np.zeros(2 + model.n)
-        self._Kee_inv = np.linalg.inv(model.link.Kee)
+        # [gain, Kee^-1, d_load] for the kernel (lr_load_reference), which filters d_load in place
+        n = model.n
+        self._load = np.concatenate([[self._load_gain], np.linalg.inv(model.link.Kee).ravel(), np.zeros(2 + n)])
+        self._load_address = address(self._load)
+        self.d_load = self._load[1 + n * n:]
+        # the EE's [pos, vel, acc] at every sample instant of the table's rows, and a row for other instants
+        self._path_rows = np.ascontiguousarray(
+            [np.concatenate(self.traj.evaluate(k * self.h)[:3]) for k in range(self._last_row + 1)])
+        self._path_address = address(self._path_rows)
+        self._off_sample_path = np.zeros(6)
 
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate (no friction assumed): least squares."""
@@ -244,35 +252,33 @@ class NlcMomentumObserver(NonlinearController):
         JT = (J @ T).T  # independent generalized force per EE force
         return np.linalg.lstsq(JT, self.observer.d_hat, rcond=None)[0]
 
-    def reference(self, t, q, qd):
-        """q_d, q_d', q_d'' re-solved for the filtered load estimate ``d_load``."""
-        q_d, qd_d, qdd_d, _ = self.table.sample(t)
-        d = self.d_load
-        if not d[2:].any():
-            return q_d, qd_d, qdd_d
-        # The link deflects under the modal part of the load; move the rigid
-        # configuration so that the deflected EE stays on the path.
-        qe = q_d[4:] + self._Kee_inv @ d[2:]
-        pos, vel, acc, _, _ = self.traj.evaluate(t)
-        Q = self.observer.generalized_force(d)
-        q_r, qd_r, qdd_r, _ = self._buffers.servo(qe, qd_d[4:], pos, vel, acc, Q)
-        qdd_r = qdd_r.copy()
-        qdd_r[4:] = qdd_d[4:]
-        return q_r.copy(), qd_r.copy(), qdd_r
+    def _path(self, t: float, k: int) -> int:
+        """Address of the EE's [pos, vel, acc] at t, the instant of sample k (or off the samples)."""
+        if 0 <= k <= self._last_row and abs(t - k * self.h) < self._on_sample:
+            return self._path_address + k * self._path_rows.strides[0]
+        self._off_sample_path[:] = np.concatenate(self.traj.evaluate(t)[:3])
+        return address(self._off_sample_path)
+
+    def reference(self, t: float, k: int) -> int:
+        """Address of q_d, q_d', q_d'' re-solved for the load estimate ``d_load``, once filtered.
+
+        The link deflects under the modal part of the load; the rigid
+        configuration moves so that the deflected EE stays on the path.
+        """
+        return self._buffers.load_reference(self._reference_address(t, k), self._path(t, k), self._load_address,
+                                            self.observer.estimate_address)
 
     def update(self, t, q, qd):
-        k = self.sample_index(t)
-        M = self._buffers.reduced(q, qd)[0].copy()
-        C = self._buffers.constraint(q, qd)[1].copy()
-        self.observer.update(q, qd, self.u if k > 0 else None, M, C)
-        self.d_load = self.d_load + self._load_gain * (self.observer.d_hat - self.d_load)
-        q_d, qd_d, qdd_d = self.reference(t, q, qd)
-        d = self.observer.d_hat
+        k = int(round(t / self.h))
+        observer = self.observer
+        observer.update(q, qd, self.u if k > 0 else None)
+        ref = self.reference(t, k)
         # the estimate enters the law as a known applied force (the kernel adds its constraint force)
-        Q = self.observer.generalized_force(d) if d.any() else None
-        self.u = self.law(q, qd, q_d, qd_d, qdd_d, Q) + self.hold_correction(k)
-        self.d_hat = d[:2].copy()
-        self.observer.commit(q, qd, self.u)
+        u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=observer.force_address)[:2]
+        h1, h2 = self._hold(k)
+        self.u = np.array((u1 + h1, u2 + h2))
+        self.d_hat = observer.estimate[:2].copy()
+        observer.commit(q, qd, self.u)
         return self.u
 
     def get_state(self):
@@ -281,7 +287,7 @@ class NlcMomentumObserver(NonlinearController):
 
     def set_state(self, state):
         super().set_state(state)
-        self.d_load = np.array(state["d_load"], float)
+        self.d_load[:] = state["d_load"]
         self.observer.set_state({k[4:]: v for k, v in state.items() if k.startswith("obs_")})
 
 

@@ -10,7 +10,10 @@
   model over one sample (trapezoidal, with the last estimate in the model) is
   compared with the measured one, and the estimate moves by a fixed fraction
   of the mismatch. For a constant disturbance the error shrinks by (1 - L)
-  every sample, L = h / tau.
+  every sample, L = h / tau. The compiled kernel takes its two steps per
+  sample (the correction and the commit of the sample, about a microsecond
+  each in C against some fifty numpy operations); the class docstring states
+  them in numpy, as tests/test_control_kernel.py checks them.
 """
 from __future__ import annotations
 
@@ -54,6 +57,17 @@ class MomentumObserver:
 
     ``d_hat`` has 2 + n entries: forces on the two carts [N] and modal forces
     on the elastic coordinates, in the units of the equations of motion.
+
+    With p' the measured independent velocities at this sample, a0 and a1 the
+    model's p'' at the last and at this sample (d_hat and the drive force held
+    over the sample applied), T = dq/dp (:meth:`coordinate_map`) and M = M(q):
+
+        predicted = p0' + h / 2 (a0 + a1)
+        d_hat += L / h T^T M T (p' - predicted)
+
+    The kernel takes both steps (lr_momentum_correct, lr_momentum_commit) on
+    :attr:`block` = [h, L, u (2), [q, q'] at the last sample (2 nq), a0 (2 + n),
+    d_hat (2 + n), the full-coordinate force of d_hat (nq)], in place.
     """
 
     def __init__(self, model: RobotModel, h: float, tau: float):
@@ -62,13 +76,27 @@ class MomentumObserver:
         self.model = model
         self.h = h
         self.L = h / tau
-        self.m = 2 + model.n
-        self.d_hat = np.zeros(self.m)
+        nq, m = model.nq, 2 + model.n
+        self.m = m
+        self.block = np.zeros(4 + 2 * nq + 2 * m + nq)
+        self.block[:2] = h, self.L
+        self.address = address(self.block)
+        self._u = self.block[2:4]
+        self._x0 = self.block[4:4 + 2 * nq]
+        self._a0 = self.block[4 + 2 * nq:4 + 2 * nq + m]
+        self.estimate = self.block[4 + 2 * nq + m:4 + 2 * nq + 2 * m]  # d_hat, overwritten in place
+        self.force = self.block[4 + 2 * nq + 2 * m:]  # generalized_force(d_hat)
+        self.estimate_address = address(self.estimate)
+        self.force_address = address(self.force)
+        self._has_last = False  # committed a sample since the start (or the state set)
         self._buffers = DynamicsBuffers(model)
-        self._last = None  # (q, qd, predicted acceleration) at the previous sample
-        self._select = np.r_[0, 1, 4:model.nq]  # full -> independent coordinates
-        self._T = np.zeros((model.nq, self.m))
-        self._T[self._select, np.arange(self.m)] = 1.0
+        self._select = np.r_[0, 1, 4:nq]  # full -> independent coordinates
+        self._T = np.zeros((nq, m))
+        self._T[self._select, np.arange(m)] = 1.0
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        return self.estimate.copy()
 
     def generalized_force(self, d: np.ndarray) -> np.ndarray:
         """Full-coordinate applied force whose independent projection is d."""
@@ -76,27 +104,16 @@ class MomentumObserver:
         Q[self._select] = d
         return Q
 
-    def _acceleration(self, q, qd, u):
-        Q = self.generalized_force(self.d_hat)
-        Q[:2] += u
-        return self._buffers.accel(q, qd, Q)[self._select].copy()
-
-    def update(self, q: np.ndarray, qd: np.ndarray, u_applied_last: np.ndarray | None,
-               M: np.ndarray, C: np.ndarray) -> np.ndarray:
+    def update(self, q: np.ndarray, qd: np.ndarray, u_applied_last: np.ndarray | None) -> np.ndarray:
         """Correct the estimate with the measurement (q, qd) at this sample.
 
         ``u_applied_last`` is the drive force held over the sample that just
-        ended; M = M(q) and C = C(q) are the caller's, evaluated at q.
+        ended; the estimate is not moved before a sample was committed.
         """
-        if self._last is not None and u_applied_last is not None:
-            _, qd0, a0 = self._last
-            a1 = self._acceleration(q, qd, u_applied_last)
-            predicted = qd0[self._select] + 0.5 * self.h * (a0 + a1)
-            mismatch = qd[self._select] - predicted
-            T = self.coordinate_map(C)
-            # momentum mismatch over the sample (M_r = T^T M T) -> the force the model missed
-            self.d_hat = self.d_hat + self.L * (T.T @ (M @ (T @ mismatch))) / self.h
-        return self.d_hat
+        if self._has_last and u_applied_last is not None:
+            self._u[:] = u_applied_last
+            self._buffers.momentum_correct(q, qd, self.address)
+        return self.estimate
 
     def coordinate_map(self, C: np.ndarray) -> np.ndarray:
         """T = dq/dp from the constraint Jacobian C(q): the angles follow the carts.
@@ -115,17 +132,22 @@ class MomentumObserver:
 
     def commit(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> None:
         """Remember this sample's state and the drive force now applied."""
-        self._last = (q.copy(), qd.copy(), self._acceleration(q, qd, u))
+        self._u[:] = u
+        self._buffers.momentum_commit(q, qd, self.address)
+        self._has_last = True
 
     def get_state(self) -> dict:
-        state = {"d_hat": self.d_hat.copy()}
-        if self._last is not None:
-            state["last_q"], state["last_qd"], state["last_a"] = (a.copy() for a in self._last)
+        state = {"d_hat": self.d_hat}
+        if self._has_last:
+            nq = self.model.nq
+            state["last_q"], state["last_qd"] = self._x0[:nq].copy(), self._x0[nq:].copy()
+            state["last_a"] = self._a0.copy()
         return state
 
     def set_state(self, state: dict) -> None:
-        self.d_hat = np.array(state["d_hat"], float)
-        if "last_q" in state:
-            self._last = (np.array(state["last_q"]), np.array(state["last_qd"]), np.array(state["last_a"]))
-        else:
-            self._last = None
+        self.estimate[:] = state["d_hat"]
+        self.force[:] = self.generalized_force(self.estimate)
+        self._has_last = "last_q" in state
+        if self._has_last:
+            self._x0[:] = np.r_[state["last_q"], state["last_qd"]]
+            self._a0[:] = state["last_a"]

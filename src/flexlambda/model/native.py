@@ -48,6 +48,9 @@ def load() -> ctypes.CDLL:
             "lr_nlc_law": ([P, P, P, P, P, P], I),
             "lr_fl_law": ([P, P, P, D, D, P], I),
             "lr_nlc_dob_law": ([P, P, P, P, P, P], I),
+            "lr_momentum_correct": ([P, P, P], I),
+            "lr_momentum_commit": ([P, P, P], I),
+            "lr_load_reference": ([P, P, P, P, P, P], I),
         }
         for name, (args, res) in signatures.items():
             fn = getattr(lib, name)

@@ -243,6 +243,12 @@ class DynamicsBuffers:
         self._nlc_fn = model._lib.lr_nlc_law
         self._nlc_dob_fn = model._lib.lr_nlc_dob_law
         self._fl_fn = model._lib.lr_fl_law
+        # nlc-mdob: the momentum observer's step and the reference re-solved for the load
+        self._correct_fn = model._lib.lr_momentum_correct
+        self._commit_fn = model._lib.lr_momentum_commit
+        self._load_reference_fn = model._lib.lr_load_reference
+        self.load_row = np.zeros(3 * nq)
+        self._load_row_a = a(self.load_row)
 
     def reduced(self, q, qd):
         """M, f, B_u at (q, qd)."""
@@ -280,18 +286,20 @@ class DynamicsBuffers:
             raise ValueError("singular configuration")
         return self.qdd
 
-    def nlc_law(self, q, qd, ref: int, gains: int, Q=None) -> list[float]:
+    def nlc_law(self, q, qd, ref: int, gains: int, Q=None, Q_address: int | None = None) -> list[float]:
         """Eq. (5) in the kernel (lr_nlc_law): [u1, u2, M_a (4, row by row), e_a' (2)] as floats.
 
         ``ref`` is the address of [q_d, q_d', q_d''] (3 nq contiguous floats),
         ``gains`` that of [K_P, K_D] (2 nq x nq, C-contiguous); ``Q`` a known
-        applied generalized force (nq) or None.
+        applied generalized force (nq) or None, or ``Q_address`` the address
+        of one the caller keeps.
         """
         self.q[:] = q
         self.qd[:] = qd
         if Q is not None:
             self.Q[:] = Q
-        if self._nlc_fn(self._pa, self._xa, ref, gains, None if Q is None else self._Qa, self._out_a):
+            Q_address = self._Qa
+        if self._nlc_fn(self._pa, self._xa, ref, gains, Q_address, self._out_a):
             raise ValueError("singular configuration")
         return self.law_out.tolist()
 
@@ -318,3 +326,32 @@ class DynamicsBuffers:
         if self._fl_fn(self._pa, self._xa, ref, kp, kd, self._out_a):
             raise ValueError("singular configuration")
         return self.law_out[:2].tolist()
+
+    def momentum_correct(self, q, qd, observer: int) -> None:
+        """nlc-mdob's observer corrected with the measurement (lr_momentum_correct).
+
+        ``observer`` is the address of MomentumObserver.block, updated in place.
+        """
+        self.q[:] = q
+        self.qd[:] = qd
+        if self._correct_fn(self._pa, self._xa, observer):
+            raise ValueError("singular configuration")
+
+    def momentum_commit(self, q, qd, observer: int) -> None:
+        """The sample (q, qd) and its model acceleration remembered in the observer (lr_momentum_commit)."""
+        self.q[:] = q
+        self.qd[:] = qd
+        if self._commit_fn(self._pa, self._xa, observer):
+            raise ValueError("singular configuration")
+
+    def load_reference(self, ref: int, path: int, load: int, d_hat: int) -> int:
+        """nlc-mdob's desired state for the filtered load (lr_load_reference): the address of its row.
+
+        ``ref``: [q_d, q_d', q_d''] (3 nq); ``path``: the EE's [pos, vel, acc]
+        (6); ``load``: [gain, Kee^-1, d_load], whose d_load the kernel filters
+        towards ``d_hat`` (2 + n) in place. The row is :attr:`load_row`.
+        """
+        err = self._load_reference_fn(self._pa, ref, path, load, d_hat, self._load_row_a)
+        if err:
+            raise ValueError(f"EE path point out of reach (servo inversion failed, code {err})")
+        return self._load_row_a

@@ -636,3 +636,117 @@ int lr_nlc_dob_law(const double *p, const double *x, const double *ref, const do
     d[1] += G[2] * w1 + G[3] * w2;
     return 0;
 }
+
+/* ---- nlc-mdob: the momentum observer and the load-carrying reference ---- */
+/*
+ * The observer's state, one array: observer = [h, L, u (2), x0 (2 nq), a0 (m),
+ * d_hat (m), Q (nq)], m = 2 + n the independent coordinates p = [s1, s2, qe]:
+ * u the drive force held since the last commit, x0 = [q, qd] and a0 = p''
+ * (the model's, with d_hat applied) at that sample, the estimate d_hat and Q
+ * its full-coordinate force (d_hat on s and qe, zero on the angles).
+ * control/observers.py states the update in numpy.
+ */
+#define OBS_U 2
+#define OBS_X0 4
+
+/* p'' at x = [q, qd] under the estimate and the drive force u: a (m). */
+static int momentum_acceleration(const double *p, const double *x, const double *Q, const double *u, double *a) {
+    const int n = (int)p[0], nq = 4 + n;
+    double Qu[NQMAX], qdd[NQMAX];
+    memcpy(Qu, Q, sizeof(double) * nq);
+    Qu[0] += u[0];
+    Qu[1] += u[1];
+    if (lr_accel(p, x, x + nq, Qu, qdd, NULL)) return -1;
+    a[0] = qdd[0]; a[1] = qdd[1];
+    for (int i = 0; i < n; ++i) a[2 + i] = qdd[4 + i];
+    return 0;
+}
+
+/* Correct d_hat with the measurement x = [q, qd]: the velocity the model
+ * predicts over the sample (trapezoidal, a0 and p'' at x under the held u) is
+ * compared with the measured one, and the momentum mismatch M_r (p' - pred),
+ * M_r = T^T M T, T = dq/dp, moves d_hat by L / h of it. */
+int lr_momentum_correct(const double *p, const double *x, double *observer) {
+    const int n = (int)p[0], nq = 4 + n, m = 2 + n;
+    const double h = observer[0], L = observer[1], *u = observer + OBS_U;
+    const double *x0 = observer + OBS_X0, *a0 = x0 + 2 * nq;
+    double *d = observer + OBS_X0 + 2 * nq + m, *Q = d + m;
+    const double *qd = x + nq, *qd0 = x0 + nq;
+    int sel[NQMAX]; /* independent -> full coordinate */
+    sel[0] = 0; sel[1] = 1;
+    for (int i = 0; i < n; ++i) sel[2 + i] = 4 + i;
+    double a1[NQMAX], mis[NQMAX];
+    if (momentum_acceleration(p, x, Q, u, a1)) return -1;
+    for (int j = 0; j < m; ++j) mis[j] = qd[sel[j]] - (qd0[sel[j]] + 0.5 * h * (a0[j] + a1[j]));
+    /* T's angle rows -C_alpha^-1 C[:, sel] by Cramer's rule (C T = 0); its other rows the identity */
+    double M[NQMAX * NQMAX], C[2 * NQMAX], Ta[2][NQMAX];
+    lr_mass_force(p, x, qd, M, NULL);
+    lr_constraint(p, x, NULL, NULL, C, NULL);
+    const double ca = C[2], cb = C[3], cc = C[nq + 2], cd = C[nq + 3], det = ca * cd - cb * cc;
+    if (fabs(det) < 1e-300) return -2;
+    for (int j = 0; j < m; ++j) {
+        const double c0 = C[sel[j]], c1 = C[nq + sel[j]];
+        Ta[0][j] = (cb * c1 - cd * c0) / det;
+        Ta[1][j] = (cc * c0 - ca * c1) / det;
+    }
+    double w[NQMAX], Mw[NQMAX];
+    for (int j = 0; j < m; ++j) w[sel[j]] = mis[j];
+    for (int r = 0; r < 2; ++r) {
+        double s = 0.0;
+        for (int j = 0; j < m; ++j) s += Ta[r][j] * mis[j];
+        w[2 + r] = s;
+    }
+    for (int i = 0; i < nq; ++i) {
+        double s = 0.0;
+        for (int k = 0; k < nq; ++k) s += M[i * nq + k] * w[k];
+        Mw[i] = s;
+    }
+    for (int j = 0; j < m; ++j) {
+        const double r = Mw[sel[j]] + Ta[0][j] * Mw[2] + Ta[1][j] * Mw[3];
+        d[j] = d[j] + L * r / h;
+        Q[sel[j]] = d[j];
+    }
+    return 0;
+}
+
+/* Remember x = [q, qd] and a0 = p'' there under the drive force u now applied
+ * (observer[2:4], set by the caller). */
+int lr_momentum_commit(const double *p, const double *x, double *observer) {
+    const int n = (int)p[0], nq = 4 + n, m = 2 + n;
+    double *x0 = observer + OBS_X0, *a0 = x0 + 2 * nq;
+    const double *Q = a0 + 2 * m;
+    memcpy(x0, x, sizeof(double) * 2 * nq);
+    return momentum_acceleration(p, x, Q, observer + OBS_U, a0);
+}
+
+/* The desired state of nlc-mdob for the filtered load: d_load (m) first moves
+ * by the fraction gain of d_hat - d_load; then ref = [q_d, qd_d, qdd_d] (3 nq)
+ * is re-solved so that the link, deflected by the modal part of the load,
+ * keeps the EE on the path: qe = qe_d + Kee^-1 d_load[2:], the rigid
+ * configuration from the servo inversion (lr_servo) with the load applied
+ * towards path = [pos, vel, acc] (6), qe'' kept. With no modal load the row is
+ * ref unchanged.  load = [gain, Kee^-1 (n x n), d_load (m)]; out (3 nq) must
+ * not overlap ref. */
+int lr_load_reference(const double *p, const double *ref, const double *path, double *load, const double *d_hat,
+                      double *out) {
+    const int n = (int)p[0], nq = 4 + n, m = 2 + n;
+    const double gain = load[0], *Kinv = load + 1;
+    double *dl = load + 1 + n * n;
+    for (int j = 0; j < m; ++j) dl[j] = dl[j] + gain * (d_hat[j] - dl[j]);
+    memcpy(out, ref, sizeof(double) * 3 * nq);
+    int modal = 0;
+    for (int i = 0; i < n; ++i) modal |= dl[2 + i] != 0.0;
+    if (!modal) return 0;
+    double qe[NMAX], Q[NQMAX], u[2];
+    for (int i = 0; i < n; ++i) {
+        double s = 0.0;
+        for (int j = 0; j < n; ++j) s += Kinv[i * n + j] * dl[2 + j];
+        qe[i] = ref[4 + i] + s;
+    }
+    Q[0] = dl[0]; Q[1] = dl[1]; Q[2] = Q[3] = 0.0;
+    for (int i = 0; i < n; ++i) Q[4 + i] = dl[2 + i];
+    const int err = lr_servo(p, qe, ref + nq + 4, path, path + 2, path + 4, Q, out, out + nq, out + 2 * nq, u);
+    if (err) return err;
+    for (int i = 0; i < n; ++i) out[2 * nq + 4 + i] = ref[2 * nq + 4 + i];
+    return 0;
+}
