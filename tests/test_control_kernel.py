@@ -1,4 +1,6 @@
-"""The control laws the kernel evaluates (lr_nlc_law, lr_fl_law, nlc-mdob's observer and reference) against their numpy statement.
+"""The control laws the kernel evaluates against their numpy statement.
+
+lr_nlc_law, lr_fl_law, and nlc-mdob's observer and re-solved reference.
 
 The readable numpy versions below are the laws as written in
 control/controllers.py's docstring; the controllers call the kernel, which
