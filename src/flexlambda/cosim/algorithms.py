@@ -286,8 +286,7 @@ def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at, int
     try:
         for n in range(steps):
             at[0] = n
-            if interrupt.requested:
-                raise KeyboardInterrupt
+            interrupt.check()
             t = start + n * step
             if multirate:
                 for i, entry in enumerate(entries):

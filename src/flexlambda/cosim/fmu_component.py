@@ -24,6 +24,11 @@ _FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Str
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 
+def _address(function) -> int:
+    """The address of a ctypes function (what a C caller of it needs)."""
+    return ctypes.cast(function, ctypes.c_void_p).value
+
+
 def _status_label(status: int) -> str:
     return _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
 
@@ -276,7 +281,7 @@ class LocalFMU(Component):
     # -- batched real values (the step loop's path) -------------------------------
     def _raw(self, function) -> Callable:
         """The C function without ctypes argument conversion: called with ready-made ctypes arguments."""
-        return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+        return ctypes.CFUNCTYPE(ctypes.c_int)(_address(function))
 
     def _batch_args(self, vrs: Sequence[int]) -> tuple[np.ndarray, tuple]:
         n = len(vrs)
@@ -314,10 +319,8 @@ class LocalFMU(Component):
         return write
 
     def native_calls(self) -> NativeCalls:
-        def address(function) -> int:
-            return ctypes.cast(function, ctypes.c_void_p).value
-        return NativeCalls(instance=self._instance, do_step=address(self._do_step_c),
-                           get_real=address(self._get_real_c), set_real=address(self._set_real_c),
+        return NativeCalls(instance=self._instance, do_step=_address(self._do_step_c),
+                           get_real=_address(self._get_real_c), set_real=_address(self._set_real_c),
                            fmi3=self._fmi3, fail=self._fail, label=_status_label)
 
     # -- values -----------------------------------------------------------------

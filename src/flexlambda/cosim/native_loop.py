@@ -26,7 +26,8 @@ import numpy as np
 _here = Path(__file__).resolve().parent
 _library = None
 CHUNK = 1000  # steps per call into the loop (the Python side records nothing itself; this bounds Ctrl-C latency)
-_CALLS = {1: "setReal", 2: "doStep", 3: "getReal"}
+# fx_failure.call (the enum in exchange_loop.c)
+FX_SET, FX_DO_STEP, FX_GET, FX_TERMINATE = 1, 2, 3, 4
 
 
 class NativeComponent(ctypes.Structure):
@@ -129,13 +130,13 @@ class NativeLoop:
         """The ComponentError the Python loop raises for the same failure (same words)."""
         f = self.failure
         calls = self.calls[f.component]
-        if f.call == 4:
+        if f.call == FX_TERMINATE:
             return calls.fail("fmi3DoStep", f"at t={f.time:g} asked to terminate the simulation")
         status = calls.label(f.status)
-        if f.call == 2:
+        if f.call == FX_DO_STEP:
             h = self.step * self.structs[f.component].multiple
             return calls.fail("doStep", f"at t={f.time:g} (step {h:g}) failed with status {status}")
-        return calls.fail(_CALLS[f.call], f"failed with status {status}")
+        return calls.fail("setReal" if f.call == FX_SET else "getReal", f"failed with status {status}")
 
     def flush_timing(self) -> None:
         """Add the accumulated times to the statistics (once, also after a failure)."""

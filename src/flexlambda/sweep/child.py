@@ -37,13 +37,14 @@ def main() -> None:
     _die_with_parent()
     from .runs import RunSpec, run_in_this_process
 
+    from ..cosim.system import Interrupted
     from .runs import INTERRUPTED_STATUS
 
     fields = json.loads(sys.stdin.read())
     fields["params"] = tuple((name, float(value)) for name, value in fields["params"])
     try:
         row = run_in_this_process(RunSpec(**fields))
-    except KeyboardInterrupt:  # Ctrl-C: no row, the worker reports the run as interrupted
+    except (Interrupted, KeyboardInterrupt):  # Ctrl-C in the run or around it: no row
         sys.exit(INTERRUPTED_STATUS)
     sys.stdout.write(ROW_MARK + json.dumps(row) + "\n")
     sys.stdout.flush()

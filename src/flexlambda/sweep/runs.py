@@ -133,7 +133,7 @@ def run_in_this_process(spec: RunSpec) -> dict:
         result = cosimulate(spec.ssp, scenario=spec.scenario, controller=spec.controller,
                             params=spec.param_texts(), step=spec.step, stop=spec.stop, algorithm=spec.algorithm)
     except Interrupted:
-        raise KeyboardInterrupt from None  # no row: the child exits with INTERRUPTED_STATUS
+        raise  # no row: the child exits with INTERRUPTED_STATUS
     except UserError as exc:  # CosimulationError included: an FMU error, a loop that does not settle
         row = failed_row(spec, str(exc), time.perf_counter() - start)
         row["worker"] = where

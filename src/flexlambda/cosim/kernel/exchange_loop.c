@@ -85,11 +85,16 @@ static int set_inputs(fx_component *c, const double *y)
     return ((fmi2_set_real)c->set_real)(c->instance, c->in_vrs, c->n_in, c->in_buffer);
 }
 
-static int get_outputs(fx_component *c, double *y)
+/* The outputs into their slice of y, timed from `since` (the end of the doStep, or now). */
+static int get_outputs(fx_component *c, double *y, double since)
 {
+    int status;
     if (c->fmi3)
-        return ((fmi3_get_float64)c->get_real)(c->instance, c->out_vrs, c->n_out, y + c->out_start, c->n_out);
-    return ((fmi2_get_real)c->get_real)(c->instance, c->out_vrs, c->n_out, y + c->out_start);
+        status = ((fmi3_get_float64)c->get_real)(c->instance, c->out_vrs, c->n_out, y + c->out_start, c->n_out);
+    else
+        status = ((fmi2_get_real)c->get_real)(c->instance, c->out_vrs, c->n_out, y + c->out_start);
+    c->get_s += now() - since;
+    return status;
 }
 
 /* 0, or FX_TERMINATE when an FMI 3.0 FMU asked to end the simulation. */
@@ -154,8 +159,7 @@ long fx_run(fx_component *components, int count, double *y, int jacobi, double s
                 t2 = now();
             }
             if (!jacobi && published && c->n_out) {
-                status = get_outputs(c, y);
-                c->get_s += now() - t2;
+                status = get_outputs(c, y, t2);
                 if (status > 1)
                     return fail(failure, FX_GET, i, status, t, s);
             }
@@ -164,9 +168,7 @@ long fx_run(fx_component *components, int count, double *y, int jacobi, double s
             for (i = 0; i < count; i++) {
                 fx_component *c = &components[i];
                 if (((n + 1) % c->multiple) == 0 && c->n_out) {
-                    double t2 = now();
-                    status = get_outputs(c, y);
-                    c->get_s += now() - t2;
+                    status = get_outputs(c, y, now());
                     if (status > 1)
                         return fail(failure, FX_GET, i, status, t, s);
                 }
