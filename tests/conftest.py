@@ -1,7 +1,17 @@
 """Fixtures shared across the suite."""
-from pathlib import Path
+import os
 
-import pytest
+# One BLAS thread in this process and every child it starts, before numpy loads: the
+# modal reduction's LAPACK calls then round the same way everywhere. Dask sets these
+# variables in the process that starts a cluster, so without this a test that compares
+# an FMU in a child process with the library here to 1e-12 passed or failed depending
+# on whether a sweep test had run before it (2.4e-12 apart).
+for _variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
 
 
 @pytest.fixture(scope="session", autouse=True)
