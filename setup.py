@@ -1,9 +1,13 @@
-"""Builds the two compiled pieces: the robot model's dynamics kernel and the master's step loop.
+"""Builds the compiled pieces: the robot model's dynamics kernel, the master's step loop and the
+FMUs' batched get/set.
 
-Both are plain C libraries (no Python C-API), loaded with ctypes: the kernel
-travels inside the FMUs and works in any host Python; the step loop
-(cosim/kernel/exchange_loop.c) must reproduce the Python loop's arithmetic
-exactly, hence -ffp-contract=off.
+The kernel and the step loop are plain C libraries (no Python C-API), loaded
+with ctypes: the kernel travels inside the FMUs and works in any host Python;
+the step loop (cosim/kernel/exchange_loop.c) must reproduce the Python loop's
+arithmetic exactly, hence -ffp-contract=off. The batched get/set
+(fmu/kernel/batch_calls.c) is a Python extension on the limited API, so it
+loads in any CPython from 3.10 on; it is optional: without it the FMUs take
+the same path in Python.
 """
 from setuptools import Extension, setup
 
@@ -18,6 +22,13 @@ setup(
             "flexlambda.cosim._exchange_loop",
             sources=["src/flexlambda/cosim/kernel/exchange_loop.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
+        ),
+        Extension(
+            "flexlambda.fmu._batch_calls",
+            sources=["src/flexlambda/fmu/kernel/batch_calls.c"],
+            extra_compile_args=["-O2", "-std=c99"],
+            py_limited_api=True,
+            optional=True,
         ),
     ]
 )

@@ -40,6 +40,15 @@ the C wrapper and the adapter costs about what the fast path costs. An
 output list that every step assigns anew is best a
 :class:`computed_until_assigned` attribute: a plain attribute read once a
 step has assigned it, computed before (initialization mode).
+
+Hosted, the whole-list batch then goes one step further: the C extension
+``_batch_calls`` (fmu/kernel/batch_calls.c) binds a get_real or set_real to
+that batch and puts it into the instance's ``__dict__``, where the C
+wrapper's lookup by name finds it first. It hands out or replaces the list
+without a Python frame, and sends every other call to the method here. That
+puts our side of a call at the wrapper's floor: what remains of a get or set
+is pythonfmu's (``python bench/bench_fmu_calls.py``). Without the extension
+(not built, or another platform) the same path runs in Python.
 """
 from __future__ import annotations
 
@@ -52,6 +61,11 @@ import traceback
 from typing import Any, Callable, ClassVar, Sequence
 
 from pythonfmu import Fmi2Slave, Real
+
+try:
+    from . import _batch_calls  # fmu/kernel/batch_calls.c; optional, see the module doc
+except ImportError:
+    _batch_calls = None
 from pythonfmu.enums import Fmi2Status, Fmi2Variability
 
 # FMI entry points that the C wrapper calls on the instance, with the value
@@ -347,6 +361,7 @@ class StatefulSlave(Fmi2Slave):
             self._real_reads[key] = plan
         if type(plan) is str:
             self._whole_read_vrs, self._whole_read = list(key), plan
+            self._bind_in_c("get", key, plan)
             values = getattr(self, plan)
             return values if type(values) is list else list(values)
         self._read_vrs, self._read = list(key), plan
@@ -380,12 +395,20 @@ class StatefulSlave(Fmi2Slave):
             self._real_writes[key] = plan
         if type(plan) is str:
             self._whole_write_vrs, self._whole_write = list(key), plan
+            self._bind_in_c("set", key, plan)
             if len(values) != len(key):
                 raise ValueError(f"set_real: {len(values)} values for {len(key)} value references")
             setattr(self, plan, values if type(values) is list else list(values))
             return
         self._write_vrs, self._write = list(key), plan
         plan(values)
+
+    def _bind_in_c(self, kind: str, key: tuple, attribute: str) -> None:
+        """Hosted: this whole-list batch's get_real or set_real in C from now on (see the module doc)."""
+        name = kind + "_real"
+        method = getattr(StatefulSlave, name)
+        if _batch_calls is not None and getattr(type(self), name) is method:  # unless a subclass overrides it
+            self.__dict__[name] = _batch_calls.bind(kind, key, self, attribute, method)
 
     # get_real and set_real catch their own exceptions: a wrapper frame costs as much as the
     # fast path itself, and they run several times per step.
