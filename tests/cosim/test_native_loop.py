@@ -32,6 +32,11 @@ def assert_same_run(python, native):
     assert python.summary["steps"] == native.summary["steps"]
     for name, timing in python.summary["timing"].items():
         assert native.summary["timing"][name]["calls"] == timing["calls"] > 0
+    # The compiled loop times its calls with a counter that it converts to seconds by the run's
+    # wall time: every time is positive and together they fit in the loop.
+    timings = native.summary["timing"].values()
+    assert all(t["doStep_s"] > 0 and t["get_s"] >= 0 and t["set_s"] >= 0 for t in timings)
+    assert sum(t["doStep_s"] + t["get_s"] + t["set_s"] for t in timings) <= native.summary["loop_wall_time_s"]
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])

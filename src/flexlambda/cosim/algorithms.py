@@ -174,6 +174,9 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
         plan.append((name, component, component.do_step, system.readers.get(name), writer,
                      coupling.index, coupling.factor, coupling.offset, system.output_slices[name], k, timing,
                      buffer, plain))
+    # The compiled loop's structs are its plan, made before the clock starts like the one above.
+    native = (native_loop.NativeLoop(system, plan, algorithm == "jacobi", step, start, observer)
+              if algorithm != "iterative" and _native_possible(plan, observer) else None)
     if observer is not None:
         observer.record(0, start, y)
     if pacer is not None:
@@ -221,10 +224,9 @@ def run_steps(system: System, *, algorithm: str, step: float, start: float, step
                         observer.record(n + 1, start + (n + 1) * step, y)
                     if pacer is not None:
                         pacer.wait_until(start + (n + 1) * step)
-            elif _native_possible(plan, observer):
+            elif native is not None:
                 stats.loop = "native"
-                _native_exchange_loop(system, plan, algorithm == "jacobi", step, start, steps, observer, pacer,
-                                      at, interrupt)
+                _native_exchange_loop(native, step, start, steps, pacer, at, interrupt)
             else:
                 _exchange_loop(plan, y, algorithm == "jacobi", step, start, steps, observer, pacer, at, interrupt)
         at[0] = steps
@@ -245,9 +247,8 @@ def _native_possible(plan, observer) -> bool:
     return all(entry[1].native_calls() is not None for entry in plan)
 
 
-def _native_exchange_loop(system, plan, jacobi, step, start, steps, observer, pacer, at, interrupt) -> None:
+def _native_exchange_loop(loop, step, start, steps, pacer, at, interrupt) -> None:
     """``_exchange_loop`` in compiled code: in chunks, or one step at a time when paced."""
-    loop = native_loop.NativeLoop(system, plan, jacobi, step, start, observer)
     chunk = 1 if pacer is not None else native_loop.CHUNK
     try:
         n = 0

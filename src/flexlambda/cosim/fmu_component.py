@@ -170,6 +170,7 @@ class LocalFMU(Component):
         self._owns_unzip_dir = False
         self._fmu = None
         self._instance = None
+        self._native: NativeCalls | None = None  # set by instantiate
         self._messages: collections.deque[str] = collections.deque(maxlen=4)
         self._keepalive: list[Any] = []  # ctypes buffers and callbacks the C side points into
 
@@ -225,6 +226,10 @@ class LocalFMU(Component):
         self._do_step_c = self._fmu._functions[f"{prefix}DoStep"]
         self._get_real_c = self._fmu._functions["fmi3GetFloat64" if self._fmi3 else "fmi2GetReal"]
         self._set_real_c = self._fmu._functions["fmi3SetFloat64" if self._fmi3 else "fmi2SetReal"]
+        # Once per instance: the casts cost microseconds, and a run asks twice.
+        self._native = NativeCalls(instance=self._instance, do_step=_address(self._do_step_c),
+                                   get_real=_address(self._get_real_c), set_real=_address(self._set_real_c),
+                                   fmi3=self._fmi3, fail=self._fail, label=_status_label)
         if self._fmi3:
             self._step_flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
             self._step_refs = [ctypes.byref(f) for f in self._step_flags]
@@ -263,7 +268,7 @@ class LocalFMU(Component):
 
     def free(self) -> None:
         """freeInstance, then unload the library, then remove the extracted files; safe to call twice."""
-        fmu, self._fmu, self._instance = self._fmu, None, None
+        fmu, self._fmu, self._instance, self._native = self._fmu, None, None, None
         if _LOG_ROUTES.get(self.name) is self:
             del _LOG_ROUTES[self.name]
         if fmu is not None:
@@ -318,10 +323,8 @@ class LocalFMU(Component):
         write.buffer = values  # the loop may fill this in place and pass it back
         return write
 
-    def native_calls(self) -> NativeCalls:
-        return NativeCalls(instance=self._instance, do_step=_address(self._do_step_c),
-                           get_real=_address(self._get_real_c), set_real=_address(self._set_real_c),
-                           fmi3=self._fmi3, fail=self._fail, label=_status_label)
+    def native_calls(self) -> NativeCalls | None:
+        return self._native
 
     # -- values -----------------------------------------------------------------
     def get_real(self, vrs: Sequence[int]) -> list[float]:

@@ -30,6 +30,15 @@ CHUNK = 1000  # steps per call into the loop (the Python side records nothing it
 FX_SET, FX_DO_STEP, FX_GET, FX_TERMINATE = 1, 2, 3, 4
 
 
+def _data(array: np.ndarray) -> int:
+    """The address of a contiguous array's data: ``array.ctypes.data`` without its 3 us object
+    (a run's set-up takes a dozen, and its loop is timed from before them)."""
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(array))
+    except (TypeError, ValueError):  # read-only or empty: no writable buffer to export
+        return array.ctypes.data
+
+
 class NativeComponent(ctypes.Structure):
     _fields_ = [("instance", ctypes.c_void_p),
                 ("do_step", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("set_real", ctypes.c_void_p),
@@ -39,7 +48,9 @@ class NativeComponent(ctypes.Structure):
                 ("in_buffer", ctypes.c_void_p),
                 ("n_out", ctypes.c_size_t), ("out_vrs", ctypes.c_void_p), ("out_start", ctypes.c_size_t),
                 ("set_s", ctypes.c_double), ("do_step_s", ctypes.c_double), ("get_s", ctypes.c_double),
-                ("calls", ctypes.c_long)]
+                ("calls", ctypes.c_long),
+                ("set_ticks", ctypes.c_ulonglong), ("do_step_ticks", ctypes.c_ulonglong),
+                ("get_ticks", ctypes.c_ulonglong)]
 
 
 class NativeFailure(ctypes.Structure):
@@ -94,14 +105,14 @@ class NativeLoop:
                 factor, offset = np.ascontiguousarray(factor, float), np.ascontiguousarray(offset, float)
                 in_buffer = buffer if buffer is not None else np.zeros(len(in_vrs))
                 struct.n_in = len(in_vrs)
-                struct.in_vrs, struct.in_index = in_vrs.ctypes.data, index.ctypes.data
-                struct.in_factor, struct.in_offset = factor.ctypes.data, offset.ctypes.data
-                struct.in_plain, struct.in_buffer = int(plain), in_buffer.ctypes.data
+                struct.in_vrs, struct.in_index = _data(in_vrs), _data(index)
+                struct.in_factor, struct.in_offset = _data(factor), _data(offset)
+                struct.in_plain, struct.in_buffer = int(plain), _data(in_buffer)
                 self._keep += [in_vrs, index, factor, offset, in_buffer]
             out_vrs = np.array([component.variables[o].value_reference for o in system.outputs[name]],
                                dtype=np.uint32)
             if reader is not None and len(out_vrs):
-                struct.n_out, struct.out_vrs, struct.out_start = len(out_vrs), out_vrs.ctypes.data, out.start
+                struct.n_out, struct.out_vrs, struct.out_start = len(out_vrs), _data(out_vrs), out.start
                 self._keep.append(out_vrs)
         self.failure = NativeFailure()
         target = observer.native_target() if observer is not None else None

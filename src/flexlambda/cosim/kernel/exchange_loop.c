@@ -17,6 +17,10 @@
 #else
 #include <time.h>
 #endif
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <x86intrin.h>
+#define FX_TSC 1
+#endif
 
 typedef int (*fmi2_do_step)(void *, double, double, int);
 typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
@@ -42,6 +46,7 @@ typedef struct {
     size_t out_start;
     double set_s, do_step_s, get_s; /* accumulated wall time */
     long calls;
+    unsigned long long set_ticks, do_step_ticks, get_ticks; /* this fx_run's, see ticks() */
 } fx_component;
 
 /* Which call failed, when one did. */
@@ -69,6 +74,42 @@ static double now(void)
 #endif
 }
 
+/* A counter for the per-call timing, converted to seconds at the end of
+ * fx_run by comparing it with now() over the whole run. A step times about
+ * a dozen calls; the time stamp counter costs a third of a clock_gettime here
+ * (12 vs 35 ns), which is a percent of a step of four Python FMUs. */
+static unsigned long long ticks(void)
+{
+#if defined(FX_TSC)
+    return __rdtsc();
+#elif defined(_WIN32)
+    LARGE_INTEGER count;
+    QueryPerformanceCounter(&count);
+    return (unsigned long long)count.QuadPart;
+#else
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (unsigned long long)ts.tv_sec * 1000000000ULL + (unsigned long long)ts.tv_nsec;
+#endif
+}
+
+/* Adds the run's ticks to the components' seconds: the counter's rate is
+ * taken from the wall time the run took by now(). */
+static void convert_ticks(fx_component *components, int count, double wall0, unsigned long long tick0)
+{
+    double wall = now() - wall0;
+    unsigned long long elapsed = ticks() - tick0;
+    double per_tick = elapsed > 0 ? wall / (double)elapsed : 0.0;
+    int i;
+    for (i = 0; i < count; i++) {
+        fx_component *c = &components[i];
+        c->set_s += (double)c->set_ticks * per_tick;
+        c->do_step_s += (double)c->do_step_ticks * per_tick;
+        c->get_s += (double)c->get_ticks * per_tick;
+        c->set_ticks = c->do_step_ticks = c->get_ticks = 0;
+    }
+}
+
 static int set_inputs(fx_component *c, const double *y)
 {
     size_t i;
@@ -85,15 +126,18 @@ static int set_inputs(fx_component *c, const double *y)
     return ((fmi2_set_real)c->set_real)(c->instance, c->in_vrs, c->n_in, c->in_buffer);
 }
 
-/* The outputs into their slice of y, timed from `since` (the end of the doStep, or now). */
-static int get_outputs(fx_component *c, double *y, double since)
+/* The outputs into their slice of y, timed from *mark, which moves to the end of the call. */
+static int get_outputs(fx_component *c, double *y, unsigned long long *mark)
 {
     int status;
+    unsigned long long end;
     if (c->fmi3)
         status = ((fmi3_get_float64)c->get_real)(c->instance, c->out_vrs, c->n_out, y + c->out_start, c->n_out);
     else
         status = ((fmi2_get_real)c->get_real)(c->instance, c->out_vrs, c->n_out, y + c->out_start);
-    c->get_s += now() - since;
+    end = ticks();
+    c->get_ticks += end - *mark;
+    *mark = end;
     return status;
 }
 
@@ -127,50 +171,63 @@ long fx_run(fx_component *components, int count, double *y, int jacobi, double s
             long first_step, long n_steps, const ptrdiff_t *record, size_t n_record, double *rows,
             fx_failure *failure)
 {
-    long s;
+    long s, done = n_steps;
     int i, status, asked;
+    double wall0 = now();
+    unsigned long long tick0 = ticks();
     failure->call = 0;
     for (s = 0; s < n_steps; s++) {
         long n = first_step + s;
         double t = start + (double)n * h;
+        /* One time stamp between two calls: the end of one is the start of the next. */
+        unsigned long long mark = ticks();
         for (i = 0; i < count; i++) {
             fx_component *c = &components[i];
             int k = c->multiple;
             int stepped = (n % k) == 0, published = ((n + 1) % k) == 0;
-            double t0, t1, t2;
             if (stepped) {
-                t0 = now();
+                unsigned long long set_end, step_end;
                 if (c->n_in) {
                     status = set_inputs(c, y);
-                    if (status > 1)
-                        return fail(failure, FX_SET, i, status, t, s);
+                    if (status > 1) {
+                        done = fail(failure, FX_SET, i, status, t, s);
+                        goto finish;
+                    }
                 }
-                t1 = now();
+                set_end = ticks();
                 asked = do_step(c, t, h * (double)k, &status);
-                t2 = now();
-                c->set_s += t1 - t0;
-                c->do_step_s += t2 - t1;
+                step_end = ticks();
+                c->set_ticks += set_end - mark;
+                c->do_step_ticks += step_end - set_end;
+                mark = step_end;
                 c->calls += 1;
-                if (status > 1)
-                    return fail(failure, FX_DO_STEP, i, status, t, s);
-                if (asked)
-                    return fail(failure, asked, i, status, t, s);
-            } else {
-                t2 = now();
+                if (status > 1) {
+                    done = fail(failure, FX_DO_STEP, i, status, t, s);
+                    goto finish;
+                }
+                if (asked) {
+                    done = fail(failure, asked, i, status, t, s);
+                    goto finish;
+                }
             }
             if (!jacobi && published && c->n_out) {
-                status = get_outputs(c, y, t2);
-                if (status > 1)
-                    return fail(failure, FX_GET, i, status, t, s);
+                status = get_outputs(c, y, &mark);
+                if (status > 1) {
+                    done = fail(failure, FX_GET, i, status, t, s);
+                    goto finish;
+                }
             }
         }
         if (jacobi) {  /* every component stepped on the previous exchange's values: publish now */
+            mark = ticks();
             for (i = 0; i < count; i++) {
                 fx_component *c = &components[i];
                 if (((n + 1) % c->multiple) == 0 && c->n_out) {
-                    status = get_outputs(c, y, now());
-                    if (status > 1)
-                        return fail(failure, FX_GET, i, status, t, s);
+                    status = get_outputs(c, y, &mark);
+                    if (status > 1) {
+                        done = fail(failure, FX_GET, i, status, t, s);
+                        goto finish;
+                    }
                 }
             }
         }
@@ -182,5 +239,7 @@ long fx_run(fx_component *components, int count, double *y, int jacobi, double s
                 row[1 + j] = y[record[j]];
         }
     }
-    return n_steps;
+finish:
+    convert_ticks(components, count, wall0, tick0);
+    return done;
 }
