@@ -18,7 +18,9 @@ disturbed). For each task with nlc-dob, Gauss-Seidel:
   whole run over whole run; the reference is timed with and without its
   Lyapunov probe (a diagnostic column; without it every other column is
   unchanged, which is checked);
-- share of the loop's wall time spent outside the FMUs' doStep;
+- share of the loop's wall time spent outside the FMUs' doStep (of the fastest
+  loop, as every figure here; and its range over the runs, since a run whose
+  doSteps happened to be fast shows a higher share);
 - our wall time over libcosim's (libcosimpy, in a child process): per step
   (libcosim's steps after the first, our loop) and for the whole run.
 
@@ -80,7 +82,8 @@ def ours(ssp: Path, scenario: str, repeat: int, native: bool = True) -> dict:
             os.environ["FLEXLAMBDA_NATIVE_LOOP"] = before
     fastest_loop = best(runs, lambda s: s["loop_wall_time_s"])
     return {"loop_s": fastest_loop["loop_wall_time_s"], "wall_s": min(s["wall_time_s"] for s in runs),
-            "steps": fastest_loop["steps"], "timing": fastest_loop["timing"], "loop": fastest_loop["loop"]}
+            "steps": fastest_loop["steps"], "timing": fastest_loop["timing"], "loop": fastest_loop["loop"],
+            "shares": [1 - sum(t["doStep_s"] for t in s["timing"].values()) / s["loop_wall_time_s"] for s in runs]}
 
 
 # -- the monolithic reference ----------------------------------------------------------
@@ -245,7 +248,8 @@ def report(scenario: str, ssp: Path, repeat: int) -> None:
           f"the probe changes no other column: {same_columns(bare['columns'], mono['columns'])}")
     print(f"share of the loop outside doStep     {outside * 100:6.1f} % "
           f"{verdict(outside * 100, TARGETS['outside'] * 100, False)}   get/set {exchange / loop * 100:.1f} %, "
-          f"master {(loop - do_step - exchange) / loop * 100:.1f} %")
+          f"master {(loop - do_step - exchange) / loop * 100:.1f} %; each of the {len(co['shares'])} runs "
+          f"{min(co['shares']) * 100:.1f}-{max(co['shares']) * 100:.1f} %")
     print(f"ours / libcosim, per step            {loop / steps / lc['per_step_s']:7.2f} "
           f"{verdict(loop / steps / lc['per_step_s'], TARGETS['libcosim'], False)}   "
           f"{loop / steps * 1e6:.1f} vs {lc['per_step_s'] * 1e6:.1f} us/step")

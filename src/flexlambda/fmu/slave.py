@@ -408,7 +408,7 @@ class StatefulSlave(Fmi2Slave):
         name = kind + "_real"
         method = getattr(StatefulSlave, name)
         if _batch_calls is not None and getattr(type(self), name) is method:  # unless a subclass overrides it
-            self.__dict__[name] = _batch_calls.bind(kind, key, self, attribute, method)
+            setattr(self, name, _batch_calls.bind(kind, key, self, attribute, method))
 
     # get_real and set_real catch their own exceptions: a wrapper frame costs as much as the
     # fast path itself, and they run several times per step.
