@@ -61,12 +61,12 @@ import traceback
 from typing import Any, Callable, ClassVar, Sequence
 
 from pythonfmu import Fmi2Slave, Real
+from pythonfmu.enums import Fmi2Status, Fmi2Variability
 
 try:
     from . import _batch_calls  # fmu/kernel/batch_calls.c; optional, see the module doc
 except ImportError:
     _batch_calls = None
-from pythonfmu.enums import Fmi2Status, Fmi2Variability
 
 # FMI entry points that the C wrapper calls on the instance, with the value
 # each returns when it failed.
