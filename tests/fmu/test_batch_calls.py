@@ -79,7 +79,7 @@ def test_a_bound_function_in_its_slaves_dict_does_not_keep_the_slave_alive():
     del owner
     gc.collect()
     assert alive() is None
-    assert get([1, 2]) == [] and put([1, 2], [0.0, 0.0]) is None  # no exception, even then
+    assert get([1, 2]) == [0.0, 0.0] and put([1, 2], [0.0, 0.0]) is None  # no exception, even then
 
 
 def hosted_slots(monkeypatch, compiled: bool):

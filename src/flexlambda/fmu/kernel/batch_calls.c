@@ -81,12 +81,22 @@ static PyObject *call_fallback(PyObject *bound, PyObject *owner, PyObject *const
     return result;
 }
 
+/* n zeros: what a failed get returns (the wrapper reads as many values as it asked for). */
+static PyObject *zeros(Py_ssize_t n)
+{
+    PyObject *list = PyList_New(n);
+    Py_ssize_t i;
+    for (i = 0; list != NULL && i < n; i++)
+        PyList_SetItem(list, i, PyFloat_FromDouble(0.0));
+    return list;
+}
+
 static PyObject *read_batch(PyObject *bound, PyObject *const *args, Py_ssize_t nargs)
 {
     PyObject *batch = PyTuple_GetItem(bound, BATCH);
     PyObject *owner = owner_of(PyTuple_GetItem(bound, OWNER));
     if (owner == NULL) /* unreachable while the wrapper holds the slave; still no exception */
-        return PyList_New(0);
+        return zeros(nargs == 1 && PyList_CheckExact(args[0]) ? PyList_Size(args[0]) : 0);
     if (nargs == 1 && is_batch(args[0], batch)) {
         PyObject *values = PyObject_GetAttr(owner, PyTuple_GetItem(bound, NAME));
         if (values != NULL && PyList_CheckExact(values) && PyList_Size(values) == batch_size(batch)) {
