@@ -161,6 +161,9 @@ else:  # fmpy's own free: fmi2FreeInstance, then dlclose
     fmu.doStep(0.0, 0.1)
     fmu.terminate()
     fmu.freeInstance()
+    if how == "fmpy-exit":  # what the interpreter's exit runs first, before the C++ static destructors
+        import atexit
+        atexit._run_exitfuncs()
 
 # The binaries still mapped after their dlclose, with their load address.
 bases = {}
@@ -192,4 +195,11 @@ def test_fmpy_leaves_a_stale_guard_in_the_binary_that_outlives_dlclose(integrato
 
 def test_the_master_releases_the_guard_before_it_unloads_the_binary(integrator_fmu):
     still_loaded, with_guard = _guards_left(integrator_fmu, "master")
+    assert (still_loaded, with_guard) == (1, 0)
+
+
+def test_in_any_python_host_our_fmu_releases_the_guard_when_the_interpreter_exits(integrator_fmu):
+    """fmpy (or libcosimpy) without our master: the slave registered the release at instantiation,
+    and the interpreter's exit functions run it before the C++ static destructors."""
+    still_loaded, with_guard = _guards_left(integrator_fmu, "fmpy-exit")
     assert (still_loaded, with_guard) == (1, 0)

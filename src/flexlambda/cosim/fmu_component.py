@@ -16,6 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..fmu.wrapper_guard import reset_guard
 from .component import Capabilities, Component, ComponentError, NativeCalls, Variable
 
 # FMI 3.0 type names folded onto the FMI 2.0 names the master works with.
@@ -116,7 +117,6 @@ def _fmi2_callbacks():
 # exports the reset itself; run while the static is alive, it leaves nothing for
 # the two exit-time releases (see flexlambda/fmu/wrapper_guard.py, point 4). In a
 # Python host the guard owns no interpreter, so dropping it has no other effect.
-_PYTHONFMU_RESET = "finalizePythonInterpreter"
 
 
 def release_loaded_pythonfmu_binaries() -> int:
@@ -136,22 +136,11 @@ def release_loaded_pythonfmu_binaries() -> int:
     count = 0
     for path in sorted(p for p in paths if p.endswith(".so") and "/binaries/" in p):
         try:
-            if release_pythonfmu_state(ctypes.CDLL(path)):  # the loaded copy: dlopen returns its handle
+            if reset_guard(ctypes.CDLL(path)):  # the loaded copy: dlopen returns its handle
                 count += 1
         except OSError:
             continue
     return count
-
-
-def release_pythonfmu_state(dll) -> bool:
-    """Release a pythonfmu FMU binary's static interpreter guard before the library is unloaded."""
-    try:
-        reset = getattr(dll, _PYTHONFMU_RESET)
-    except AttributeError:  # not a pythonfmu binary (or one without the guard)
-        return False
-    reset.argtypes, reset.restype = [], None
-    reset()
-    return True
 
 
 class LocalFMU(Component):
@@ -275,7 +264,7 @@ class LocalFMU(Component):
             try:
                 # fmpy's freeInstance, written out so the library's statics can be released in between.
                 (fmu.fmi3FreeInstance if self._fmi3 else fmu.fmi2FreeInstance)(fmu.component)
-                release_pythonfmu_state(fmu.dll)
+                reset_guard(fmu.dll)
                 fmu.freeLibrary()
             finally:
                 self._keepalive.clear()

@@ -63,6 +63,8 @@ from typing import Any, Callable, ClassVar, Sequence
 from pythonfmu import Fmi2Slave, Real
 from pythonfmu.enums import Fmi2Status, Fmi2Variability
 
+from .wrapper_guard import release_at_exit
+
 try:
     from . import _batch_calls  # fmu/kernel/batch_calls.c; optional, see the module doc
 except ImportError:
@@ -219,6 +221,8 @@ class StatefulSlave(Fmi2Slave):
         super().__init__(**kwargs)
         # Only pythonfmu's C wrapper passes `logger`; the builder and tests do not.
         self._hosted = "logger" in kwargs
+        if self._hosted:
+            release_at_exit(self.resources)  # pythonfmu's exit-time bug in any Python host (wrapper_guard, 4)
         self._failure = None
         self.time = 0.0
         self._real_slots: dict[int, tuple[str, int]] = {}  # value reference -> (list attribute, index)

@@ -71,8 +71,13 @@ Python side and our master avoids 4:
    ``finalizePythonInterpreter`` between fmi2FreeInstance and the dlclose, while
    the static is alive: the shared_ptr is empty at exit and both exit-time
    releases do nothing. Being the host's step, it covers third-party pythonfmu
-   FMUs too; an FMU cannot do it for itself, because its code runs inside
-   ``createInstance`` and in a non-Python host the guard owns the interpreter.
+   FMUs too. For other Python hosts (fmpy used directly, libcosimpy), a hosted
+   ``StatefulSlave`` calls :func:`release_at_exit`: when the interpreter exits,
+   before the C++ static destructors, the binary still loaded (if any) is
+   reset the same way. Only in a process that is a Python interpreter: there
+   the guard owns nothing, while in a program that embeds Python through the
+   wrapper the guard owns the interpreter, whose finalization would then run
+   this very hook.
 
 A host that loads third-party pythonfmu FMUs can avoid bug 2 by not calling
 fmi2FreeInstance on an instance that returned fmi2Error or fmi2Fatal, and bug 4
@@ -80,8 +85,11 @@ by calling ``finalizePythonInterpreter`` before it unloads the binary.
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
+import os
 import sys
+from pathlib import Path
 
 # The pythonfmu versions whose C wrapper has the borrowed-reference release.
 AFFECTED_VERSIONS = frozenset({"0.7.0"})
@@ -133,4 +141,57 @@ def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
     # import it afresh from the resources folder the wrapper has just put first
     # on sys.path; instances alive keep their class and module.
     sys.modules.pop(module_globals.get("__name__", ""), None)
+    return True
+
+
+# pythonfmu's export that empties the static guard (point 4).
+RESET_SYMBOL = "finalizePythonInterpreter"
+_binaries_to_reset: set[str] = set()
+
+
+def _python_host() -> bool:
+    """Whether this process is a Python interpreter, not a program embedding one."""
+    try:
+        return os.path.realpath("/proc/self/exe") == os.path.realpath(sys.executable)
+    except (OSError, TypeError):
+        return False
+
+
+def release_at_exit(resources: str | None) -> bool:
+    """Reset the guard of this FMU's binary when the interpreter exits (point 4), in a Python host on Linux.
+
+    ``resources`` is the FMU's resources folder, as the wrapper passes it; its
+    binary lies beside it. Returns whether the reset was registered.
+    """
+    if not resources or not sys.platform.startswith("linux") or not _python_host():
+        return False
+    binaries = {str(path) for path in Path(resources).parent.glob("binaries/linux*/*.so")}
+    if not binaries:
+        return False
+    if not _binaries_to_reset:
+        atexit.register(_reset_loaded_binaries)
+    _binaries_to_reset.update(binaries)
+    return True
+
+
+def _reset_loaded_binaries() -> int:
+    """At exit: the reset in each registered binary that is still loaded (by the name it was loaded by,
+    which glibc matches even when the file is gone). How many were reset."""
+    count = 0
+    for path in sorted(_binaries_to_reset):
+        try:
+            dll = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)  # only a copy that is still loaded
+        except OSError:
+            continue  # unloaded at its dlclose, which ran the reset itself
+        count += reset_guard(dll)
+    return count
+
+
+def reset_guard(dll: ctypes.CDLL) -> bool:
+    """Empty a loaded pythonfmu binary's static interpreter guard (point 4); False if it has none."""
+    reset = getattr(dll, RESET_SYMBOL, None)
+    if reset is None:  # not a pythonfmu binary (or one without the guard)
+        return False
+    reset.argtypes, reset.restype = [], None
+    reset()
     return True
