@@ -123,7 +123,9 @@ def release_loaded_pythonfmu_binaries() -> int:
     """Release the guard in every pythonfmu binary still mapped in this process.
 
     For hosts that loaded pythonfmu FMUs without this module (fmpy used
-    directly, e.g. in tests): call it once before the interpreter exits. The
+    directly, e.g. in tests): call it once before the interpreter exits. Our
+    own FMUs register that for themselves in a Python host (wrapper_guard,
+    point 4); this covers third-party pythonfmu FMUs too. The
     first such binary is never unloaded (see wrapper_guard, point 4), so it is
     still there to be reset. Linux only (it reads /proc/self/maps); elsewhere
     it does nothing. Returns how many binaries were reset.
