@@ -32,7 +32,7 @@ FX_SET, FX_DO_STEP, FX_GET, FX_TERMINATE = 1, 2, 3, 4
 
 def _data(array: np.ndarray) -> int:
     """The address of a contiguous array's data: ``array.ctypes.data`` without its 3 us object
-    (a run's set-up takes a dozen, and its loop is timed from before them)."""
+    (a run's set-up takes a dozen)."""
     try:
         return ctypes.addressof(ctypes.c_char.from_buffer(array))
     except (TypeError, ValueError):  # read-only or empty: no writable buffer to export

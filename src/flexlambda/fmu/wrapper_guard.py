@@ -147,6 +147,7 @@ def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
 # pythonfmu's export that empties the static guard (point 4).
 RESET_SYMBOL = "finalizePythonInterpreter"
 _binaries_to_reset: set[str] = set()
+_resources_seen: set[str] = set()  # folders registered: every instance of a copy calls, look once
 
 
 def _python_host() -> bool:
@@ -165,12 +166,15 @@ def release_at_exit(resources: str | None) -> bool:
     """
     if not resources or not sys.platform.startswith("linux") or not _python_host():
         return False
+    if resources in _resources_seen:
+        return True
     binaries = {str(path) for path in Path(resources).parent.glob("binaries/linux*/*.so")}
     if not binaries:
         return False
     if not _binaries_to_reset:
         atexit.register(_reset_loaded_binaries)
     _binaries_to_reset.update(binaries)
+    _resources_seen.add(resources)
     return True
 
 
