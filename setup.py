@@ -3,9 +3,9 @@ FMUs' batched get/set.
 
 The kernel and the step loop are plain C libraries (no Python C-API), loaded
 with ctypes: the kernel travels inside the FMUs and works in any host Python;
-the step loop (cosim/kernel/exchange_loop.c) must reproduce the Python loop's
+the step loop (cosim/master/kernel/exchange_loop.c) must reproduce the Python loop's
 arithmetic exactly, hence -ffp-contract=off. The batched get/set
-(fmu/kernel/batch_calls.c) is a Python extension on the limited API, so it
+(cosim/pythonfmu_compat/kernel/batch_calls.c) is a Python extension on the limited API, so it
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
 the same path in Python.
 """
@@ -14,18 +14,18 @@ from setuptools import Extension, setup
 setup(
     ext_modules=[
         Extension(
-            "flexlambda.model._robot_kernel",
-            sources=["src/flexlambda/model/kernel/robot_kernel.c"],
+            "flexlambda.robot.model._robot_kernel",
+            sources=["src/flexlambda/robot/model/kernel/robot_kernel.c"],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
         ),
         Extension(
-            "flexlambda.cosim._exchange_loop",
-            sources=["src/flexlambda/cosim/kernel/exchange_loop.c"],
+            "flexlambda.cosim.master._exchange_loop",
+            sources=["src/flexlambda/cosim/master/kernel/exchange_loop.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
         ),
         Extension(
-            "flexlambda.fmu._batch_calls",
-            sources=["src/flexlambda/fmu/kernel/batch_calls.c"],
+            "flexlambda.cosim.pythonfmu_compat._batch_calls",
+            sources=["src/flexlambda/cosim/pythonfmu_compat/kernel/batch_calls.c"],
             extra_compile_args=["-O2", "-std=c99"],
             py_limited_api=True,
             optional=True,

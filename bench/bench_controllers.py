@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from flexlambda.control.controllers import KINDS, build_controller
-from flexlambda.study.system import component_parameters
+from flexlambda.robot.control.controllers import KINDS, build_controller
+from flexlambda.robot.study.system import component_parameters
 
 
 def sample_states(controller, samples: int, rng) -> list[tuple[float, np.ndarray, np.ndarray]]:

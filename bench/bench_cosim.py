@@ -46,16 +46,16 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tests" / "robot" / "fmus"))
 
 from libcosim_child import run_libcosim  # noqa: E402
 
-import flexlambda.study.cosim_profile  # noqa: E402,F401  (the robot's result columns)
-from flexlambda.cosim.run import cosimulate  # noqa: E402
-from flexlambda.parameters import project_ssp_dir, read_ssv  # noqa: E402
-from flexlambda.ssp import read_system  # noqa: E402
-from flexlambda.study.reference import run_reference  # noqa: E402
-from flexlambda.study.system import component_parameters  # noqa: E402
+import flexlambda.robot.study.cosim_profile  # noqa: E402,F401  (the robot's result columns)
+from flexlambda.cosim.master.run import cosimulate  # noqa: E402
+from flexlambda.robot.parameters import project_ssp_dir, read_ssv  # noqa: E402
+from flexlambda.cosim.ssp import read_system  # noqa: E402
+from flexlambda.robot.study.reference import run_reference  # noqa: E402
+from flexlambda.robot.study.system import component_parameters  # noqa: E402
 
 CONTROLLER = "nlc-dob"
 STEP, STOP = 1e-3, 0.9
@@ -286,7 +286,7 @@ def main() -> int:
         if args.ssp:
             ssp = Path(args.ssp).resolve()
         else:
-            from flexlambda.fmu.build_command import build_all
+            from flexlambda.robot.fmus.build_command import build_all
 
             build_all(tmp)
             ssp = Path(tmp) / "LambdaRobot.ssp"

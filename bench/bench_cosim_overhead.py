@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "tests" / "cosim"))
 from conftest import CFMUs  # noqa: E402  (the tests' builder of the C FMUs)
 from cosim_ssd import two_masses, write_ssd  # noqa: E402
 
-from flexlambda.cosim.run import cosimulate  # noqa: E402
+from flexlambda.cosim.master.run import cosimulate  # noqa: E402
 
 ECHO = textwrap.dedent('''
     from pythonfmu import Fmi2Causality, Fmi2Slave, Real

@@ -11,10 +11,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from flexlambda.control.feedforward import feedforward, flexible_feedforward, rigid_feedforward
-from flexlambda.control.trajectory import Trajectory, TrajectoryParameters
-from flexlambda.model.robot import RobotModel
-from flexlambda.parameters import load_parameter_set
+from flexlambda.robot.control.feedforward import feedforward, flexible_feedforward, rigid_feedforward
+from flexlambda.robot.control.trajectory import Trajectory, TrajectoryParameters
+from flexlambda.robot.model.robot import RobotModel
+from flexlambda.robot.parameters import load_parameter_set
 
 
 def paper_trajectory(model):

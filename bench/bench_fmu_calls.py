@@ -3,7 +3,7 @@
     python bench/bench_fmu_calls.py [--calls 4000] [--repeat 5]
 
 The four FMUs are built from the current sources into a temporary folder and
-hosted as the master hosts them (flexlambda.cosim.fmu_component.LocalFMU:
+hosted as the master hosts them (flexlambda.cosim.master.fmu_component.LocalFMU:
 fmpy's loader, pythonfmu's C wrapper, the master's ctypes batch readers and
 writers), initialized with the nominal closed loop's parameters. Per FMU:
 microseconds per batched fmi2GetReal of all its outputs, fmi2SetReal of all
@@ -27,14 +27,14 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from flexlambda.cosim.fmu_component import LocalFMU
-from flexlambda.fmu.build_command import build_all
-from flexlambda.fmu.builder import build_fmu
-from flexlambda.model.friction import LuGre, LuGreParameters
-from flexlambda.model.loads import EEForceParameters, ee_force_average
-from flexlambda.model.plant import Plant, equilibrium_state
-from flexlambda.model.robot import RobotModel
-from flexlambda.study.system import component_parameters
+from flexlambda.cosim.master.fmu_component import LocalFMU
+from flexlambda.robot.fmus.build_command import build_all
+from flexlambda.cosim.fmu.builder import build_fmu
+from flexlambda.robot.model.friction import LuGre, LuGreParameters
+from flexlambda.robot.model.loads import EEForceParameters, ee_force_average
+from flexlambda.robot.model.plant import Plant, equilibrium_state
+from flexlambda.robot.model.robot import RobotModel
+from flexlambda.robot.study.system import component_parameters
 
 STEP = 1e-3
 START = 0.5  # [s] the steps are timed from here: the motion and the load have started
@@ -75,7 +75,7 @@ FLOOR_SOURCE = textwrap.dedent('''
 SLAVE_FLOOR_SOURCE = textwrap.dedent('''
     from pythonfmu import Fmi2Causality, Real
 
-    from flexlambda.fmu.slave import StatefulSlave
+    from flexlambda.cosim.fmu.slave import StatefulSlave
 
     N = {n}
 

@@ -1,6 +1,6 @@
 """Load + instantiate + initialize time of FMUs, warm, as a host without flexlambda sees it.
 
-Usage: python bench/bench_fmu_load.py [FMU ...]   (default: builds the toy FMUs of tests/fmu)
+Usage: python bench/bench_fmu_load.py [FMU ...]   (default: builds the toy FMUs of tests/cosim/slaves)
 
 Each FMU is loaded in a fresh interpreter that cannot import flexlambda (as a
 third-party host would); the figure per FMU is the best of --repeat runs of
@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "fmu"))
+sys.path.insert(0, str(ROOT / "tests" / "cosim"))
 
 from fmu_helpers import SLAVES, run_isolated  # noqa: E402
 
@@ -59,7 +59,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         paths = args.fmus
         if not paths:
-            from flexlambda.fmu.builder import build_fmu
+            from flexlambda.cosim.fmu.builder import build_fmu
 
             paths = [str(build_fmu(SLAVES / name, tmp)) for name in ("Integrator.py", "Failing.py")]
         measure(paths)  # warm-up

@@ -17,12 +17,12 @@ import time
 
 import numpy as np
 
-from flexlambda.control.feedforward import flexible_feedforward
-from flexlambda.control.trajectory import Trajectory, TrajectoryParameters
-from flexlambda.model.plant import Plant, equilibrium_state
-from flexlambda.model.robot import DynamicsBuffers, RobotModel
-from flexlambda.model.simulate import simulate_adaptive
-from flexlambda.parameters import load_parameter_set
+from flexlambda.robot.control.feedforward import flexible_feedforward
+from flexlambda.robot.control.trajectory import Trajectory, TrajectoryParameters
+from flexlambda.robot.model.plant import Plant, equilibrium_state
+from flexlambda.robot.model.robot import DynamicsBuffers, RobotModel
+from flexlambda.robot.model.simulate import simulate_adaptive
+from flexlambda.robot.parameters import load_parameter_set
 
 
 def paper_trajectory(model):

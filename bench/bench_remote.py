@@ -21,8 +21,8 @@ sys.path.insert(0, str(ROOT / "tests" / "cosim"))
 
 from conftest import CFMUs  # noqa: E402  (the tests' builder of the C FMUs)
 
-from flexlambda.cosim.fmu_component import LocalFMU  # noqa: E402
-from flexlambda.cosim.remote import RemoteComponent  # noqa: E402
+from flexlambda.cosim.master.fmu_component import LocalFMU  # noqa: E402
+from flexlambda.cosim.remote.client import RemoteComponent  # noqa: E402
 
 ECHO = """
 import sys, zmq

@@ -29,7 +29,7 @@ def main() -> int:
     args = parser.parse_args()
     paths = [str(Path(args.build) / f"{name}.fmu") for name in ORDER]
     if not all(Path(p).is_file() for p in paths):
-        from flexlambda.fmu.build_command import build_all
+        from flexlambda.robot.fmus.build_command import build_all
 
         build_all(args.build)
     measure(paths)  # warm-up: OS caches, the user's feedforward cache is not involved

@@ -21,9 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from flexlambda.sweep import SweepConfig, run_sweep
-from flexlambda.sweep.engine import dask_client
-from flexlambda.sweep.space import make_space
+from flexlambda.robot.sweep import SweepConfig, run_sweep
+from flexlambda.robot.sweep.engine import dask_client
+from flexlambda.robot.sweep.space import make_space
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,7 @@ def system(path: str | None, scratch: Path) -> Path:
     built = ROOT / "build" / "LambdaRobot.ssp"
     if built.is_file():
         return built
-    from flexlambda.fmu.build_command import build_all
+    from flexlambda.robot.fmus.build_command import build_all
     return build_all(scratch / "build")["ssp"]
 
 

@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 from pythonfmu import Fmi2Causality, Real
 
-from flexlambda.control.controllers import build_controller
-from flexlambda.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
+from flexlambda.robot.control.controllers import build_controller
+from flexlambda.cosim.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
                                                 register_parameter_set, resource)
-from flexlambda.fmu.robot_interface import CONTROLLER_OUTPUTS, coordinates
-from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
-from flexlambda.model.robot import RobotModel
+from flexlambda.robot.fmus.interface import CONTROLLER_OUTPUTS, coordinates
+from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
+from flexlambda.robot.model.robot import RobotModel
 
 PARAMETER_FILES = ("robot.ssv", "controller.ssv", "gains.ssv")
 FEEDFORWARD_CACHE = "feedforward"  # folder in the resources

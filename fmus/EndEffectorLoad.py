@@ -12,9 +12,9 @@ bundled load.ssv.
 """
 from pythonfmu import Fmi2Causality, Real
 
-from flexlambda.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
-from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
-from flexlambda.model.loads import EEForceParameters, ee_force, ee_force_average
+from flexlambda.cosim.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
+from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
+from flexlambda.robot.model.loads import EEForceParameters, ee_force, ee_force_average
 
 
 class EndEffectorLoad(StatefulSlave):

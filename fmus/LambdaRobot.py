@@ -14,12 +14,12 @@ initialization ends, from the parameters the master set.
 """
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 
-from flexlambda.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
+from flexlambda.cosim.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
                                                 register_parameter_set, resource)
-from flexlambda.fmu.robot_interface import PLANT_INPUTS as INPUTS, plant_outputs as output_names
-from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
-from flexlambda.model.plant import Plant, equilibrium_state
-from flexlambda.model.robot import RobotModel
+from flexlambda.robot.fmus.interface import PLANT_INPUTS as INPUTS, plant_outputs as output_names
+from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
+from flexlambda.robot.model.plant import Plant, equilibrium_state
+from flexlambda.robot.model.robot import RobotModel
 
 DEFAULT_INTERNAL_STEP = 5e-4  # [s]; bench/bench_model.py shows its error against an adaptive reference
 

@@ -16,9 +16,9 @@ first step. Parameters: the bundled friction.ssv (both drives alike).
 """
 from pythonfmu import Fmi2Causality, Real
 
-from flexlambda.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
-from flexlambda.fmu.slave import StatefulSlave, computed_until_assigned
-from flexlambda.model.friction import LuGre, LuGreParameters
+from flexlambda.cosim.fmu.parameter_variables import adapter_resource, parameter_units, register_parameter_set, resource
+from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
+from flexlambda.robot.model.friction import LuGre, LuGreParameters
 
 
 class LuGreFriction(StatefulSlave):

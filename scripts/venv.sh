@@ -11,7 +11,7 @@ if [ ! -x "$venv_dir/bin/python" ]; then
 fi
 stamp="$venv_dir/.installed"
 # Reinstall when the project's packaging or its C sources changed.
-digest=$(cat "$root/pyproject.toml" "$root/setup.py" "$root"/src/flexlambda/model/kernel/*.c "$root"/src/flexlambda/cosim/kernel/*.c 2>/dev/null | sha256sum | cut -c1-16)
+digest=$(cat "$root/pyproject.toml" "$root/setup.py" $(find "$root/src" -name "*.c" -o -name "*.h" | sort) 2>/dev/null | sha256sum | cut -c1-16)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$digest" ]; then
     "$venv_dir/bin/python" -m pip install -q --upgrade pip >/dev/null
     if [ -n "$extras" ]; then target="$root[$extras]"; else target="$root"; fi

@@ -9,42 +9,71 @@ import os
 for _variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
+import select  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
 
-@pytest.fixture(scope="session", autouse=True)
-def fresh_feedforward_cache(tmp_path_factory):
-    """Feedforward tables computed in this session: one cached by older code must not hide a change
-    (and the suite leaves nothing in the user's cache)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("FLEXLAMBDA_CACHE", str(tmp_path_factory.mktemp("ff-cache")))
-        yield
+# Servers in child processes that never outlive a test: every one listens on 127.0.0.1
+# with ``--port 0`` and announces the port it got on its first stdout line, so no port is
+# guessed and none is left behind.
+class Server:
+    def __init__(self, process: subprocess.Popen, address: str, log: Path):
+        self.process, self.address, self.log = process, address, log
+
+    def log_text(self) -> str:
+        return self.log.read_text()
+
+    def signal(self, sig) -> None:
+        self.process.send_signal(sig)
 
 
-@pytest.fixture(scope="session")
-def robot_build(tmp_path_factory) -> Path:
-    """The four robot FMUs and LambdaRobot.ssp, built once per test session; returns the folder."""
-    from flexlambda.fmu.build_command import build_all
+class Servers:
+    """Starts ``flexlambda serve`` / ``hil-emulator`` children and kills them all at the end."""
 
-    out = tmp_path_factory.mktemp("robot_build")
-    build_all(out)
-    return out
+    def __init__(self, tmp_path: Path):
+        self.tmp_path = tmp_path
+        self.started: list[subprocess.Popen] = []
+
+    def start(self, *args: str) -> Server:
+        log = self.tmp_path / f"server{len(self.started)}.log"
+        process = subprocess.Popen([sys.executable, "-m", "flexlambda.cli", *args, "--port", "0"],
+                                   stdout=subprocess.PIPE, stderr=log.open("w"), text=True)
+        self.started.append(process)
+        ready, _, _ = select.select([process.stdout], [], [], 30.0)
+        line = process.stdout.readline().strip() if ready else ""
+        if not line.startswith("remote://127.0.0.1:"):
+            raise RuntimeError(f"the server did not start: {line!r} {log.read_text()}")
+        return Server(process, line, log)
+
+    def close(self) -> None:
+        for process in self.started:
+            if process.poll() is None:
+                try:
+                    process.send_signal(signal.SIGCONT)  # a stopped child cannot die otherwise
+                    process.kill()
+                except ProcessLookupError:
+                    pass
+            process.wait(timeout=10)
+            process.stdout.close()
 
 
-@pytest.fixture(scope="session")
-def c_lugre_fmu(tmp_path_factory) -> Path:
-    """The native C LuGre friction FMU (source FMU compiled with fmpy's CMake project)."""
-    from flexlambda.fmu.c_lugre import build_c_lugre_fmu
+@pytest.fixture
+def servers(tmp_path):
+    pool = Servers(tmp_path)
+    yield pool
+    pool.close()
 
-    return build_c_lugre_fmu(tmp_path_factory.mktemp("c_lugre"))
 
 
 def pytest_sessionfinish(session, exitstatus):
     # Tests that drive pythonfmu FMUs through fmpy directly leave the guard of the
-    # never-unloaded first binary in place (fmu/wrapper_guard.py, point 4): release it,
+    # never-unloaded first binary in place (cosim/pythonfmu_compat/wrapper_guard.py, point 4): release it,
     # so this process does not abort at exit after a green run.
-    from flexlambda.cosim.fmu_component import release_loaded_pythonfmu_binaries
+    from flexlambda.cosim.master.fmu_component import release_loaded_pythonfmu_binaries
 
     release_loaded_pythonfmu_binaries()

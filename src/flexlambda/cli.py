@@ -10,19 +10,19 @@ import argparse
 import importlib
 import sys
 
-from .errors import UserError
+from .cosim.errors import UserError
 
 # command name -> (module, one-line help)
 COMMANDS = {
-    "model": ("flexlambda.study.model_info", "key data of the robot model at the start pose"),
-    "reference": ("flexlambda.study.reference_command", "the closed loop as one monolithic simulation (no FMUs)"),
-    "build": ("flexlambda.fmu.build_command", "build the FMUs and the .ssp archive"),
-    "validate": ("flexlambda.fmu.validate_command", "check FMUs and SSP files"),
-    "run": ("flexlambda.cosim.run_command", "one co-simulation of an SSP system"),
-    "paper": ("flexlambda.study.paper_command", "the paper's study: every scenario x controller, figures and table"),
-    "serve": ("flexlambda.cosim.serve_command", "host an FMU in this process for a remote master"),
-    "hil-emulator": ("flexlambda.cosim.hil_command", "a real-time stand-in for the robot hardware"),
-    "sweep": ("flexlambda.sweep.command", "parameter studies on Dask"),
+    "model": ("flexlambda.robot.study.model_info", "key data of the robot model at the start pose"),
+    "reference": ("flexlambda.robot.study.reference_command", "the closed loop as one monolithic simulation (no FMUs)"),
+    "build": ("flexlambda.robot.fmus.build_command", "build the FMUs and the .ssp archive"),
+    "validate": ("flexlambda.cosim.fmu.validate_command", "check FMUs and SSP files"),
+    "run": ("flexlambda.cosim.master.run_command", "one co-simulation of an SSP system"),
+    "paper": ("flexlambda.robot.study.paper_command", "the paper's study: every scenario x controller, figures and table"),
+    "serve": ("flexlambda.cosim.remote.serve_command", "host an FMU in this process for a remote master"),
+    "hil-emulator": ("flexlambda.robot.hil.hil_command", "a real-time stand-in for the robot hardware"),
+    "sweep": ("flexlambda.robot.sweep.command", "parameter studies on Dask"),
 }
 
 
@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command in ("run", "sweep", "paper"):
             # Application wiring: the generic master learns how to present our own system.
-            importlib.import_module("flexlambda.study.cosim_profile")
+            importlib.import_module("flexlambda.robot.study.cosim_profile")
         return int(modules[args.command].run(args) or 0)
     except UserError as exc:
         print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)

@@ -1,11 +1,15 @@
 """Test FMUs written in C (tests/data/c_fmus), compiled once per source version with fmpy's builder."""
 import hashlib
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
 
-from flexlambda.fmu.archive import zip_folder
+# The core's test helpers (cosim_ssd, fmu_helpers) beside this file, for the tests in every subfolder.
+sys.path.insert(0, str(Path(__file__).parent))
+
+from flexlambda.cosim.fmu.archive import zip_folder
 
 C_FMUS = Path(__file__).resolve().parents[1] / "data" / "c_fmus"
 MODELS = {"Mass": "mass.c", "SpringDamper": "spring_damper.c", "Gain": "gain.c"}
@@ -52,3 +56,13 @@ class CFMUs:
 @pytest.fixture(scope="session")
 def c_fmu(request):
     return CFMUs(Path(request.config.cache.mkdir("flexlambda_c_fmus")))
+
+
+@pytest.fixture(scope="session")
+def integrator_fmu(tmp_path_factory) -> Path:
+    """The Integrator test slave (slaves/Integrator.py) as a pythonfmu FMU, built once per session."""
+    from fmu_helpers import SLAVES
+
+    from flexlambda.cosim.fmu.builder import build_fmu
+
+    return build_fmu(SLAVES / "Integrator.py", tmp_path_factory.mktemp("integrator"))

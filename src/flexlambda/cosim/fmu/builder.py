@@ -1,0 +1,158 @@
+"""Build a good-citizen FMU from a pythonfmu slave source.
+
+:func:`build_fmu` runs pythonfmu's builder on the adapter, with the
+flexlambda package bundled under its private name (``bundle``), then
+rewrites the archive: a completed modelDescription.xml (``model_description``),
+byte-compiled modules, the slave module under a name of its own, and the
+work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``). The
+result must pass fmpy's validation, or the build fails.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import inspect
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable
+
+from ..errors import UserError
+from .bundle import compile_package, copy_package, package_root, private_name, rewrite_imports
+from .model_description import Declarations, complete_model_description
+from ..pythonfmu_compat.wrapper_guard import FOLLOW_RESOURCES
+
+
+def _guard_snippet(package: str) -> str:
+    return (f"\n\n# Added by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why.\n"
+            f"from {package}.cosim.pythonfmu_compat.wrapper_guard import balance_module_dict as _flexlambda_balance\n"
+            f"_flexlambda_balance(globals(), locals())\n")
+
+
+def _with_prologue(adapter: str, package: str) -> str:
+    """The adapter with FOLLOW_RESOURCES before its first import of the bundled package."""
+    lines = adapter.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.startswith((f"from {package}", f"import {package}")):
+            prologue = (f"# Added by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why."
+                        + FOLLOW_RESOURCES.format(package=package))
+            return "".join(lines[:i]) + prologue + "".join(lines[i:])
+    return adapter
+
+
+def _slave_class(module_name: str):
+    """The slave class the way pythonfmu picks it: the Fmi2Slave subclass with the longest MRO."""
+    from pythonfmu import Fmi2Slave
+
+    module = importlib.import_module(module_name)
+    candidates = [obj for _, obj in inspect.getmembers(module, inspect.isclass)
+                  if issubclass(obj, Fmi2Slave) and not inspect.isabstract(obj)]
+    if not candidates:
+        raise UserError(f"{module.__file__}: no concrete Fmi2Slave subclass")
+    longest = max(len(c.__mro__) for c in candidates)
+    chosen = [c for c in candidates if len(c.__mro__) == longest]
+    if len(chosen) > 1:
+        raise UserError(f"{module.__file__}: more than one slave class: {', '.join(c.__name__ for c in chosen)}")
+    return chosen[0]
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[-1] if text else ''}".rstrip(": ")
+
+
+def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: Path) -> None:
+    """Copy pythonfmu's archive to ``target`` with our modelDescription and byte-compiled resources."""
+    try:
+        with zipfile.ZipFile(built) as zin:
+            entries = {info.filename: zin.read(info) for info in zin.infolist() if not info.is_dir()}
+    except zipfile.BadZipFile as exc:
+        raise UserError(f"{built}: pythonfmu wrote a broken archive: {exc}") from None
+    entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], declared)
+    # Byte-compile what pythonfmu put under resources/, from the archive's own copies.
+    resources = stage / "compiled" / "resources"
+    for name, data in entries.items():
+        if name.startswith("resources/") and name.endswith(".py"):
+            path = stage / "compiled" / name
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+    compiled = {}
+    for pyc in compile_package(resources):
+        compiled[pyc.relative_to(stage / "compiled").as_posix()] = pyc.read_bytes()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_suffix(".fmu.partial")
+    with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+        for name in sorted({**entries, **compiled}):
+            zout.writestr(name, entries[name] if name in entries else compiled[name])
+    partial.replace(target)
+
+
+def build_fmu(source_py: str | Path, out_dir: str | Path, *,
+              project_files: Iterable[str | Path] = (), documentation: str | Path | None = None,
+              package_dir: str | Path | None = None) -> Path:
+    """Build the FMU of the slave class in ``source_py`` into ``out_dir``; return its path.
+
+    The slave declares its units, output dependencies and capabilities as
+    class attributes (see ``flexlambda.cosim.fmu.slave.StatefulSlave``).
+    ``project_files`` are copied into the resources next to the adapter;
+    ``package_dir`` bundles another copy of the package than this one (tests
+    use it to build FMUs of two versions). Every failure is a one-line ``UserError``.
+    """
+    import pythonfmu
+    from pythonfmu.builder import FmuBuilder
+
+    source = Path(source_py).resolve()
+    if not source.is_file() or source.suffix != ".py":
+        raise UserError(f"{source_py}: no such Python source")
+    if not FmuBuilder.has_binary():
+        raise UserError("pythonfmu has no FMU binary for this platform")
+
+    root = Path(package_dir).resolve() if package_dir is not None else package_root()
+    package = private_name(root)
+    adapter = rewrite_imports(source.read_text(encoding="utf-8"), package, str(source))
+    # Its own module name, too: the C wrapper imports the slave module by name, so two
+    # FMUs whose adapters share a file name would otherwise share one module.
+    module_name = f"{source.stem}_{hashlib.sha256((package + adapter).encode()).hexdigest()[:8]}"
+    adapter = _with_prologue(adapter, package) + _guard_snippet(package)
+
+    with tempfile.TemporaryDirectory(prefix="flexlambda_fmu_") as tmp:
+        stage = Path(tmp)
+        (stage / "src").mkdir()
+        copy_package(root, stage / "src", package)
+        script = stage / "src" / f"{module_name}.py"
+        script.write_text(adapter, encoding="utf-8")
+
+        modules_before = set(sys.modules)
+        path_before = list(sys.path)
+        sys.path.insert(0, str(stage / "src"))
+        try:
+            slave_class = _slave_class(module_name)
+            declared = Declarations.of(slave_class)
+            built = FmuBuilder.build_FMU(script, dest=stage / "out",
+                                         project_files=[stage / "src" / package, *map(Path, project_files)],
+                                         documentation_folder=documentation)
+        except UserError:
+            raise
+        except Exception as exc:
+            raise UserError(f"{source}: pythonfmu could not build the FMU: {_one_line(exc)}") from None
+        finally:
+            # Leave this interpreter as it was: the staged modules are gone with the temp dir.
+            sys.path[:] = path_before
+            for name in set(sys.modules) - modules_before:
+                if name == module_name or name == package or name.startswith(package + "."):
+                    del sys.modules[name]
+
+        target = Path(out_dir) / Path(built).name
+        try:
+            _rewrite_archive(Path(built), target, declared, stage)
+        except OSError as exc:
+            raise UserError(f"{target}: cannot write the FMU: {exc.strerror or exc}") from None
+
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(target))
+    if problems:
+        raise UserError(f"{target}: not a valid FMU: {problems[0]}"
+                        + (f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""))
+    return target

@@ -1,0 +1,1 @@
+"""The master: an SSP system's components, their wiring, the coupling algorithms, recording."""

@@ -1,0 +1,149 @@
+"""``flexlambda build [--out build]``: the four robot FMUs and the SSP archive of the system.
+
+Each FMU is built from its adapter in fmus/ with the parameter files it
+declares bundled in its resources (see cosim/fmu/parameter_variables.py); the
+Controller also ships the feedforward tables of the default parameters, so
+that loading it computes nothing. Then ssp/LambdaRobot.ssd, the FMUs and every
+.ssv in ssp/ are packed into ``OUT/LambdaRobot.ssp`` and the archive is
+checked like ``flexlambda validate`` does. Any failure is one line.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+from ...cosim.errors import UserError
+
+PROJECT_ROOT = Path(__file__).resolve().parents[4]
+SYSTEM_FILE = "LambdaRobot.ssd"
+
+# component -> (adapter in fmus/, parameter files bundled in its resources)
+COMPONENTS = {
+    "controller": ("Controller", ("robot.ssv", "controller.ssv", "gains.ssv")),
+    "load": ("EndEffectorLoad", ("load.ssv",)),
+    "friction": ("LuGreFriction", ("friction.ssv",)),
+    "plant": ("LambdaRobot", ("robot.ssv",)),
+}
+
+
+def configure(parser) -> None:
+    parser.add_argument("--out", default="build", help="output folder for the FMUs and LambdaRobot.ssp "
+                                                      "(default: build)")
+    parser.add_argument("--fmus", default=str(PROJECT_ROOT / "fmus"), help="folder of the FMU adapters")
+    parser.add_argument("--ssp", default=str(PROJECT_ROOT / "ssp"),
+                        help=f"folder of {SYSTEM_FILE} and the parameter files")
+
+
+@contextmanager
+def _resources_env(folder: Path):
+    """Name the staged resources for the adapter's import-time reads (parameter_variables.RESOURCES_ENV)."""
+    from ...cosim.fmu.parameter_variables import RESOURCES_ENV
+
+    old = os.environ.get(RESOURCES_ENV)
+    os.environ[RESOURCES_ENV] = str(folder)
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[RESOURCES_ENV]
+        else:
+            os.environ[RESOURCES_ENV] = old
+
+
+def _parameter_files(ssp_dir: Path, names) -> list[Path]:
+    paths = [ssp_dir / name for name in names]
+    missing = [str(path) for path in paths if not path.is_file()]
+    if missing:
+        raise UserError(f"missing parameter file(s): {', '.join(missing)}")
+    return paths
+
+
+def default_controller_parameters(files) -> tuple[dict, dict]:
+    """(robot parameters, all controller parameters) as the Controller FMU holds them by default."""
+    from ...cosim.fmu.parameter_variables import declared_parameters
+
+    robot = {item.name: item.start for item in declared_parameters(files[0])}
+    merged = {item.name: item.start for path in files for item in declared_parameters(path)}
+    return robot, merged
+
+
+def prefill_feedforward(files, folder: Path) -> list[Path]:
+    """Write the feedforward tables the default controller needs into ``folder`` (the FMU's cache).
+
+    The tables come from the user's cache when it has them (control/feedforward.py
+    keys them by the robot's parameters, the trajectory and the horizon).
+    """
+    from ..control.controllers import trajectory_from
+    from ..control.feedforward import cache_dir, cache_key, feedforward
+    from ..model.robot import RobotModel
+
+    robot, merged = default_controller_parameters(files)
+    model = RobotModel(robot)
+    traj = trajectory_from(merged)
+    horizon = float(merged["ff_horizon"])
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for kind in ("flexible", "rigid"):  # rigid: the `fl` controller's
+        feedforward(model, traj, horizon, kind=kind, cache=True)
+        name = f"feedforward-{kind}-{cache_key(kind, model, traj, horizon, 1e-4)}.npz"
+        cached = cache_dir() / name
+        if cached.is_file():
+            shutil.copy2(cached, folder / name)
+        else:  # an unwritable user cache: compute into the FMU's folder directly
+            feedforward(model, traj, horizon, kind=kind, cache=folder)
+        written.append(folder / name)
+    return written
+
+
+def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=()) -> Path:
+    """Build one FMU with ``parameter_files`` (and the folders ``extra``) in its resources."""
+    from ...cosim.fmu.builder import build_fmu
+
+    if not adapter.is_file():
+        raise UserError(f"{adapter}: no such FMU source")
+    with tempfile.TemporaryDirectory(prefix="flexlambda_resources_") as tmp:
+        staged = Path(tmp)
+        for path in parameter_files:
+            shutil.copy2(path, staged / path.name)
+        with _resources_env(staged):
+            return build_fmu(adapter, out_dir, project_files=[*parameter_files, *extra])
+
+
+def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
+              ssp_dir: str | Path = PROJECT_ROOT / "ssp") -> dict[str, Path]:
+    """Build the four FMUs into ``out_dir`` and pack ``out_dir/LambdaRobot.ssp``; component -> path."""
+    from ...cosim.fmu.checks import check_path
+    from ...cosim.fmu.ssp_pack import pack_ssp
+
+    out_dir, fmus_dir, ssp_dir = Path(out_dir), Path(fmus_dir), Path(ssp_dir)
+    ssd = ssp_dir / SYSTEM_FILE
+    if not ssd.is_file():
+        raise UserError(f"{ssd}: no such system structure")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    built: dict[str, Path] = {}
+    with tempfile.TemporaryDirectory(prefix="flexlambda_build_") as tmp:
+        for component, (adapter, names) in COMPONENTS.items():
+            files = _parameter_files(ssp_dir, names)
+            extra = []
+            if adapter == "Controller":
+                cache = Path(tmp) / "feedforward"
+                prefill_feedforward(files, cache)
+                extra.append(cache)
+            built[component] = build_component_fmu(fmus_dir / f"{adapter}.py", files, out_dir, extra)
+    archive = pack_ssp(ssd, built, sorted(ssp_dir.glob("*.ssv")), out_dir / "LambdaRobot.ssp")
+    findings = check_path(archive)
+    if findings:
+        raise UserError(f"{archive}: {findings[0]}" + (f" (and {len(findings) - 1} more problems)"
+                                                       if len(findings) > 1 else ""))
+    built["ssp"] = archive
+    return built
+
+
+def run(args) -> int:
+    built = build_all(args.out, args.fmus, args.ssp)
+    for name, path in built.items():
+        print(f"{name}: {path}")
+    return 0

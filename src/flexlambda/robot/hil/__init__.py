@@ -1,0 +1,1 @@
+"""The robot as a real-time hardware stand-in (``flexlambda hil-emulator``)."""

@@ -1,0 +1,111 @@
+"""The external force on the end-effector, paper eq. (19)–(20), spec §5.
+
+    f_ee(τ) = dir·(A_sin·sin(ω·τ) + A_step·g(τ)),   g(τ) = 1 for t_on ≤ τ ≤ t_off, else 0,
+
+with τ = t − t_m measured from the motion start and f_ee = 0 before it. The
+paper's direction is dir = [1, −1], not normalized, so the step alone pushes
+with √2 N.
+
+This is a force in the world frame at the EE point. Its generalized force on
+the coordinates q is ``J_eeᵀ·f_ee`` with J_ee = ∂x_EE/∂q (2 × n), from
+virtual work; the paper's eq. (11) writes the same as d = J·f_ee. The mapping
+belongs to the robot model, which owns the Jacobian.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from ...cosim.errors import UserError
+
+_REAL_NAMES = ("A_sin", "omega", "A_step", "t_on", "t_off", "t_m", "dir_x", "dir_y")
+
+
+@dataclass(frozen=True)
+class EEForceParameters:
+    """Parameters of eq. (19)–(20) (SI units; times on the paper's axis, from t_m)."""
+
+    A_sin: float  # amplitude of the sine [N]
+    omega: float  # its angular frequency [rad/s]
+    A_step: float  # height of the step window [N]
+    t_on: float  # step window start, measured from the motion start [s]
+    t_off: float  # step window end, measured from the motion start [s]
+    t_m: float  # motion start on the simulation's time axis [s]
+    dir_x: float  # direction (not normalized) [1]
+    dir_y: float
+    enabled: bool
+
+    def __post_init__(self) -> None:
+        for name in _REAL_NAMES:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise UserError(f"EE force parameter {name} = {value} is not a finite number")
+        if self.t_off < self.t_on:
+            raise UserError(f"EE force: step window ends before it starts (t_on={self.t_on}, t_off={self.t_off})")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "EEForceParameters":
+        """From ``{name: value}`` as read from a .ssv file; other names are ignored."""
+        missing = [name for name in _REAL_NAMES + ("enabled",) if name not in values]
+        if missing:
+            raise UserError(f"EE force: missing parameter(s) {', '.join(missing)}")
+        try:
+            reals = {name: float(getattr(values[name], "value", values[name])) for name in _REAL_NAMES}
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"EE force: bad parameter value ({exc})") from None
+        enabled = getattr(values["enabled"], "value", values["enabled"])
+        if isinstance(enabled, str) and enabled.lower() in ("true", "false"):
+            enabled = enabled.lower() == "true"
+        if enabled not in (True, False):  # also accepts 0/1
+            raise UserError(f"EE force: parameter enabled must be a Boolean, got {enabled!r}")
+        return cls(**reals, enabled=bool(enabled))
+
+
+def ee_force_magnitude(t: float, p: EEForceParameters) -> float:
+    """The scalar factor of eq. (19) at simulation time t [N] (0 before the motion start)."""
+    tau = t - p.t_m
+    if not p.enabled or tau < 0.0:
+        return 0.0
+    # The window edges compared on the simulation's axis: t = t_m + t_on is then exactly on it.
+    window = p.A_step if p.t_m + p.t_on <= t <= p.t_m + p.t_off else 0.0
+    return p.A_sin * math.sin(p.omega * tau) + window
+
+
+def ee_force(t: float, p: EEForceParameters) -> tuple[float, float]:
+    """f_ee = (fx, fy) at simulation time t [N]."""
+    f = ee_force_magnitude(t, p)
+    return p.dir_x * f, p.dir_y * f
+
+
+def ee_force_average(t: float, h: float, p: EEForceParameters) -> tuple[float, float]:
+    """The mean of f_ee over [t, t + h] [N]: the held force with the same impulse.
+
+    Analytic: the sine integrates to a difference of cosines, written as a
+    product of sines so that it stays accurate for h ≪ 1/ω; the window
+    contributes its overlap with the step. h = 0 gives the value at t.
+    """
+    if h < 0.0:
+        raise ValueError(f"ee_force_average: negative step {h}")
+    if h == 0.0:
+        return ee_force(t, p)
+    if not p.enabled:
+        return 0.0, 0.0
+    # The max/min of the interval ends written as comparisons that pick what max and min
+    # pick (ties and all): the builtins' calls cost more than the arithmetic, at every step.
+    tau = t - p.t_m
+    lo = 0.0 if 0.0 > tau else tau  # max(tau, 0.0): zero before the motion start
+    hi = tau + h
+    if hi <= lo:
+        return 0.0, 0.0
+    w = p.omega
+    if w == 0.0:
+        sine = 0.0
+    else:  # ∫ sin(w s) ds over [lo, hi] = (cos(w lo) − cos(w hi)) / w
+        sine = 2.0 * math.sin(0.5 * w * (lo + hi)) * math.sin(0.5 * w * (hi - lo)) / w
+    t_off, t_on = p.t_off, p.t_on
+    overlap = (t_off if t_off < hi else hi) - (t_on if t_on > lo else lo)  # min(hi, t_off) - max(lo, t_on)
+    if not overlap > 0.0:  # max(0.0, overlap)
+        overlap = 0.0
+    f = (p.A_sin * sine + p.A_step * overlap) / h
+    return p.dir_x * f, p.dir_y * f

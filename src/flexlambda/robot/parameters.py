@@ -1,0 +1,35 @@
+"""Where the project's parameter sets live, read as plain dicts.
+
+The defaults are not in code: they are the SSP parameter files in ``ssp/``
+(the robot's parameters, the disturbances, the controller, the gains, one per
+scenario). This module finds them; the core's SSP reader parses them.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..cosim.errors import UserError
+from ..cosim.ssp.values import plain_values, read_ssv
+
+__all__ = ["load_parameter_set", "plain_values", "project_ssp_dir", "read_ssv"]
+
+
+def project_ssp_dir() -> Path:
+    """The project's ``ssp/`` folder (override with FLEXLAMBDA_SSP_DIR)."""
+    env = os.environ.get("FLEXLAMBDA_SSP_DIR")
+    if env:
+        return Path(env)
+    for parent in Path(__file__).resolve().parents:
+        candidate = parent / "ssp"
+        if (candidate / "robot.ssv").is_file():
+            return candidate
+    raise UserError("cannot find the project's ssp/ folder (set FLEXLAMBDA_SSP_DIR)")
+
+
+def load_parameter_set(name: str) -> dict:
+    """A parameter set of the project by name, e.g. ``load_parameter_set('robot')``."""
+    path = project_ssp_dir() / f"{name}.ssv"
+    if not path.is_file():
+        raise UserError(f"no parameter set '{name}' ({path} does not exist)")
+    return read_ssv(path)

@@ -1,0 +1,182 @@
+"""The closed loop as one monolithic simulation: the ground truth.
+
+Plant, friction, EE load and controller are the same library objects the
+FMUs wrap, stepped in one loop without any FMU in between:
+
+- the controller samples the measured q, q' every ``sample_time`` and holds
+  its output;
+- plant and friction are coupled at a fine ``coupling_step`` (0.1 ms): the
+  bristle state advances exactly with the cart velocity held over the
+  substep, and its mean force acts on the plant over the same substep; the
+  EE force enters as its mean over the substep;
+- a row is recorded every ``step`` (the communication step of the
+  co-simulation it is compared with), with the values at that instant and
+  the drive force applied from it on.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.controllers import build_controller
+from ..control.observers import PaperObserver
+from ...cosim.errors import UserError
+from ..model.friction import LuGre, LuGreParameters
+from ..model.loads import EEForceParameters, ee_force_average
+from ..model.plant import Plant, equilibrium_state
+from ..model.robot import RobotModel
+from .metrics import COLUMNS, summarize
+
+_EPS = 1e-9
+
+
+@dataclass
+class RunResult:
+    columns: dict[str, np.ndarray]
+    summary: dict = field(default_factory=dict)
+
+
+def _multiple(big: float, small: float, what: str) -> int:
+    k = int(round(big / small))
+    if k < 1 or abs(k * small - big) > 1e-9 * big:
+        raise UserError(f"{what} ({big:g} s) must be a whole multiple of {small:g} s")
+    return k
+
+
+def _common_substep(step: float, sample: float, limit: float) -> float:
+    """The largest substep <= ``limit`` that divides both the recording step and the sample time."""
+    for n in range(1, 100000):
+        dt = sample / n
+        if dt <= limit * (1 + 1e-12):
+            ratio = step / dt
+            if abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio) and round(ratio) >= 1:
+                return dt
+    raise UserError(f"no common substep of the step ({step:g} s) and the sample time ({sample:g} s)")
+
+
+def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
+                  coupling_step: float = 1e-4, scenario: str = "", progress=None,
+                  lyapunov: bool = True) -> RunResult:
+    """Simulate the closed loop; ``parameters`` maps component names (plant,
+    friction, load, controller) to their parameter dicts. ``lyapunov=False``
+    leaves out the Lyapunov column (a diagnostic that costs about as much as
+    the controller)."""
+    if not (step > 0 and math.isfinite(step)):
+        raise UserError(f"the step must be a positive number, got {step}")
+    if not (stop > 0 and math.isfinite(stop)):
+        raise UserError(f"the stop time must be a positive number, got {stop}")
+    wall0 = time.perf_counter()
+    loop = ClosedLoop(parameters, step=step, coupling_step=coupling_step, lyapunov=lyapunov)
+    setup = time.perf_counter() - wall0
+    try:
+        rows = loop.run(stop, progress)
+    except (RuntimeError, ValueError, FloatingPointError) as exc:  # the closed loop left the workspace
+        raise UserError(f"the simulation failed: {exc}") from None
+    wall = time.perf_counter() - wall0
+    summary = summarize(rows, scenario=scenario, controller=loop.controller.kind, step=step, stop=stop,
+                        algorithm="monolithic", wall_time=wall, steps=len(rows["time"]) - 1,
+                        motion_end=loop.controller.traj.t_end)
+    summary["setup_time_s"] = setup
+    return RunResult(rows, summary)
+
+
+class ClosedLoop:
+    """Plant, friction, load and controller of one run, stepped together."""
+
+    def __init__(self, parameters: dict[str, dict], *, step: float, coupling_step: float, lyapunov: bool):
+        plant_p, ctrl_p = parameters["plant"], parameters["controller"]
+        model = RobotModel(plant_p)
+        self.plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
+                           float(plant_p.get("internal_step", 5e-4)))
+        self.controller = build_controller(ctrl_p, model=model if ctrl_p is plant_p else RobotModel(ctrl_p))
+        self.friction_p = LuGreParameters.from_mapping(parameters["friction"])
+        self.load_p = EEForceParameters.from_mapping(parameters["load"])
+        self.friction = LuGre(self.friction_p)
+        self.lyapunov = LyapunovProbe(self.controller, model) if lyapunov else None
+        h_ctrl = self.controller.h
+        disturbed = self.friction_p.enabled or self.load_p.enabled
+        self.dt = _common_substep(step, h_ctrl, coupling_step if disturbed else min(step, h_ctrl))
+        self.per_sample = _multiple(h_ctrl, self.dt, "the controller's sample time")
+        self.per_record = _multiple(step, self.dt, "the step")
+
+    def run(self, stop: float, progress=None) -> dict[str, np.ndarray]:
+        plant, controller, dt = self.plant, self.controller, self.dt
+        n_sub = int(round(stop / dt))
+        n_rows = n_sub // self.per_record + 1
+        rows = {name: np.zeros(n_rows) for name in COLUMNS}
+        if self.lyapunov is not None:
+            rows["lyapunov"] = np.zeros(n_rows)
+        friction_on, load_on = self.friction_p.enabled, self.load_p.enabled
+        F_fric = np.array(self.friction.force_on_cart(plant.qd[:2])) if friction_on else np.zeros(2)
+        f_ee = np.zeros(2)
+        u = np.zeros(2)
+        row = 0
+        for i in range(n_sub + 1):
+            t = i * dt
+            if i % self.per_sample == 0:
+                u = controller.update(t, plant.q, plant.qd)
+            if i % self.per_record == 0:
+                _record(rows, row, t, plant, controller, u, F_fric, f_ee)
+                if self.lyapunov is not None:
+                    rows["lyapunov"][row] = self.lyapunov.value(t, plant.q, plant.qd, F_fric, f_ee)
+                row += 1
+                if progress is not None:
+                    progress(t / stop)
+            if i == n_sub:
+                break
+            if friction_on:
+                F_fric = np.array(self.friction.step(plant.qd[:2], dt)[0])
+            f_ee = np.array(ee_force_average(t, dt, self.load_p)) if load_on else np.zeros(2)
+            plant.advance(dt, u + F_fric, f_ee)
+        return rows
+
+
+def _record(rows, k, t, plant, controller, u, F_fric, f_ee):
+    xd, yd, eps_d = controller.desired(t)
+    values = {"time": t, "x_ee": plant.r_ee[0], "y_ee": plant.r_ee[1], "x_ee_d": xd, "y_ee_d": yd,
+              "strain": plant.strain, "strain_d": eps_d, "s1": plant.q[0], "s2": plant.q[1],
+              "v1": plant.qd[0], "v2": plant.qd[1], "u1": u[0], "u2": u[1], "F_fric1": F_fric[0],
+              "F_fric2": F_fric[1], "f_ee_x": f_ee[0], "f_ee_y": f_ee[1], "d_hat1": controller.d_hat[0],
+              "d_hat2": controller.d_hat[1]}
+    values["e_abs"] = float(np.hypot(values["x_ee"] - xd, values["y_ee"] - yd))
+    for name, value in values.items():
+        rows[name][k] = value
+
+
+class LyapunovProbe:
+    """The paper's V, eq. (6) (and eq. (16) with the observer), along a run.
+
+    V = e_a'^T P e_a' + e_a^T A e_a (+ e_d^T H e_d), A = P K_Pa, e_d = d_a - d_hat_a
+    with d_a the true disturbance projected on the actuated joints (eq. 12),
+    known here because the simulation knows the friction and the EE force.
+    """
+
+    def __init__(self, controller, model: RobotModel):
+        self.controller = controller
+        self.model = model
+        self.active = hasattr(controller, "K_P")
+        if self.active:
+            obs = getattr(controller, "observer", None)
+            self.P = obs.P if isinstance(obs, PaperObserver) else np.eye(2)
+            self.A = self.P @ controller.K_P[:2, :2]
+            self.H = np.linalg.inv(obs.gain_matrix) if isinstance(obs, PaperObserver) else None
+
+    def value(self, t, q, qd, F_fric, f_ee) -> float:
+        if not self.active:
+            return float("nan")
+        q_d, qd_d, _, _ = self.controller.table.sample(t)
+        e, ed = (q - q_d)[:2], (qd - qd_d)[:2]
+        V = ed @ self.P @ ed + e @ self.A @ e
+        if self.H is not None:
+            model = self.model
+            M, _, Bu = model.reduced(q, qd)
+            # the disturbance as it enters eq. (10): M (q''(with d) - q''(without))
+            Q = model.applied_forces(q, F_fric, f_ee)
+            d = M @ (model.accel(q, qd, Q) - model.accel(q, qd))
+            d_a = np.linalg.solve(Bu.T @ Bu, Bu.T @ d)  # eq. (12): projected on the drives
+            e_d = d_a - self.controller.d_hat
+            V += e_d @ self.H @ e_d
+        return float(V)

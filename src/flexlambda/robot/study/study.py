@@ -1,0 +1,224 @@
+"""Running the paper's grid: every scenario x controller, as the monolithic
+reference and as a co-simulation of the FMUs, with the deviation between both.
+
+One run (``run_task``) is the unit of work: it writes its reference (and
+co-simulation) into ``OUT/runs/SCENARIO/CONTROLLER/{reference,cosim}`` and
+returns the columns the figures and the table need. Runs go to a pool of
+worker processes; each worker does one run at a time because the Python FMUs
+of a process share its interpreter.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ...cosim.errors import UserError
+from ..model.robot import RobotModel
+from .analysis import add_rigid_ee
+from .reference import run_reference
+from .results import write_results
+from .system import SCENARIOS, component_parameters
+
+CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
+PROJECT_ROOT = Path(__file__).resolve().parents[4]
+
+# result.csv column -> the co-simulation's COMPONENT.VARIABLE (interfaces spec); e_abs is derived.
+# The initial-error runs of the Lyapunov check: the plant starts this far (in x) from the
+# desired start, with no disturbance, the case where eq. (6)/(16) promise a non-increasing V.
+LYAPUNOV_OFFSET = 1e-3
+LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
+
+
+@dataclass(frozen=True)
+class Task:
+    scenario: str
+    controller: str
+    out: Path                      # this run's folder: OUT/runs/SCENARIO/CONTROLLER
+    ssp: Path | None = None        # the co-simulated system; None: reference only
+    step: float = 1e-3
+    stop: float = 0.9
+    overrides: tuple[str, ...] = ()
+    kind: str = "grid"             # "grid" or "lyapunov" (the initial-error check)
+
+
+@dataclass
+class Outcome:
+    task: Task
+    reference: dict                # summary.json of the reference
+    ref_columns: dict
+    cosim: dict | None = None      # summary.json of the co-simulation
+    cosim_columns: dict | None = None
+    cosim_error: str | None = None
+    deviation: float | None = None  # max ||x_ee,cosim - x_ee,ref|| [m]
+    motion: dict = field(default_factory=dict)  # t_m, T of the trajectory
+
+    @property
+    def columns(self) -> dict:
+        """The run the figures show: the co-simulation when there is one, else the reference."""
+        return self.cosim_columns if self.cosim_columns is not None else self.ref_columns
+
+
+def ee_deviation(cosim: dict, reference: dict) -> float:
+    """Max EE distance between two runs recorded on the same time grid [m]."""
+    n = min(len(cosim["time"]), len(reference["time"]))
+    if n == 0 or not np.allclose(cosim["time"][:n], reference["time"][:n], atol=1e-9):
+        raise UserError("co-simulation and reference were not recorded on the same time grid")
+    return float(np.max(np.hypot(cosim["x_ee"][:n] - reference["x_ee"][:n],
+                                 cosim["y_ee"][:n] - reference["y_ee"][:n])))
+
+
+def run_task(task: Task) -> Outcome:
+    """The reference, then (with ``task.ssp``) the co-simulation of one scenario x controller."""
+    params = component_parameters(task.scenario, task.controller, task.overrides)
+    ctrl = params["controller"]
+    motion = {"t_m": float(ctrl["t_m"]), "T": float(ctrl["T"])}
+    ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario)
+    ref.columns = add_rigid_ee(ref.columns, RobotModel(params["plant"]))
+    write_results(task.out / "reference", ref.columns, ref.summary)
+    outcome = Outcome(task, ref.summary, ref.columns, motion=motion)
+    if task.ssp is None:
+        return outcome
+
+    from ...cosim.master.run import cosimulate
+    from ...cosim.master.system import CosimulationError
+
+    try:
+        from . import cosim_profile  # noqa: F401  (the robot's result columns, registered with the master)
+
+        # Gauss-Seidel in the SSD's order steps the sampled controller before the plant:
+        # the sampled loop of the reference, without Jacobi's one-step delay.
+        result = cosimulate(task.ssp, scenario=task.scenario, controller=task.controller,
+                            params=list(task.overrides), step=task.step, stop=task.stop,
+                            algorithm="gauss-seidel", out=task.out / "cosim",
+                            summary_extra={"scenario": task.scenario})
+    except CosimulationError as exc:  # the rows up to the failure are in cosim/result.csv
+        outcome.cosim_error = str(exc)
+        return outcome
+    outcome.cosim = result.summary
+    outcome.cosim_columns = {name: result.data[:, i] for i, name in enumerate(result.names)}
+    outcome.deviation = ee_deviation(outcome.cosim_columns, ref.columns)
+    return outcome
+
+
+# -- the co-simulated system ----------------------------------------------------------------
+
+def _newest_source(root: Path) -> float:
+    """The newest modification time among the inputs of ``flexlambda build``."""
+    paths = [*(root / "ssp").glob("*.ss[dv]"), *(root / "fmus").rglob("*.py"),
+             *(root / "src" / "flexlambda").rglob("*.py")]
+    return max((p.stat().st_mtime for p in paths), default=0.0)
+
+
+def cosim_system(out: Path, ssp: Path | None = None) -> tuple[Path | None, str]:
+    """The .ssp to co-simulate and how it was found, or (None, why not).
+
+    An explicit ``ssp`` is used as is. Otherwise the project's build/LambdaRobot.ssp
+    when it is newer than every source it is built from, else a fresh build into
+    OUT/build (a stale archive would compare old FMUs with the current reference).
+    """
+    if ssp is not None:
+        if not Path(ssp).exists():
+            raise UserError(f"--ssp {ssp}: no such file or folder")
+        return Path(ssp), f"the given system {ssp}"
+    built = PROJECT_ROOT / "build" / "LambdaRobot.ssp"
+    if built.is_file() and built.stat().st_mtime >= _newest_source(PROJECT_ROOT):
+        return built, f"the project's build {built}"
+    try:
+        from ..fmus.build_command import build_all
+    except ImportError as exc:
+        return None, f"the FMU build is not available ({exc})"
+    try:
+        archive = build_all(out / "build")["ssp"]
+    except UserError as exc:
+        return None, f"building the FMUs failed: {exc}"
+    reason = "stale" if built.is_file() else "missing"
+    return archive, f"a fresh build, {archive} (build/LambdaRobot.ssp {reason})"
+
+
+# -- the grid -------------------------------------------------------------------------------
+
+def grid_tasks(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, ssp: Path | None = None,
+               lyapunov: bool = True) -> list[Task]:
+    tasks = [Task(s, c, out / "runs" / s / c, ssp) for s in scenarios for c in controllers]
+    if lyapunov:
+        for c in LYAPUNOV_CONTROLLERS:
+            if c in controllers:
+                tasks.append(Task("undisturbed", c, out / "runs" / "lyapunov" / c, None,
+                                  overrides=(f"plant.x_ee_start={_offset_start():.17g}",), kind="lyapunov"))
+    return tasks
+
+
+def _offset_start() -> float:
+    return float(component_parameters("undisturbed")["plant"]["x_ee_start"]) + LYAPUNOV_OFFSET
+
+
+def _worker_init() -> None:
+    # One process per run already uses the cores: keep BLAS from oversubscribing them.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list[Outcome]:
+    """All tasks over ``workers`` processes, in the order given (a failing run raises)."""
+    from tqdm import tqdm
+
+    if workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    outcomes: dict[int, Outcome] = {}
+    context = multiprocessing.get_context("spawn")  # fresh interpreters: nothing inherited by the FMUs
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context,
+                             initializer=_worker_init) as pool:
+        futures = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
+        with tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
+            for future in as_completed(futures):
+                i = futures[future]
+                try:
+                    outcomes[i] = future.result()
+                except BrokenProcessPool:  # a crash inside an FMU takes its worker down
+                    raise UserError(f"the worker process of {tasks[i].scenario}/{tasks[i].controller} died "
+                                    "(a crash in native code, e.g. an FMU)") from None
+                bar.set_postfix_str(f"{tasks[i].scenario}/{tasks[i].controller}", refresh=False)
+                bar.update()
+    return [outcomes[i] for i in range(len(tasks))]
+
+
+@dataclass
+class Study:
+    outcomes: list[Outcome]
+    cosim_note: str                # where the co-simulated system came from, or why there is none
+    cosimulated: bool
+    wall_time_s: float
+
+    @property
+    def grid(self) -> list[Outcome]:
+        return [o for o in self.outcomes if o.task.kind == "grid"]
+
+    @property
+    def lyapunov_runs(self) -> list[Outcome]:
+        return [o for o in self.outcomes if o.task.kind == "lyapunov"]
+
+
+def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference_only: bool = False,
+              workers: int = 2, ssp: Path | None = None, progress: bool = True) -> Study:
+    start = time.perf_counter()
+    if workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    for name in scenarios:
+        if name not in SCENARIOS:
+            raise UserError(f"unknown scenario '{name}' (choose from {', '.join(SCENARIOS)})")
+    for name in controllers:
+        if name not in CONTROLLERS:
+            raise UserError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)})")
+    if reference_only:
+        system, note = None, "not run (--reference-only)"
+    else:
+        system, note = cosim_system(out, ssp)
+    tasks = grid_tasks(out, scenarios, controllers, system)
+    outcomes = run_grid(tasks, workers, progress)
+    return Study(outcomes, note, system is not None, time.perf_counter() - start)

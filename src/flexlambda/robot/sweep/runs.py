@@ -1,0 +1,153 @@
+"""One run of a sweep: its description, its id, and its execution in a Dask worker.
+
+``execute`` is what the workers call: it runs the co-simulation in a child
+process (``child.py`` says why) and never raises for a run that fails — an
+FMU error, a loop that does not settle, a diverging case, a crashing FMU —
+but returns the row with status ``failed`` and the one-line reason, so the
+sweep goes on. Only the loss of the worker process itself reaches the
+scheduler, which then retries the task elsewhere, and a run stopped by
+Ctrl-C raises ``RunInterrupted``: it is no result, so nothing is stored and
+the next invocation of the sweep runs it again.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+METRICS = ("e_abs_max", "e_abs_rms", "strain_residual")
+REASON_LENGTH = 300
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run_id: str
+    sample: int  # index of the parameter point; the same for every controller
+    ssp: str
+    scenario: str | None
+    controller: str | None
+    params: tuple[tuple[str, float], ...]
+    step: float
+    stop: float
+    algorithm: str
+
+    def param_texts(self) -> list[str]:
+        # repr() round-trips a float exactly, so the run sees the very value in the table.
+        return [f"{name}={value!r}" for name, value in self.params]
+
+    def run_command(self, show_ssp: bool = True) -> str:
+        """The ``flexlambda run`` command that repeats this run alone (without --ssp: the default system)."""
+        words = ["flexlambda run"] + ([f"--ssp {self.ssp}"] if show_ssp else [])
+        if self.scenario:
+            words.append(f"--scenario {self.scenario}")
+        if self.controller:
+            words.append(f"--controller {self.controller}")
+        words += [f"--step {self.step!r}", f"--stop {self.stop!r}", f"--algorithm {self.algorithm}"]
+        words += [f"--param {text}" for text in self.param_texts()]
+        return " ".join(words)
+
+
+def run_id(*, digest: str, scenario: str | None, controller: str | None, params: dict[str, float],
+           step: float, stop: float, algorithm: str) -> str:
+    """A run's id: a hash of everything that decides its result."""
+    key = json.dumps({"system": digest, "scenario": scenario, "controller": controller,
+                      "params": sorted((name, repr(float(v))) for name, v in params.items()),
+                      "step": repr(float(step)), "stop": repr(float(stop)), "algorithm": algorithm},
+                     sort_keys=True)
+    return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+def one_line(text: str) -> str:
+    line = " ".join(str(text).split())
+    return line if len(line) <= REASON_LENGTH else line[:REASON_LENGTH - 3] + "..."
+
+
+def base_row(spec: RunSpec) -> dict:
+    row = {"run_id": spec.run_id, "sample": spec.sample, "controller": spec.controller}
+    row.update(dict(spec.params))
+    return row
+
+
+def failed_row(spec: RunSpec, reason: str, wall_time: float = math.nan) -> dict:
+    row = base_row(spec)
+    row.update(status="failed", reason=one_line(reason), steps=0, wall_time_s=wall_time,
+               **{metric: math.nan for metric in METRICS}, worker="")
+    return row
+
+
+# How a run's child process ends when Ctrl-C (SIGINT) stopped it (child.py).
+INTERRUPTED_STATUS = 130
+
+
+class RunInterrupted(RuntimeError):
+    """The run was stopped by Ctrl-C: neither a result nor a failure of the run."""
+
+
+def execute(spec: RunSpec) -> dict:
+    """Run ``spec`` in a child process; the row of the table (never raises for a failed run)."""
+    from .child import PARENT_ENV, ROW_MARK
+
+    start = time.perf_counter()
+    env = dict(os.environ, **{PARENT_ENV: str(os.getpid())})
+    done = subprocess.run([sys.executable, "-m", f"{__package__}.child"], input=json.dumps(asdict(spec)),
+                          capture_output=True, text=True, env=env)
+    for line in reversed(done.stdout.splitlines()):
+        if line.startswith(ROW_MARK):
+            row = json.loads(line[len(ROW_MARK):])
+            row["wall_time_s"] = time.perf_counter() - start  # what the run cost, its process included
+            row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+            return row
+    if done.returncode in (INTERRUPTED_STATUS, -signal.SIGINT):
+        raise RunInterrupted(f"run {spec.run_id} was interrupted (Ctrl-C)")
+    if done.returncode < 0:
+        number = -done.returncode
+        name = signal.Signals(number).name if number in signal.valid_signals() else f"signal {number}"
+        how = f"the run's process died of {name}"
+    else:
+        how = f"the run's process ended with status {done.returncode}"
+    last = [line for line in done.stderr.splitlines() if line.strip()][-1:]
+    row = failed_row(spec, how + (f" ({last[0].strip()})" if last else ""), time.perf_counter() - start)
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    return row
+
+
+def run_in_this_process(spec: RunSpec) -> dict:
+    """Run ``spec`` here; the row of the table (never raises for a failed run)."""
+    start = time.perf_counter()
+    # In a worker process too: the robot's result profile registers itself with the master on import.
+    from ..study import cosim_profile  # noqa: F401
+    from ...cosim.master.run import cosimulate
+    from ...cosim.errors import UserError
+
+    from ...cosim.master.system import Interrupted
+
+    where = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        result = cosimulate(spec.ssp, scenario=spec.scenario, controller=spec.controller,
+                            params=spec.param_texts(), step=spec.step, stop=spec.stop, algorithm=spec.algorithm)
+    except Interrupted:
+        raise  # no row: the child exits with INTERRUPTED_STATUS
+    except UserError as exc:  # CosimulationError included: an FMU error, a loop that does not settle
+        row = failed_row(spec, str(exc), time.perf_counter() - start)
+        row["worker"] = where
+        return row
+    except Exception as exc:  # anything else a run can raise is still this run's failure, not the sweep's
+        row = failed_row(spec, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+        row["worker"] = where
+        return row
+    summary = result.summary
+    row = base_row(spec)
+    metrics = {metric: float(summary.get(metric, math.nan)) for metric in METRICS}
+    status, reason = "ok", ""
+    if not math.isfinite(metrics["e_abs_max"]):
+        status, reason = "failed", "diverged: the tracking error is not finite"
+    row.update(status=status, reason=reason, steps=int(summary.get("steps", 0)),
+               wall_time_s=time.perf_counter() - start, **metrics, worker=where)
+    return row

@@ -1,0 +1,346 @@
+"""flexlambda sweep on Dask: rows equal to runs done alone, worker loss, resume, seeds, faults, bad input.
+
+The FMUs are built once into a temporary folder and every sweep gets that
+archive with --ssp. Runs are short (--stop 0.1 to 0.3 s). Tests marked
+``slow`` start clusters and run 8+ co-simulations; the whole file takes about
+a minute on 2 cores.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from flexlambda.cli import main
+from flexlambda.robot.sweep import SweepConfig, run_sweep
+from flexlambda.robot.sweep.space import make_space
+from flexlambda.robot.sweep.store import read_table
+
+VENV_BIN = Path(sys.executable).parent
+METRICS = ("e_abs_max", "e_abs_rms", "strain_residual")
+ENVIRONMENT_COLUMNS = ("wall_time_s", "worker")  # how long and where a run took: not part of its result
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory) -> Path:
+    from flexlambda.robot.fmus.build_command import build_all
+
+    return build_all(tmp_path_factory.mktemp("sweep_fmus"))["ssp"]
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A LocalCluster of 2 worker processes on loopback, as the embedded default makes it."""
+    from flexlambda.robot.sweep.engine import dask_client
+
+    with dask_client(workers=2) as c:
+        yield c
+
+
+def sweep_cli(capsys, *args) -> tuple[int, str, str]:
+    capsys.readouterr()
+    status = main(["sweep", "--no-progress", *args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def same_number(a: float, b: float, tol: float = 1e-12) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol
+
+
+def solo_run(system: Path, row: dict, parameter_names: list[str], out: Path) -> dict:
+    """The same run alone, with `flexlambda run` in a process of its own."""
+    params = [arg for name in parameter_names for arg in ("--param", f"{name}={row[name]!r}")]
+    subprocess.run([str(VENV_BIN / "flexlambda"), "run", "--ssp", str(system), "--scenario", "combined",
+                    "--controller", row["controller"], "--stop", "0.3", *params, "--out", str(out)],
+                   check=True, capture_output=True)
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.slow
+def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(system, client, tmp_path, capsys):
+    out = tmp_path / "grid"
+    args = ["--ssp", str(system), "--scenario", "combined", "--controller", "nlc-dob,nlc-mdob",
+            "--grid", "friction.Fc=4:12:2", "--grid", "plant.m_ee=-50%:50%:2", "--stop", "0.3",
+            "--workers", "2", "--out", str(out)]
+    status, stdout, _ = sweep_cli(capsys, *args)
+    assert status == 0
+    rows = read_table(out / "runs.csv")
+    names = ["friction.Fc", "plant.m_ee"]
+    assert len(rows) == 8 and all(row["status"] == "ok" for row in rows)
+    points = sorted((row["friction.Fc"], round(row["plant.m_ee"], 12)) for row in rows)
+    assert points == sorted(2 * [(4.0, 0.1), (4.0, 0.3), (12.0, 0.1), (12.0, 0.3)])  # m_ee nominal 0.2 kg
+    with ThreadPoolExecutor(2) as pool:
+        solos = list(pool.map(lambda k: solo_run(system, rows[k], names, tmp_path / f"solo{k}"), range(8)))
+    for row, solo in zip(rows, solos):
+        for metric in METRICS:
+            assert same_number(row[metric], solo[metric]), (row, metric, solo[metric])
+        assert row["steps"] == solo["steps"] == 300
+
+    # The same command again: nothing is submitted, the table is the same.
+    table = (out / "runs.csv").read_text()
+    counting = CountingClient(client)
+    outcome = run_sweep(config_for(system, out, grid=["friction.Fc=4:12:2", "plant.m_ee=-50%:50%:2"],
+                                   controllers=["nlc-dob", "nlc-mdob"], stop=0.3), client=counting, progress=False)
+    assert counting.submitted == 0 and outcome.submitted == 0 and outcome.reused == 8
+    assert (out / "runs.csv").read_text() == table
+    status, stdout, _ = sweep_cli(capsys, *args)
+    assert status == 0 and "(0 run now, 8 reused, 0 failed)" in stdout
+
+    # An interrupted sweep (two rows missing) resumes with exactly those two.
+    missing = [rows[1]["run_id"], rows[6]["run_id"]]
+    for run_id in missing:
+        (out / "runs" / f"{run_id}.json").unlink()
+    outcome = run_sweep(config_for(system, out, grid=["friction.Fc=4:12:2", "plant.m_ee=-50%:50%:2"],
+                                   controllers=["nlc-dob", "nlc-mdob"], stop=0.3), client=counting, progress=False)
+    assert counting.submitted == 2 and sorted(counting.keys) == sorted(f"flexlambda-run-{r}" for r in missing)
+    assert drop_environment(read_table(out / "runs.csv")) == drop_environment(rows)
+
+
+class CountingClient:
+    """A dask Client that counts what is submitted through it."""
+
+    def __init__(self, client):
+        self._client = client
+        self.submitted = 0
+        self.keys = []
+
+    def submit(self, *args, **kwargs):
+        self.submitted += 1
+        self.keys.append(kwargs.get("key"))
+        return self._client.submit(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self._client, name)
+
+
+def config_for(system: Path, out: Path, *, controllers=("nlc-dob",), grid=(), sample=(), samples=None, seed=None,
+               stop=0.1) -> SweepConfig:
+    return SweepConfig(space=make_space(list(grid), list(sample), samples, seed), controllers=list(controllers),
+                       out=out, ssp=system, scenario="combined", stop=stop)
+
+
+def drop_environment(rows: list[dict]) -> list[dict]:
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()
+             if k not in ENVIRONMENT_COLUMNS} for row in rows]
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_has_its_run_retried_and_the_sweep_completes(system, client, tmp_path):
+    killed = []
+
+    def kill_one_worker(row, dask_client):
+        if not killed:  # after the first row: a worker that has a run in hand, else any
+            pids = dask_client.run(os.getpid)
+            busy = [address for address, keys in dask_client.processing().items() if keys and address in pids]
+            pid = pids[(busy or sorted(pids))[0]]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    config = config_for(system, tmp_path / "killed", sample=["friction.Fc=uniform%:50"], samples=6, seed=3)
+    outcome = run_sweep(config, client=client, progress=False, on_row=kill_one_worker)
+    assert killed
+    rows = read_table(tmp_path / "killed" / "runs.csv")
+    assert len(rows) == 6 and not outcome.lost
+    assert all(row["status"] == "ok" for row in rows), [row["reason"] for row in rows]
+    assert sorted(row["sample"] for row in rows) == list(range(6))
+    # The nanny replaced the killed worker; the cluster is whole again.
+    deadline = time.monotonic() + 30
+    while len(client.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert killed[0] not in client.run(os.getpid).values()
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_the_identical_table(system, client, tmp_path):
+    sample = ["friction.Fc=uniform%:50", "load.A_step=normal:1:0.2"]
+    tables = []
+    for name in ("first", "second"):
+        run_sweep(config_for(system, tmp_path / name, sample=sample, samples=3, seed=11), client=client,
+                  progress=False)
+        tables.append(read_table(tmp_path / name / "runs.csv"))
+    assert len(tables[0]) == 3 and all(row["status"] == "ok" for row in tables[0])
+    assert drop_environment(tables[0]) == drop_environment(tables[1])
+
+
+def test_draws_follow_the_seed_and_stay_in_their_ranges():
+    space = make_space(sample=["friction.Fc=uniform%:50", "friction.Fs=uniform:10:14"], samples=200, seed=5)
+    nominal = {"friction.Fc": 8.0, "friction.Fs": None}
+    points = space.points(nominal)
+    assert points == space.points(nominal)
+    assert points != make_space(sample=space_texts(space), samples=200, seed=6).points(nominal)
+    fc = [p["friction.Fc"] for p in points]
+    fs = [p["friction.Fs"] for p in points]
+    assert 4.0 <= min(fc) < 4.5 and 11.5 < max(fc) <= 12.0
+    assert 10.0 <= min(fs) and max(fs) <= 14.0
+    together = make_space(sample=["friction.Fc,friction.Fs=uniform%:50"], samples=50, seed=5)
+    drawn = together.points({"friction.Fc": 8.0, "friction.Fs": 12.0})
+    assert all(abs(p["friction.Fs"] / p["friction.Fc"] - 1.5) < 1e-12 for p in drawn)  # one draw scales both
+    assert min(p["friction.Fc"] for p in drawn) < 6 and max(p["friction.Fc"] for p in drawn) > 10
+    grid = make_space(grid=["friction.Fc=-50%:50%:3", "load.A_step=0:2:2"]).points({"friction.Fc": 8.0})
+    assert grid == [{"friction.Fc": a, "load.A_step": b} for a in (4.0, 8.0, 12.0) for b in (0.0, 2.0)]
+
+
+def space_texts(space) -> list[str]:
+    return [p.text for p in space.parameters]
+
+
+def test_a_failing_run_is_recorded_with_its_reason_and_the_sweep_goes_on(system, client, tmp_path):
+    # vs = 0 makes the Stribeck curve undefined: the friction FMU discards its first step.
+    outcome = run_sweep(config_for(system, tmp_path / "faults", grid=["friction.vs=0:0.01:2"]), client=client,
+                        progress=False)
+    rows = {row["friction.vs"]: row for row in read_table(tmp_path / "faults" / "runs.csv")}
+    assert rows[0.01]["status"] == "ok" and rows[0.01]["reason"] == ""
+    assert rows[0.0]["status"] == "failed" and "friction" in rows[0.0]["reason"]
+    assert "\n" not in rows[0.0]["reason"] and math.isnan(rows[0.0]["e_abs_max"])
+    summary = (tmp_path / "faults" / "summary.md").read_text()
+    assert "1 failed" in summary and rows[0.0]["reason"] in summary
+    assert not outcome.lost
+
+
+def nobody_listens(port: int) -> bool:
+    with socket.socket() as probe:
+        return probe.connect_ex(("127.0.0.1", port)) != 0
+
+
+def group_gone(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def end_group(process: subprocess.Popen) -> None:
+    """SIGTERM the process group (a clean Dask shutdown), SIGKILL what is left after 20 s."""
+    os.killpg(process.pid, signal.SIGTERM)
+    try:
+        process.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        pass
+    deadline = time.monotonic() + 20
+    while not group_gone(process.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if not group_gone(process.pid):
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+
+
+@contextmanager
+def dask_cluster_by_hand(folder: Path):
+    """`dask scheduler` and `dask worker` as a user starts them, on loopback, no dashboard; ended on exit."""
+    scheduler_file = folder / "scheduler.json"
+    common = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    processes = [subprocess.Popen([str(VENV_BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                   "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)], **common)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        processes.append(subprocess.Popen([str(VENV_BIN / "dask"), "worker", address, "--host", "127.0.0.1",
+                                           "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], **common))
+        yield address, [process.pid for process in processes]
+    finally:
+        for process in reversed(processes):
+            end_group(process)
+
+
+@pytest.mark.slow
+def test_a_sweep_runs_on_a_cluster_started_with_dask_commands(system, tmp_path, capsys):
+    from dask.distributed import Client
+
+    with dask_cluster_by_hand(tmp_path) as (address, groups):
+        assert address.startswith("tcp://127.0.0.1:")
+        with Client(address, timeout="60s") as c:  # wait until the worker has joined
+            c.wait_for_workers(1, timeout=60)
+        status, stdout, err = sweep_cli(capsys, "--ssp", str(system), "--scenario", "combined",
+                                        "--controller", "nlc-mdob", "--grid", "load.A_step=0.5:1.5:2",
+                                        "--stop", "0.1", "--scheduler", address, "--out", str(tmp_path / "remote"))
+        assert status == 0, err
+        rows = read_table(tmp_path / "remote" / "runs.csv")
+        assert [row["status"] for row in rows] == ["ok", "ok"]
+        assert len({row["worker"] for row in rows}) == 1  # the one worker of that cluster
+    port = int(address.rsplit(":", 1)[1])
+    assert nobody_listens(port) and all(group_gone(pgid) for pgid in groups)
+
+
+@pytest.mark.parametrize("args, reason", [
+    (["--grid", "friction.Fx=1:2:2"], "component 'friction' has no parameter 'Fx'"),
+    (["--grid", "frictoin.Fc=1:2:2"], "no component 'frictoin'"),
+    (["--grid", "friction.Fc=1:2:0"], "empty range (N=0"),
+    (["--grid", "friction.Fc=3:2:4"], "empty range (LO 3 > HI 2)"),
+    (["--sample", "friction.Fc=uniform:3:2", "--samples", "4"], "empty range (LO 3 >= HI 2)"),
+    (["--sample", "friction.Fc=uniform%:0", "--samples", "4"], "empty range (P=0"),
+    (["--sample", "friction.Fc=triangle:1:2", "--samples", "4"], "unknown distribution 'triangle'"),
+    (["--sample", "friction.Fc=uniform%:50", "--samples", "0"], "empty sample"),
+    (["--sample", "friction.Fc=uniform%:50"], "--sample needs --samples N"),
+    (["--sample", "friction.Fc,friction.Fs=uniform:1:2", "--samples", "4"], "share one relative draw"),
+    (["--grid", "friction.enabled=0:1:2"], "varies Real parameters"),
+    (["--grid", "plant.x_ee=0:1:2"], "is an output of 'plant'"),
+    (["--grid", "friction.Fc=4:12:2", "--controller", "pid"], "--controller pid: unknown controller"),
+    (["--grid", "friction.Fc=4:12:2", "--scenario", "storm"], "--scenario storm: no such scenario"),
+])
+def test_bad_input_is_one_line_and_nothing_runs(system, tmp_path, capsys, args, reason):
+    base = {"--scenario": "combined", "--controller": "nlc-dob"}
+    given = dict(zip(args[::2], args[1::2]))
+    extra = [item for key, value in base.items() if key not in given for item in (key, value)]
+    status, _, err = sweep_cli(capsys, "--ssp", str(system), *extra, *args, "--out", str(tmp_path / "bad"))
+    assert status == 2
+    assert err.count("\n") == 1 and reason in err, err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_an_unreachable_scheduler_is_refused_before_any_run(system, tmp_path, capsys):
+    with socket.socket() as holder:  # a loopback port nobody listens on
+        holder.bind(("127.0.0.1", 0))
+        port = holder.getsockname()[1]
+    status, _, err = sweep_cli(capsys, "--ssp", str(system), "--scenario", "combined", "--controller", "nlc-dob",
+                               "--grid", "friction.Fc=4:12:2", "--scheduler", f"tcp://127.0.0.1:{port}",
+                               "--out", str(tmp_path / "unreachable"))
+    assert status == 2 and err.count("\n") == 1 and "cannot connect" in err, err
+    assert not (tmp_path / "unreachable").exists()
+
+
+def _children_of(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as stat:
+                    fields = stat.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_run_stopped_by_ctrl_c_is_no_result(system):
+    """SIGINT to a run's process: execute() raises RunInterrupted (nothing stored, the next sweep reruns it)."""
+    from flexlambda.robot.sweep.runs import RunInterrupted, RunSpec, execute
+
+    spec = RunSpec(run_id="interrupted", sample=0, ssp=str(system), scenario="combined", controller="nlc-dob",
+                   params=(), step=1e-4, stop=60.0, algorithm="gauss-seidel")
+    before = set(_children_of(os.getpid()))  # e.g. the module's Dask workers: not to be touched
+    with ThreadPoolExecutor(1) as pool:
+        future = pool.submit(execute, spec)
+        deadline = time.monotonic() + 60
+        while not set(_children_of(os.getpid())) - before and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(5.0)  # into the step loop (imports and FMU loading take about a second)
+        for child in set(_children_of(os.getpid())) - before:
+            os.kill(child, signal.SIGINT)
+        with pytest.raises(RunInterrupted, match="interrupted"):
+            future.result(timeout=120)
