@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from flexlambda.cosim.fmu.archive import zip_folder
 
 C_FMUS = Path(__file__).resolve().parents[1] / "data" / "c_fmus"
-MODELS = {"Mass": "mass.c", "SpringDamper": "spring_damper.c", "Gain": "gain.c"}
+MODELS = {"Mass": "mass.c", "SpringDamper": "spring_damper.c", "Gain": "gain.c", "FaultyMass": "faulty_mass.c"}
 
 
 def _build(model: str, out: Path, patch: dict[str, str] | None = None) -> Path:

@@ -152,8 +152,13 @@ else:  # fmpy's own free: fmi2FreeInstance, then dlclose
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     md = read_model_description(path)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+    unzipped = extract(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                     instanceName="x")
+    if how == "slashes-exit":
+        # as Ecos and the FMU container do: the binary loaded from /tmp/..., the resources
+        # passed as file:////tmp/... (so the slave is told //tmp/.../resources)
+        fmu.unzipDirectory = "/" + str(unzipped)
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -161,7 +166,10 @@ else:  # fmpy's own free: fmi2FreeInstance, then dlclose
     fmu.doStep(0.0, 0.1)
     fmu.terminate()
     fmu.freeInstance()
-    if how == "fmpy-exit":  # what the interpreter's exit runs first, before the C++ static destructors
+    if how == "slashes-exit":  # and, as those hosts do, the extracted FMU removed before the exit
+        import shutil
+        shutil.rmtree(unzipped)
+    if how in ("fmpy-exit", "slashes-exit"):  # what the interpreter's exit runs first, before the C++ static destructors
         import atexit
         atexit._run_exitfuncs()
 
@@ -202,4 +210,11 @@ def test_in_any_python_host_our_fmu_releases_the_guard_when_the_interpreter_exit
     """fmpy (or libcosimpy) without our master: the slave registered the release at instantiation,
     and the interpreter's exit functions run it before the C++ static destructors."""
     still_loaded, with_guard = _guards_left(integrator_fmu, "fmpy-exit")
+    assert (still_loaded, with_guard) == (1, 0)
+
+
+def test_the_exit_release_finds_the_binary_however_the_host_spelled_the_resources_path(integrator_fmu):
+    """Hosts that pass file:////tmp/... resource URIs (Ecos, fmu-manipulation-toolbox's container) tell the
+    slave //tmp/...; the binary is loaded as /tmp/..., and the release must still find it."""
+    still_loaded, with_guard = _guards_left(integrator_fmu, "slashes-exit")
     assert (still_loaded, with_guard) == (1, 0)

@@ -165,7 +165,7 @@ def release_at_exit(resources: str | None) -> bool:
         return False
     if resources in _resources_seen:
         return True
-    binaries = {str(path) for path in Path(resources).parent.glob("binaries/linux*/*.so")}
+    binaries = {name for path in Path(resources).parent.glob("binaries/linux*/*.so") for name in _spellings(str(path))}
     if not binaries:
         return False
     if not _binaries_to_reset:
@@ -175,16 +175,30 @@ def release_at_exit(resources: str | None) -> bool:
     return True
 
 
+def _spellings(path: str) -> set[str]:
+    """The names a host may have loaded the binary at ``path`` by.
+
+    Some hosts (Ecos, fmu-manipulation-toolbox's container) pass the resources
+    as ``file:////tmp/...``, so the slave hears ``//tmp/...``, while the binary
+    was loaded as ``/tmp/...``; glibc matches a loaded library by the name it
+    was loaded by, so both spellings are kept.
+    """
+    return {path, "/" + path.lstrip("/")} if path.startswith("//") else {path}
+
+
 def _reset_loaded_binaries() -> int:
     """At exit: the reset in each registered binary that is still loaded (by the name it was loaded by,
     which glibc matches even when the file is gone). How many were reset."""
     count = 0
+    handles = set()
     for path in sorted(_binaries_to_reset):
         try:
             dll = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)  # only a copy that is still loaded
         except OSError:
-            continue  # unloaded at its dlclose, which ran the reset itself
-        count += reset_guard(dll)
+            continue  # unloaded at its dlclose, which ran the reset itself (or not loaded by this name)
+        if dll._handle not in handles:  # two spellings of one binary
+            handles.add(dll._handle)
+            count += reset_guard(dll)
     return count
 
 
