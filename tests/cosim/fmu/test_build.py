@@ -109,3 +109,14 @@ def test_build_leaves_the_interpreter_clean(tmp_path):
     build_fmu(SLAVES / "Integrator.py", tmp_path)
     assert not [m for m in set(sys.modules) - before_modules if m.startswith(("_flexlambda_", "Integrator"))]
     assert sys.path == before_path
+
+
+def test_the_fmu_offers_only_the_platform_its_compiled_resources_run_on(integrator_fmu):
+    """The bundled package carries compiled kernels for the build platform: no other binaries."""
+    from fmpy import platform
+
+    names = zipfile.ZipFile(integrator_fmu).namelist()
+    assert any(n.startswith("resources/") and n.endswith(".so") for n in names)
+    platforms = {n.split("/")[1] for n in names if n.startswith("binaries/")}
+    assert platforms == {platform}
+    assert read_model_description(str(integrator_fmu)) is not None

@@ -62,6 +62,27 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[-1] if text else ''}".rstrip(": ")
 
 
+_EXTENSION_SUFFIXES = (".so", ".pyd", ".dylib")
+
+
+def _only_runnable_binaries(entries: dict[str, bytes]) -> dict[str, bytes]:
+    """Drop pythonfmu's binaries for platforms the bundled resources cannot run on.
+
+    pythonfmu ships its wrapper for every platform it has one for, but compiled
+    modules in the resources (the package's kernels) run only on the platform
+    they were built on: an FMU that offered win64 there would fail at
+    instantiation with a misleading message. So when the resources hold any,
+    only the build platform's binaries stay, and that is all the FMU declares.
+    """
+    from fmpy import platform
+
+    compiled = any(name.startswith("resources/") and name.endswith(_EXTENSION_SUFFIXES) for name in entries)
+    if not compiled:
+        return entries
+    return {name: data for name, data in entries.items()
+            if not name.startswith("binaries/") or name.split("/")[1] == platform}
+
+
 def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: Path) -> None:
     """Copy pythonfmu's archive to ``target`` with our modelDescription and byte-compiled resources."""
     try:
@@ -70,6 +91,7 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
     except zipfile.BadZipFile as exc:
         raise UserError(f"{built}: pythonfmu wrote a broken archive: {exc}") from None
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], declared)
+    entries = _only_runnable_binaries(entries)
     # Byte-compile what pythonfmu put under resources/, from the archive's own copies.
     resources = stage / "compiled" / "resources"
     for name, data in entries.items():
