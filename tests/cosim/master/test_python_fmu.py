@@ -68,9 +68,13 @@ def test_interpreter_exits_cleanly_after_runs(oscillator, tmp_path):
         assert done.returncode == 0, done.stderr[-500:]
 
 
-@pytest.mark.parametrize("native", ["1", "0"], ids=["compiled-loop", "python-loop"])
-def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, native):
-    """SIGINT mid-run: a one-line reason, the rows so far, the FMUs freed, a clean exit (no abort)."""
+@pytest.mark.parametrize("native, signame, text", [("1", "SIGINT", "Ctrl-C"), ("0", "SIGINT", "Ctrl-C"),
+                                                   ("1", "SIGTERM", "SIGTERM"), ("0", "SIGHUP", "SIGHUP")],
+                         ids=["compiled-loop-sigint", "python-loop-sigint", "compiled-loop-sigterm",
+                              "python-loop-sighup"])
+def test_a_stop_signal_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, native, signame, text):
+    """SIGINT, SIGTERM or SIGHUP mid-run: a one-line reason, the rows so far, the FMUs freed, the shell's
+    exit status for the signal (128 + its number), a clean exit (no abort)."""
     import json
     import os
     import signal
@@ -99,10 +103,11 @@ def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, nat
     while not marker.exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(0.5)
-    child.send_signal(signal.SIGINT)
+    signum = getattr(signal, signame)
+    child.send_signal(signum)
     _, err = child.communicate(timeout=60)
-    assert child.returncode == 130, err[-2000:]  # one line, not a traceback or an abort
-    assert err.strip().count("\n") == 0 and "interrupted (Ctrl-C)" in err
+    assert child.returncode == 128 + signum, err[-2000:]  # one line, not a traceback or an abort
+    assert err.strip().count("\n") == 0 and f"interrupted ({text})" in err
     summary = json.loads((out / "summary.json").read_text())
     rows = np.loadtxt(out / "result.csv", delimiter=",", skiprows=1)
     assert 0 < summary["steps"] < 3e6 and len(rows) == summary["steps"] + 1

@@ -7,6 +7,7 @@ returns or raises.
 """
 from __future__ import annotations
 
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -165,9 +166,11 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
         error = None
     except CosimulationError as exc:
         error = exc
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         # taken between steps (cosim/master/interrupts.py): a failure like any other, safe state included
-        error = Interrupted(f"interrupted (Ctrl-C) after {stats.steps} steps")
+        signum = getattr(exc, "signum", signal.SIGINT)
+        error = Interrupted(f"interrupted ({getattr(exc, 'what', 'Ctrl-C')}) after {stats.steps} steps",
+                            signum=signum)
     except UserError:
         raise
     except Exception as exc:  # a ComponentError during instantiation or initialization
@@ -182,7 +185,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
                 report = safe_stop(system.components,
                                    _safe_state(spec).merged(extra_safe))
                 stop_report = report.as_dict()
-                error = type(error)(f"{error}; {report.line()}")
+                error = error.amended(f"{error}; {report.line()}")
             system.free()
         spec.close()
 
@@ -216,7 +219,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     if out is not None:
         write_results(out, names, data, summary)
     if error is not None:
-        raise type(error)(str(error), partial=result)
+        raise error.amended(partial=result)
     return result
 
 

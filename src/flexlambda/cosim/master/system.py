@@ -14,6 +14,8 @@ inputs in one batch as ``factor * y[index] + offset``.
 """
 from __future__ import annotations
 
+import copy
+
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -33,11 +35,26 @@ class CosimulationError(UserError):
         super().__init__(message)
         self.partial = partial
 
+    def amended(self, message: str | None = None, partial: Any = None) -> "CosimulationError":
+        """The same failure (type and attributes) with another message and/or the partial result."""
+        other = copy.copy(self)
+        if message is not None:
+            other.args = (message,)
+        if partial is not None:
+            other.partial = partial
+        return other
+
 
 class Interrupted(CosimulationError):
-    """A run stopped by Ctrl-C (SIGINT), between two steps: not a result, exit status 130."""
+    """A run stopped between two steps by Ctrl-C, SIGTERM or SIGHUP: not a result.
 
-    exit_status = 130
+    Its exit status is the shell's for the signal: 128 + its number (130 for Ctrl-C).
+    """
+
+    def __init__(self, message: str, partial=None, signum: int = 2):
+        super().__init__(message, partial)
+        self.signum = signum
+        self.exit_status = 128 + signum
 
 
 # -- components ------------------------------------------------------------------
