@@ -42,7 +42,7 @@ def documented_ports() -> dict[str, list[tuple[str, str, str | None]]]:
         unit = None if cells[2] == NO_UNIT else cells[2]
         families = {name[:-1] for name in names if name.endswith("N") and name[:-1] + "1" in names}
         for name in names:
-            if name[:-1] in families and (name.endswith("N") or name.endswith("1")):
+            if name[:-1] in families and name.endswith(("N", "1")):
                 continue
             ports[component].append((re.escape(name), cells[1], unit))
         for prefix in sorted(families):
