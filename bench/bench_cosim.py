@@ -1,5 +1,6 @@
 """Speed of the robot co-simulation at 1 ms, side by side in one run: our master, the monolithic
-reference and libcosim on the same .ssp (issue 6's targets), with the profile of where the time goes.
+reference and libcosim on the same .ssp, against the targets (real-time factor >= 10, co-simulation /
+monolithic <= 1.5, share outside doStep <= 25 %, ours / libcosim <= 0.6), with the profile of where the time goes.
 
     python bench/bench_cosim.py [--ssp build/LambdaRobot.ssp] [--repeat 5] [--cases undisturbed,combined]
 

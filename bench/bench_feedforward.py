@@ -1,4 +1,4 @@
-"""Cost of the feedforward for the paper's trajectory (issue 3: <= 2 s).
+"""Cost of the feedforward for the paper's trajectory (target: <= 2 s).
 
     python bench/bench_feedforward.py
 

@@ -9,7 +9,7 @@
 2. The plant alone over 0.9 s with given inputs held over 1 ms
    (Plant.advance), for several internal Runge-Kutta steps: wall time,
    real-time factor and the max EE error against simulate_adaptive(hold=1e-3).
-   Targets (issue 2): <= 10 us per evaluation, >= 50x real time at 1e-7 m.
+   Targets: <= 10 us per evaluation, >= 50x real time at 1e-7 m.
 """
 from __future__ import annotations
 

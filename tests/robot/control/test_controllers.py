@@ -1,9 +1,10 @@
-"""The controllers against issue 4: exactness along q_d, the observers, the gain design.
+"""The controllers: exactness along q_d, the observers, the gain design.
 
 - With the exact model and no disturbance, ``nlc`` and ``nlc-dob`` give u_ff
   along q_d, and their sampled output is the hold-aware feedforward.
 - ``nlc-mdob`` estimates a constant cart force and a constant EE force, in a
-  closed loop driven here on the plant, within the issue's times.
+  closed loop driven here on the plant: the cart force within 1 % in 50 ms,
+  the EE force within 5 % in 100 ms.
 - ``nlc-dob``'s observer is eq. (15), checked against numpy.
 - The LQR design: a stable closed loop, continuous and sampled, and the
   linearized law *is* the LQR feedback; ssp/gains.ssv is what the design

@@ -1,4 +1,4 @@
-"""The feedforward (issue 3): stable inversion of the non-minimum-phase EE
+"""The feedforward (docs/control.md §2): stable inversion of the non-minimum-phase EE
 output, its hold-aware sampling, the rigid baseline and the cache."""
 import numpy as np
 import pytest

@@ -5,7 +5,7 @@ previous exchange (Jacobi-like), so its EE trajectory is compared with our
 master's ``jacobi`` run at the same 1 ms step: the same FMUs fed the same
 values, equal to round-off. Against our default Gauss-Seidel run and the
 monolithic reference the difference is the coupling delay, within the
-co-simulation tolerance of issue 6 (0.05 mm).
+co-simulation's tolerance, 0.05 mm.
 
 What libcosim does not read as the SSP standard allows (see the comment at
 the top of ssp/LambdaRobot.ssd): it applies only the first ParameterBinding
@@ -27,7 +27,7 @@ from libcosim_child import run_libcosim  # noqa: E402
 pytest.importorskip("libcosimpy")
 
 STEP, STOP = 1e-3, 0.9
-TOLERANCE = 0.05e-3  # [m] the co-simulation's allowed deviation from the reference (issue 6)
+TOLERANCE = 0.05e-3  # [m] the co-simulation's allowed deviation from the reference
 ROUND_OFF = 1e-12  # [m] the same FMUs on the same values
 
 

@@ -1,7 +1,7 @@
 """Many consecutive short co-simulations of the robot system, each `flexlambda run` in its own process,
 all end with exit status 0: no abort at interpreter shutdown when the Python FMUs are freed and unloaded.
 
-Issue 6 asks for 200 runs; that takes a few minutes here, so the default is
+The full check is 200 runs; that takes a few minutes here, so the default is
 16, one per scenario x controller (FLEXLAMBDA_MANY_RUNS=200 for the full count). The runs cycle through
 the scenarios and controllers, so every controller and disturbance path is
 torn down at least once.

@@ -14,7 +14,7 @@ from flexlambda.robot.model.friction import (LuGre, LuGreParameters, lugre_advan
 from flexlambda.cosim.ssp.reader import read_parameter_set
 
 SSP = Path(__file__).resolve().parents[3] / "ssp"
-CART_MASS = 3.0  # kg, spec §2
+CART_MASS = 3.0  # kg, m_cart1 of ssp/robot.ssv
 
 
 @pytest.fixture(scope="module")

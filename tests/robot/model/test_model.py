@@ -1,4 +1,4 @@
-"""The robot model against the checks of spec §3 and against independent references.
+"""The robot model against the checks of docs/model.md §8 and against independent references.
 
 The references: finite differences (Jacobians), a brute-force point-mass
 derivation of M and f' (the closed forms), beam theory (static deflection),
@@ -101,7 +101,7 @@ def test_rigid_mechanism_puts_the_ee_below_cart_2(model):
         q = model.rigid_inverse_kinematics(x_ee, y_ee)
         assert model.ee(q)[0] == pytest.approx([x_ee, y_ee], abs=1e-12)
         assert q[1] == pytest.approx(x_ee, abs=1e-12)
-        assert q[0] > q[1]  # the spec's branch
+        assert q[0] > q[1]  # the assembly branch of docs/model.md §1
     assert model.rigid_inverse_kinematics(*X_START)[0] == pytest.approx(0.0345, abs=1e-4)
 
 
@@ -197,7 +197,7 @@ def test_reduced_form_matches_the_kkt_accelerations(model):
         assert np.array_equal(Mb, M) and np.array_equal(fb, f) and np.array_equal(Bb, Bu)
 
 
-# -- simulation checks of spec §3 -------------------------------------------------
+# -- simulation checks (docs/model.md §8) ---------------------------------------------
 
 def test_energy_is_conserved_without_damping_friction_and_inputs(params):
     model = RobotModel(dict(params, zeta=0.0))

@@ -105,7 +105,7 @@ def test_cosimulation_next_to_the_reference(tmp_path, built_system):
         header = (run / "cosim" / "result.csv").read_text().splitlines()[0].split(",")
         assert header[:6] == ["time", "x_ee", "y_ee", "x_ee_d", "y_ee_d", "e_abs"]
         assert float(row["cosim_e_abs_max_mm"]) == pytest.approx(cosim["e_abs_max"] * 1e3)
-        # the co-simulation runs the same experiment: within 0.05 mm of the reference (issue 6)
+        # the co-simulation runs the same experiment: within 0.05 mm of the reference
         assert float(row["cosim_deviation_mm"]) < 0.05
     assert (out / "figures" / "cosim_deviation.png").is_file()
     claims = _claims(out)

@@ -1,4 +1,4 @@
-"""The monolithic reference (``flexlambda reference``) against issue 4.
+"""The monolithic reference (``flexlambda reference``): what it must show.
 
 - undisturbed, the flexible-model controllers track the path: max e-abs
   below 0.01 mm (the sampled feedforward is exact on the exact model);

@@ -1,4 +1,4 @@
-"""The desired end-effector trajectory, spec §6.
+"""The desired end-effector trajectory (its parameters: ssp/controller.ssv, docs/interfaces.md §4).
 
 A straight line from x_start to x_end with the rest-to-rest 7th-order time law
 

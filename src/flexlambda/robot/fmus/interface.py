@@ -1,4 +1,4 @@
-"""The robot FMUs' variable names and units, as the interfaces spec fixes them.
+"""The robot FMUs' variable names and units, as docs/interfaces.md documents them.
 
 One place for the contract that the plant, the controller and the SSP system
 share: the plant's outputs are the controller's inputs, name for name.
@@ -19,5 +19,5 @@ def coordinates(n_modes: int) -> list[tuple[str, str]]:
 
 
 def plant_outputs(n_modes: int) -> list[tuple[str, str]]:
-    """The plant's outputs in the order of the interfaces spec."""
+    """The plant's outputs in the order the LambdaRobot FMU declares them."""
     return coordinates(n_modes) + [("x_ee", "m"), ("y_ee", "m"), ("strain", "1")]

@@ -1,4 +1,4 @@
-"""LuGre friction on the prismatic drives (Olsson et al. 1998), spec §5.
+"""LuGre friction on the prismatic drives (Olsson et al. 1998).
 
     ż = v − σ0·|v|/g(v)·z,   g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²),
     F = σ0·z + σ1·ż + σ2·v,  the force on the cart is −F.

@@ -1,4 +1,4 @@
-"""The external force on the end-effector, paper eq. (19)–(20), spec §5.
+"""The external force on the end-effector, paper eq. (19)–(20).
 
     f_ee(τ) = dir·(A_sin·sin(ω·τ) + A_step·g(τ)),   g(τ) = 1 for t_on ≤ τ ≤ t_off, else 0,
 

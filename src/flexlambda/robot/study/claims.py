@@ -1,4 +1,4 @@
-"""The paper's claims (spec §8) and ours, each decided from the runs: HOLDS or FAILS with the figures.
+"""The paper's claims (docs/results.md) and ours, each decided from the runs: HOLDS or FAILS with the figures.
 
 The paper states its claims in words; the measures that decide them here:
 

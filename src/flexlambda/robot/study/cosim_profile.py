@@ -1,7 +1,7 @@
 """How a co-simulation of the robot system is recorded and presented.
 
 The master records ``COMPONENT.VARIABLE`` outputs of any system; for ours the
-interfaces spec fixes the result columns (``x_ee``, ``e_abs``, ...) and the
+result files of docs/interfaces.md §6 have the columns (``x_ee``, ``e_abs``, ...) and the
 summary metrics. This profile recognizes the system by its components and
 variables, picks what to record, renames, and adds e_abs and the metrics —
 so ``flexlambda run`` on our system writes the same files as
@@ -26,7 +26,7 @@ SOURCES = {
 
 
 class RobotProfile:
-    """Result columns of the interfaces spec from the recorded outputs."""
+    """The result columns of docs/interfaces.md §6 from the recorded outputs."""
 
     def __init__(self, motion_end: float):
         self.motion_end = motion_end

@@ -1,4 +1,4 @@
-"""The study's metrics and result columns (interfaces spec: result.csv, summary.json)."""
+"""The study's metrics and result columns (result.csv, summary.json: docs/interfaces.md §6)."""
 from __future__ import annotations
 
 import numpy as np

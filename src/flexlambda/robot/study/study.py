@@ -29,7 +29,7 @@ from .system import SCENARIOS, component_parameters
 CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
 PROJECT_ROOT = Path(__file__).resolve().parents[4]
 
-# result.csv column -> the co-simulation's COMPONENT.VARIABLE (interfaces spec); e_abs is derived.
+# result.csv column -> the co-simulation's COMPONENT.VARIABLE (docs/interfaces.md §6); e_abs is derived.
 # The initial-error runs of the Lyapunov check: the plant starts this far (in x) from the
 # desired start, with no disturbance, the case where eq. (6)/(16) promise a non-increasing V.
 LYAPUNOV_OFFSET = 1e-3
