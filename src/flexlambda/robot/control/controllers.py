@@ -12,7 +12,7 @@ convention throughout: e = q - q_d.
   u = B_u^+ (M (q_d'' - K_P e - K_D e') - f), B_u^+ the left inverse.
 - ``nlc-dob``: eq. (13)-(15), the same law minus the paper's observer estimate.
 - ``nlc-mdob``: the same law with a momentum observer on every independent
-  coordinate (model/observers.py) whose estimate enters the law as a known
+  coordinate (control/observers.py) whose estimate enters the law as a known
   force, and the desired configuration re-solved so that the link, deflected
   by the estimated load, still puts the EE on the path.
 

@@ -13,7 +13,7 @@
   every sample, L = h / tau. The compiled kernel takes its two steps per
   sample (the correction and the commit of the sample, about a microsecond
   each in C against some fifty numpy operations); the class docstring states
-  them in numpy, as tests/test_control_kernel.py checks them.
+  them in numpy, as tests/robot/control/test_control_kernel.py checks them.
 """
 from __future__ import annotations
 
