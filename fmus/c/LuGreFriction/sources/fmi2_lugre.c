@@ -5,7 +5,7 @@
    (the impulse-consistent value for a master that holds it over a step);
    they depend on the velocities of the step just taken, not on a velocity
    set afterwards. Before the first step they are the instantaneous force for
-   the current inputs. This is the convention of flexlambda.model.friction. */
+   the current inputs. This is the convention of flexlambda.robot.model.friction. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>

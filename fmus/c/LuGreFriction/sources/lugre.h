@@ -1,5 +1,5 @@
 /* LuGre friction (Olsson et al. 1998) of one drive: the same update as
-   flexlambda.model.friction, so that the two agree to rounding.
+   flexlambda.robot.model.friction, so that the two agree to rounding.
 
      zdot = v - sigma0*|v|/g(v)*z,  g(v) = Fc + (Fs - Fc)*exp(-(v/vs)^2),
      F    = sigma0*z + sigma1*zdot + sigma2*v   (the force on the cart is -F). */

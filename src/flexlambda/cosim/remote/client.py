@@ -1,7 +1,7 @@
 """A component served by another process, reached at ``remote://HOST:PORT``.
 
 ``RemoteComponent`` is the master's side of the remote protocol
-(``remote_protocol``): every Component call becomes a request that must be
+(``protocol``): every Component call becomes a request that must be
 answered within a timeout. The link itself is watched through ZeroMQ's
 socket monitor, so a server that dies (its process killed, a segfault in the
 FMU it hosts) ends the waiting call at once instead of after the timeout.

@@ -3,7 +3,7 @@
 The robot plant (model/plant.py) runs against the wall clock behind the
 LambdaRobot connectors, served over the remote protocol, so a master reaches
 it as ``remote://HOST:PORT`` exactly as it would reach a real robot behind a
-real-time target. See ``remote_emulator`` for the semantics (plant time tied
+real-time target. See ``flexlambda.cosim.remote.emulator`` for the semantics (plant time tied
 to wall time, inputs held, do_step waits for the plant, faults and watchdog).
 
 With ``--friction`` the drives have LuGre friction inside (parameters from
