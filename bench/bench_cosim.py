@@ -50,8 +50,7 @@ sys.path.insert(0, str(ROOT / "tests" / "robot" / "fmus"))
 
 from libcosim_child import run_libcosim  # noqa: E402
 
-import flexlambda.robot.study.cosim_profile  # noqa: E402,F401  (the robot's result columns)
-from flexlambda.cosim.master.run import cosimulate  # noqa: E402
+from flexlambda.robot.study.cosim_profile import robot_cosimulate  # noqa: E402
 from flexlambda.robot.parameters import project_ssp_dir, read_ssv  # noqa: E402
 from flexlambda.cosim.ssp import read_system  # noqa: E402
 from flexlambda.robot.study.reference import run_reference  # noqa: E402
@@ -73,8 +72,8 @@ def ours(ssp: Path, scenario: str, repeat: int, native: bool = True) -> dict:
     before = os.environ.get("FLEXLAMBDA_NATIVE_LOOP")
     os.environ["FLEXLAMBDA_NATIVE_LOOP"] = "1" if native else "0"
     try:
-        runs = [cosimulate(ssp, scenario=scenario, controller=CONTROLLER, step=STEP, stop=STOP,
-                           algorithm="gauss-seidel").summary for _ in range(repeat)]
+        runs = [robot_cosimulate(ssp, scenario=scenario, controller=CONTROLLER, step=STEP, stop=STOP,
+                                 algorithm="gauss-seidel").summary for _ in range(repeat)]
     finally:
         if before is None:
             del os.environ["FLEXLAMBDA_NATIVE_LOOP"]

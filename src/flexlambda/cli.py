@@ -1,16 +1,13 @@
 """The ``flexlambda`` command line.
 
-Each sub-command lives in its own module, which provides ``configure(parser)``
-and ``run(args) -> int``; the modules are imported only when their command
-runs, so ``flexlambda --help`` stays fast.
+The application's commands on the core's driver (cosim/command_line.py): each
+lives in its own module, imported only when its command runs.
 """
 from __future__ import annotations
 
-import argparse
-import importlib
 import sys
 
-from .cosim.errors import UserError
+from .cosim import command_line
 
 # command name -> (module, one-line help)
 COMMANDS = {
@@ -18,7 +15,7 @@ COMMANDS = {
     "reference": ("flexlambda.robot.study.reference_command", "the closed loop as one monolithic simulation (no FMUs)"),
     "build": ("flexlambda.robot.fmus.build_command", "build the FMUs and the .ssp archive"),
     "validate": ("flexlambda.cosim.fmu.validate_command", "check FMUs and SSP files"),
-    "run": ("flexlambda.cosim.master.run_command", "one co-simulation of an SSP system"),
+    "run": ("flexlambda.robot.run_command", "one co-simulation of an SSP system"),
     "paper": ("flexlambda.robot.study.paper_command", "the paper's study: every scenario x controller, figures and table"),
     "serve": ("flexlambda.cosim.remote.serve_command", "host an FMU in this process for a remote master"),
     "hil-emulator": ("flexlambda.robot.hil.hil_command", "a real-time stand-in for the robot hardware"),
@@ -26,48 +23,9 @@ COMMANDS = {
 }
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict]:
-    parser = argparse.ArgumentParser(prog="flexlambda", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    modules = {}
-    wanted = sys.argv[1] if len(sys.argv) > 1 else None
-    for name, (module_name, help_text) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        # Import only the module of the command being run (and all for --help).
-        if wanted in (name, None, "-h", "--help"):
-            try:
-                module = importlib.import_module(module_name)
-            except ModuleNotFoundError as exc:
-                if exc.name and exc.name.startswith(module_name.rsplit(".", 1)[0]):
-                    continue  # command not available in this build
-                raise
-            module.configure(p)
-            modules[name] = module
-    return parser, modules
-
-
 def main(argv: list[str] | None = None) -> int:
-    if argv is not None:
-        sys.argv = [sys.argv[0], *argv]
-    parser, modules = build_parser()
-    args = parser.parse_args(sys.argv[1:])
-    if args.command is None:
-        parser.print_help()
-        return 2
-    if args.command not in modules:
-        print(f"flexlambda: error: command '{args.command}' is not available yet", file=sys.stderr)
-        return 2
-    try:
-        if args.command in ("run", "sweep", "paper"):
-            # Application wiring: the generic master learns how to present our own system.
-            importlib.import_module("flexlambda.robot.study.cosim_profile")
-        return int(modules[args.command].run(args) or 0)
-    except UserError as exc:
-        print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)
-        return exc.exit_status
-    except KeyboardInterrupt:
-        print(f"flexlambda {args.command}: interrupted", file=sys.stderr)
-        return 130
+    return command_line.main(argv, commands=COMMANDS, prog="flexlambda", description=__doc__.splitlines()[0],
+                             package=None)
 
 
 if __name__ == "__main__":

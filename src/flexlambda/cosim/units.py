@@ -2,16 +2,33 @@
 
 A unit is ``SI value = factor * value + offset`` with SI base-unit exponents
 (FMI/SSP BaseUnit). One table serves the modelDescription post-processing
-(it writes ``<UnitDefinitions>``), the SSP checks (two units are compatible
-when their exponents match), and the master's conversion on connections and
-of parameter values.
+(it writes ``<UnitDefinitions>``), the SSP reader and checks (two units are
+compatible when their exponents match), and the conversion of values on
+connections and of parameter values, in the master and in any other reader of
+a system's parameter sets (``units_of``).
 """
 from __future__ import annotations
 
-from .errors import UserError
-from .ssp.model import Unit
+from dataclasses import dataclass
 
+from .errors import UserError
+
+# The SI base units of an FMI/SSP BaseUnit, in the order the standards list them.
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+@dataclass(frozen=True)
+class Unit:
+    """An SSP unit: SI base-unit exponents plus ``SI = factor * value + offset``."""
+
+    name: str
+    exponents: tuple[tuple[str, int], ...] = ()
+    factor: float = 1.0
+    offset: float = 0.0
+
+    def same_dimension(self, other: "Unit") -> bool:
+        return dict(self.exponents) == dict(other.exponents)
+
 
 # unit name -> (exponents of the SI base units, factor); SI value = factor * value
 UNITS: dict[str, tuple[dict[str, int], float]] = {
@@ -66,6 +83,30 @@ def unit_from_fmpy(unit) -> Unit:
     exponents = tuple((s, getattr(base, s)) for s in BASE_UNITS
                       if getattr(base, s))
     return Unit(name=unit.name, exponents=exponents, factor=base.factor, offset=base.offset)
+
+
+def _table_unit(name: str) -> Unit:
+    exponents, factor = UNITS[name]
+    return Unit(name=name, exponents=tuple((s, exponents[s]) for s in BASE_UNITS if s in exponents), factor=factor)
+
+
+def units_of(system_units: dict[str, Unit], fmu_units=()) -> dict[str, Unit]:
+    """Every unit a system's values may be given in: the SSD's and its .ssv files' definitions
+    win over the FMUs' ``<UnitDefinitions>`` (fmpy ``Unit``s), which win over this module's table."""
+    units = {name: _table_unit(name) for name in UNITS}
+    declared: dict[str, Unit] = {}
+    for unit in fmu_units:
+        if unit.baseUnit is not None:  # a unit without one says nothing about its dimension
+            declared.setdefault(unit.name, unit_from_fmpy(unit))
+    units.update(declared)
+    units.update(system_units)
+    return units
+
+
+def convert(value: float, unit: str | None, to_unit: str | None, units: dict[str, Unit], where: str) -> float:
+    """``value`` given in ``unit`` expressed in ``to_unit`` (unchanged when no conversion is needed)."""
+    factor, offset = conversion(unit, to_unit, units, where)
+    return value if (factor, offset) == (1.0, 0.0) else factor * value + offset
 
 
 def conversion(start_unit: str | None, end_unit: str | None, units: dict[str, Unit],

@@ -4,7 +4,7 @@ import zipfile
 
 import pytest
 
-from flexlambda.cli import main
+from flexlambda.cosim.command_line import main
 from flexlambda.cosim.fmu.checks import check_path
 from flexlambda.cosim.fmu.ssp_pack import pack_ssp
 
@@ -81,7 +81,8 @@ def test_missing_fmu(tmp_path, integrator_fmu):
 
 def test_connector_naming_a_variable_the_fmu_lacks(tmp_path, integrator_fmu):
     findings = _one_finding(_system(tmp_path, integrator_fmu, b_input="force").parent,
-                            "connector 'force' names no variable of its FMU")
+                            "component 'b' (")
+    assert any("no input 'force'" in f for f in findings)
     assert any("has no variable 'force'" in f for f in findings)
 
 

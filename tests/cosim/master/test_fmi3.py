@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexlambda.cli import main
+from flexlambda.cosim.command_line import main
 from flexlambda.cosim.master.algorithms import gauss_seidel_order
 from flexlambda.cosim.master.fmu_component import LocalFMU
 from flexlambda.cosim.master.run import cosimulate

@@ -4,13 +4,11 @@ import json
 import numpy as np
 import pytest
 
-from flexlambda.cli import main
-from flexlambda.cosim.master.algorithms import observed_order
+from flexlambda.cosim.command_line import main
 from flexlambda.cosim.master.run import cosimulate
-from flexlambda.cosim.master.system import CosimulationError
 from flexlambda.cosim.errors import UserError
 
-from cosim_ssd import MASS, SPRING, two_masses, write_ssd
+from cosim_ssd import two_masses, write_ssd
 
 GAIN = [("u", "input", None), ("y", "output", None)]
 
@@ -33,6 +31,12 @@ def test_two_masses_match_the_analytic_solution(tmp_path, c_fmu):
         assert np.allclose(result.column("mass1.v") + result.column("mass2.v"), 0, atol=1e-9)
     assert max(errors.values()) < 2e-3, errors
     assert errors["gauss-seidel"] < errors["jacobi"]
+
+
+def observed_order(steps: list[float], errors: list[float]) -> float:
+    """The slope of log(error) over log(step): the convergence order a set of runs shows."""
+    slope, _ = np.polyfit(np.log(steps), np.log(errors), 1)
+    return float(slope)
 
 
 def test_convergence_order_over_steps(tmp_path, c_fmu):
@@ -160,7 +164,7 @@ def test_unknown_connector_is_a_one_line_error(tmp_path, c_fmu, capsys):
 
 def test_ssd_connector_that_the_fmu_lacks(tmp_path, c_fmu):
     ssd = write_ssd(tmp_path / "sys", {"g": (c_fmu("Gain"), [("u", "input", None), ("z", "output", None)], {})}, [])
-    with pytest.raises(UserError, match="connector 'z' is not a variable"):
+    with pytest.raises(UserError, match="component 'g'.*no output 'z'"):
         cosimulate(ssd, step=0.1, stop=0.1)
 
 
@@ -193,7 +197,7 @@ def test_parameter_precedence(tmp_path, c_fmu):
     assert override.column("mass1.x")[0] == 3.0  # --param over everything
     with pytest.raises(UserError, match="no variable 'x9'"):
         cosimulate(ssd, params=["mass1.x9=3"], step=0.01, stop=0.01)
-    with pytest.raises(UserError, match="no scenario 'near'"):
+    with pytest.raises(UserError, match="--scenario near: no such scenario"):
         cosimulate(ssd, scenario="near", step=0.01, stop=0.01)
 
 
@@ -213,16 +217,20 @@ def test_command_writes_results(tmp_path, c_fmu, capsys):
 
 def test_profile_renames_and_adds_columns(tmp_path, c_fmu):
     class Profile:
+        def record(self, spec):
+            return ["mass1.x", "mass2.x"]
+
         def columns(self, names, data):
             names = ["x1" if n == "mass1.x" else n for n in names]
             gap = data[:, names.index("x1")] - data[:, names.index("mass2.x")]
             return names + ["gap"], np.column_stack([data, gap])
 
-        def metrics(self, names, data):
-            return {"gap_max": float(np.max(np.abs(data[:, names.index("gap")])))}
+        def metrics(self, names, data, parameters):
+            return {"gap_max": float(np.max(np.abs(data[:, names.index("gap")]))), "x0": parameters["mass1"]["x0"]}
 
     ssd = two_masses(tmp_path / "sys", c_fmu)
     result = cosimulate(ssd, step=0.01, stop=0.1, profile=Profile(), out=tmp_path / "o")
-    assert "x1" in result.names and result.names[-1] == "gap"
+    assert result.names == ["time", "x1", "mass2.x", "gap"]  # the profile chose what to record
     assert result.summary["gap_max"] == pytest.approx(1.0)
+    assert result.summary["x0"] == 1.0  # the metrics see the values the components were given
     assert (tmp_path / "o" / "result.csv").read_text().splitlines()[0].endswith(",gap")

@@ -1,4 +1,6 @@
 """The compiled step loop (cosim/native_loop) gives what the Python loop gives, bit for bit."""
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -110,7 +112,8 @@ def test_the_python_loop_runs_what_the_compiled_one_cannot():
         def native_calls(self):
             return object()
 
-    plan_of = lambda *components: [(f"c{i}", c) for i, c in enumerate(components)]  # noqa: E731
+    plan_of = lambda *components: [SimpleNamespace(name=f"c{i}", component=c)  # noqa: E731
+                                   for i, c in enumerate(components)]
     assert _native_possible(plan_of(WithCalls(), WithCalls()), observer=None)
     assert not _native_possible(plan_of(WithCalls(), Plain()), observer=None)
     assert not _native_possible(plan_of(WithCalls()), observer=object())  # it cannot record for any observer

@@ -80,7 +80,7 @@ def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, nat
     marker = tmp_path / "started"
     script = textwrap.dedent(f"""
         import sys
-        from flexlambda.cli import main
+        from flexlambda.cosim.command_line import main
         from flexlambda.cosim.master import algorithms
         run_steps = algorithms.run_steps
 

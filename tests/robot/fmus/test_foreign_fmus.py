@@ -66,12 +66,12 @@ def test_foreign_fmus_match_the_analytic_presliding_oscillation(foreign_system):
 
 
 def test_c_friction_fmu_swapped_in_gives_the_python_result(robot_build, c_lugre_fmu):
-    import flexlambda.robot.study.cosim_profile  # noqa: F401  (the robot's result columns)
+    from flexlambda.robot.study.cosim_profile import robot_cosimulate
 
     ssp = robot_build / "LambdaRobot.ssp"
     common = dict(scenario="combined", controller="nlc-dob", step=1e-3, stop=0.5)
-    python = cosimulate(ssp, **common)
-    native = cosimulate(ssp, replace={"friction": str(c_lugre_fmu)}, **common)
+    python = robot_cosimulate(ssp, **common)
+    native = robot_cosimulate(ssp, replace={"friction": str(c_lugre_fmu)}, **common)
     deviation = np.hypot(python.column("x_ee") - native.column("x_ee"),
                          python.column("y_ee") - native.column("y_ee"))
     assert np.abs(python.column("F_fric1")).max() > 1.0  # friction did act

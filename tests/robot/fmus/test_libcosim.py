@@ -58,10 +58,9 @@ def libcosim_runs(archive):
 
 
 def ours(archive, scenario, algorithm):
-    import flexlambda.robot.study.cosim_profile  # noqa: F401  (the robot's result columns)
-    from flexlambda.cosim.master.run import cosimulate
+    from flexlambda.robot.study.cosim_profile import robot_cosimulate
 
-    result = cosimulate(archive, scenario=scenario, controller="nlc-dob", step=STEP, stop=STOP, algorithm=algorithm)
+    result = robot_cosimulate(archive, scenario=scenario, controller="nlc-dob", step=STEP, stop=STOP, algorithm=algorithm)
     return result.column("time"), result.column("x_ee"), result.column("y_ee")
 
 

@@ -10,7 +10,7 @@ itself: it would sample every other millisecond).
 import numpy as np
 import pytest
 
-from flexlambda.cosim.master.run import cosimulate
+from flexlambda.robot.study.cosim_profile import robot_cosimulate
 from flexlambda.robot.study.reference import run_reference
 from flexlambda.robot.study.system import component_parameters
 
@@ -25,12 +25,10 @@ def reference():
 
 
 def deviations(robot_build, reference, algorithm):
-    import flexlambda.robot.study.cosim_profile  # noqa: F401
-
     out = []
     for h in STEPS:
-        r = cosimulate(robot_build / "LambdaRobot.ssp", scenario="combined", controller="nlc-dob", step=h,
-                       stop=STOP, algorithm=algorithm)
+        r = robot_cosimulate(robot_build / "LambdaRobot.ssp", scenario="combined", controller="nlc-dob", step=h,
+                             stop=STOP, algorithm=algorithm)
         k = np.round(r.column("time") / STEPS[-1]).astype(int)
         out.append(np.hypot(r.column("x_ee") - reference["x_ee"][k], r.column("y_ee") - reference["y_ee"][k]).max())
     return np.array(out)

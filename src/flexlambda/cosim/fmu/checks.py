@@ -11,19 +11,16 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import UserError
+from ..master.compatibility import connection_end_mismatch, connector_mismatches, unsettable
 from ..ssp.model import Connection, SystemStructure
 from ..ssp.reader import read_system
-from ..units import UNITS
+from ..units import units_of
 
 _SCHEMAS = {
     "SystemStructureDescription": "SystemStructureDescription.xsd",
     "ParameterSet": "SystemStructureParameterValues.xsd",
 }
 _schema_cache: dict[str, etree.XMLSchema] = {}
-
-# SSD connector kind -> FMU causalities it may name
-_KINDS = {"input": {"input"}, "output": {"output"}, "inout": {"input", "output"},
-          "parameter": {"parameter", "input"}, "calculatedParameter": {"calculatedParameter"}}
 
 
 def _schema(filename: str) -> etree.XMLSchema:
@@ -94,22 +91,6 @@ def check_schema(path: str | Path) -> list[str]:
     return [f"{path}:{error.line}: schema: {error.message}" for error in schema.error_log]
 
 
-def _unit_dimension(name: str | None, system: SystemStructure, fmu_units: dict) -> tuple | None:
-    """SI exponents of a unit from the SSD's units, the FMU's or our table; None when unknown."""
-    if name is None:
-        return None
-    if name in system.units:
-        return tuple(sorted(dict(system.units[name].exponents).items()))
-    if name in fmu_units:
-        base = fmu_units[name].baseUnit
-        if base is not None:
-            return tuple(sorted((s, getattr(base, s)) for s in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-                                if getattr(base, s)))
-    if name in UNITS:
-        return tuple(sorted(UNITS[name][0].items()))
-    return None
-
-
 class _Component:
     """One component's FMU as the semantic checks need it."""
 
@@ -157,10 +138,9 @@ def _end(system: SystemStructure, components: dict[str, _Component], connection:
     if variable is None:
         findings.append(f"{where}: the FMU of {element!r} has no variable {connector!r}")
         return None
-    want = {"start": {"output"}, "end": {"input"}}[side]
-    if variable.causality not in want:
-        findings.append(f"{where}: {element}.{connector} is a {variable.causality}, "
-                        f"but the {side} of a connection must be an {'output' if side == 'start' else 'input'}")
+    problem = connection_end_mismatch(f"{element}.{connector}", variable, side)
+    if problem:
+        findings.append(f"{where}: {problem}")
     return variable.type, getattr(connection, f"{side}_unit") or variable.unit, component.units
 
 
@@ -173,16 +153,8 @@ def check_system_semantics(system: SystemStructure) -> list[str]:
             continue
         variables = components[name].variables
         for connector in spec.connectors.values():
-            variable = variables.get(connector.name)
-            if variable is None:
-                findings.append(f"component {name!r}: connector {connector.name!r} names no variable of its FMU")
-                continue
-            if variable.causality not in _KINDS.get(connector.kind, set()):
-                findings.append(f"component {name!r}: connector {connector.name!r} is declared {connector.kind}, "
-                                f"the FMU's variable is a {variable.causality}")
-            if connector.type is not None and connector.type != variable.type:
-                findings.append(f"component {name!r}: connector {connector.name!r} is declared {connector.type}, "
-                                f"the FMU's variable is a {variable.type}")
+            for problem in connector_mismatches(connector, variables.get(connector.name)):
+                findings.append(f"component {name!r} ({spec.source}): {problem}")
 
     connected_inputs = set()
     for connection in system.connections:
@@ -197,9 +169,9 @@ def check_system_semantics(system: SystemStructure) -> list[str]:
         if start_type and end_type and start_type != end_type:
             findings.append(f"{where}: joins a {start_type} to a {end_type}")
         if start_unit and end_unit and start_unit != end_unit and not connection.suppress_unit_conversion:
-            a = _unit_dimension(start_unit, system, start_units)
-            b = _unit_dimension(end_unit, system, end_units)
-            if a is None or b is None or a != b:
+            units = units_of(system.units, [*start_units.values(), *end_units.values()])
+            a, b = units.get(start_unit), units.get(end_unit)
+            if a is None or b is None or not a.same_dimension(b):
                 findings.append(f"{where}: unit {start_unit!r} cannot be converted to {end_unit!r}")
 
     bound: dict[str, set[str]] = {name: set() for name in system.components}
@@ -233,8 +205,9 @@ def _check_value(component: _Component | None, element: str, name: str, value, s
     if variable is None:
         findings.append(f"{where}: the FMU of {element!r} has no such variable")
         return
-    if variable.causality not in ("parameter", "input"):
-        findings.append(f"{where}: the variable is a {variable.causality}, not a parameter")
+    problem = unsettable(variable)
+    if problem:
+        findings.append(f"{where}: {problem}")
     if value.type != variable.type:
         findings.append(f"{where}: the set gives a {value.type}, the FMU's variable is a {variable.type}")
 

@@ -28,6 +28,7 @@ from typing import Any, Callable
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
 
 from ..errors import UserError
+from ..value_types import typed
 
 _SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 
@@ -43,22 +44,15 @@ class Declared:
 
 
 def _typed_value(path: Path, name: str, kind: str, raw: str | None):
+    """An FMU parameter's start value: typed by the one rule (value_types), and a Real finite."""
     try:
-        if kind == "Real":
-            value = float(raw)
-            if not math.isfinite(value):
-                raise ValueError("not a finite number")
-            return value
-        if kind == "Integer":
-            return int(raw)
-        if kind == "Boolean":
-            if raw not in ("true", "false", "1", "0"):
-                raise ValueError("not a Boolean")
-            return raw in ("true", "1")
         if raw is None:
             raise ValueError("no value")
-        return raw
-    except (TypeError, ValueError) as exc:
+        value = typed(kind, raw)
+        if kind == "Real" and not math.isfinite(value):
+            raise ValueError("not a finite number")
+        return value
+    except ValueError as exc:
         raise UserError(f"{path}: parameter {name!r}: bad {kind} value {raw!r} ({exc})") from None
 
 

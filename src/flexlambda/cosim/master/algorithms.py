@@ -1,9 +1,13 @@
 """Master algorithms: Jacobi, Gauss-Seidel and iterative coupling over a built ``System``.
 
-All three share one step loop (``run_steps``), so real-time pacing and
-recording plug in at one place. Per macro step and component the loop does at
-most one batched input write, one doStep and one batched output read; inputs
-are held (zero-order hold) over a component's step.
+A coupling algorithm is an object behind one interface (``CouplingAlgorithm``,
+after libcosim's ``algorithm``): the order it steps the components in, what it
+refuses before the start, and how it takes the macro steps. The command line
+and ``cosimulate`` choose one by name (``coupling``). All three run inside one
+step loop (``run_steps``), so real-time pacing, recording and the statistics
+plug in at one place. Per macro step and component the exchange does at most
+one batched input write, one doStep and one batched output read; inputs are
+held (zero-order hold) over a component's step.
 
 Multirate: a component with multiple k steps at every k-th macro step with
 k*h; its inputs are held over that window and its outputs are published to the
@@ -12,18 +16,17 @@ others when the macro time reaches the end of its step.
 from __future__ import annotations
 
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
 from ..errors import UserError
 from . import native_loop
-from .component import ComponentError
+from .component import Component, ComponentError
 from .interrupts import deferred_interrupt
 from .system import CosimulationError, System
-
-ALGORITHMS = ("jacobi", "gauss-seidel", "iterative")
 
 
 class Pacer(Protocol):
@@ -58,6 +61,25 @@ class LoopStatistics:
     iterations_max: int = 0
     init_iterations: int = 0
     loop: str = "python"  # which step loop ran: "python" or "native" (compiled, see native_loop)
+
+
+@dataclass(slots=True, eq=False)
+class PlanEntry:
+    """One component's part of every macro step, resolved before the clock starts."""
+
+    name: str
+    component: Component
+    do_step: Callable[[float, float], None]
+    reader: Callable[[], np.ndarray] | None  # the batched read of its outputs in y
+    writer: Callable[[np.ndarray], None] | None  # the batched write of its inputs
+    index: np.ndarray  # inputs = factor * y[index] + offset
+    factor: np.ndarray
+    offset: np.ndarray
+    out: slice  # where its outputs lie in y
+    multiple: int  # it steps every multiple-th macro step, with multiple * step
+    timing: Timing
+    buffer: np.ndarray | None  # its inputs are computed into this (the writer's own, when it has one)
+    plain: bool  # factor 1 and offset 0 throughout: the scaling is skipped
 
 
 # -- ordering -------------------------------------------------------------------
@@ -107,10 +129,8 @@ def gauss_seidel_order(system: System) -> list[str]:
 # -- checks before the run ---------------------------------------------------------
 
 def plan_steps(system: System, step: float, start: float, stop: float, multiples: dict[str, int],
-               algorithm: str) -> int:
+               algorithm: "CouplingAlgorithm") -> int:
     """The number of macro steps; refuses (UserError, one line) what the components cannot do."""
-    if algorithm not in ALGORITHMS:
-        raise UserError(f"unknown algorithm {algorithm!r} (choose from {', '.join(ALGORITHMS)})")
     if not step > 0:
         raise UserError(f"the communication step must be positive (got {step})")
     if not stop > start:
@@ -128,14 +148,7 @@ def plan_steps(system: System, step: float, start: float, stop: float, multiples
         if steps % k:
             raise UserError(f"--multiple {name}={k} does not fit the run: {steps} steps of {step:g} "
                             f"are not a multiple of {k}")
-    if algorithm == "iterative":
-        if any(k != 1 for k in multiples.values()):
-            raise UserError("iterative coupling does not support multirate (--multiple) steps")
-        cannot = [n for n, c in system.components.items() if not c.capabilities.can_get_and_set_state]
-        if cannot:
-            raise UserError("iterative coupling needs to roll back every component, but "
-                            + ", ".join(repr(n) for n in cannot)
-                            + " cannot get/set its state (canGetAndSetFMUstate is false)")
+    algorithm.check(system, multiples)
     for name, component in system.components.items():
         h = step * multiples.get(name, 1)
         fixed = component.capabilities.fixed_step
@@ -147,104 +160,185 @@ def plan_steps(system: System, step: float, start: float, stop: float, multiples
     return steps
 
 
+# -- the coupling algorithms -----------------------------------------------------------
+
+@dataclass
+class Run:
+    """What a coupling algorithm steps: the plan, the clock and who watches."""
+
+    system: System
+    plan: list[PlanEntry]
+    step: float
+    start: float
+    steps: int
+    observer: StepObserver | None
+    pacer: Pacer | None
+    stats: LoopStatistics
+    at: list[int]  # the macro step being taken (after a failure: the one that failed)
+    interrupt: object = None
+
+
+class CouplingAlgorithm(ABC):
+    """How the components of a system are coupled over one macro step."""
+
+    name: str
+    needs_state: bool = False  # rolls components back through get/set state
+
+    def order(self, system: System) -> list[str]:
+        """The order the components are stepped in (by default the signal flow's)."""
+        return gauss_seidel_order(system)
+
+    def check(self, system: System, multiples: dict[str, int]) -> None:
+        """Refuse (UserError, one line) what this algorithm cannot do with these components."""
+
+    def prepare(self, run: Run) -> None:
+        """Set up what the steps need, before the clock starts."""
+
+    @abstractmethod
+    def advance(self, run: Run) -> None:
+        """Take ``run.steps`` macro steps (the observer saw row 0 already)."""
+
+    def summary(self, stats: LoopStatistics) -> dict:
+        """Entries of this algorithm for summary.json."""
+        return {}
+
+
+class _Exchange(CouplingAlgorithm):
+    """Write, step, read per component; in compiled code when every component allows it."""
+
+    jacobi = False
+
+    def prepare(self, run: Run) -> None:
+        # The compiled loop's structs are its plan, made before the clock starts like the plan.
+        self.native = (native_loop.NativeLoop(run.system, run.plan, self.jacobi, run.step, run.start, run.observer)
+                       if _native_possible(run.plan, run.observer) else None)
+
+    def advance(self, run: Run) -> None:
+        if self.native is not None:
+            run.stats.loop = "native"
+            _native_exchange_loop(self.native, run.step, run.start, run.steps, run.pacer, run.at, run.interrupt)
+        else:
+            _exchange_loop(run.plan, run.system.y, self.jacobi, run.step, run.start, run.steps, run.observer,
+                           run.pacer, run.at, run.interrupt)
+
+
+class GaussSeidel(_Exchange):
+    """Each component steps on the outputs of those before it in this macro step (signal-flow order)."""
+
+    name = "gauss-seidel"
+
+
+class Jacobi(_Exchange):
+    """Every component steps on the outputs of the previous exchange, in the SSD's order."""
+
+    name = "jacobi"
+    jacobi = True
+
+    def order(self, system: System) -> list[str]:
+        return list(system.components)
+
+
+class Iterative(CouplingAlgorithm):
+    """Fixed-point coupling: every macro step is rolled back and repeated until the outputs agree."""
+
+    name = "iterative"
+    needs_state = True
+
+    def __init__(self, tolerance: float = 1e-10, max_iterations: int = 20):
+        self.tolerance, self.max_iterations = tolerance, max_iterations
+
+    def check(self, system: System, multiples: dict[str, int]) -> None:
+        if any(k != 1 for k in multiples.values()):
+            raise UserError("iterative coupling does not support multirate (--multiple) steps")
+        cannot = [n for n, c in system.components.items() if not c.capabilities.can_get_and_set_state]
+        if cannot:
+            raise UserError("iterative coupling needs to roll back every component, but "
+                            + ", ".join(repr(n) for n in cannot)
+                            + " cannot get/set its state (canGetAndSetFMUstate is false)")
+
+    def advance(self, run: Run) -> None:
+        for n in range(run.steps):
+            run.at[0] = n
+            run.interrupt.check()
+            _iterate(run, run.start + n * run.step, self.tolerance, self.max_iterations)
+            if run.observer is not None:
+                run.observer.record(n + 1, run.start + (n + 1) * run.step, run.system.y)
+            if run.pacer is not None:
+                run.pacer.wait_until(run.start + (n + 1) * run.step)
+
+    def summary(self, stats: LoopStatistics) -> dict:
+        return {"iterations_total": stats.iterations_total, "iterations_max": stats.iterations_max}
+
+
+ALGORITHMS = {algorithm.name: algorithm for algorithm in (Jacobi, GaussSeidel, Iterative)}
+
+
+def coupling(name: str, **options) -> CouplingAlgorithm:
+    """The coupling algorithm called ``name``; ``options`` (tolerance, max_iterations) go to the
+    iterative one, the others take none."""
+    if name not in ALGORITHMS:
+        raise UserError(f"unknown algorithm {name!r} (choose from {', '.join(ALGORITHMS)})")
+    kind = ALGORITHMS[name]
+    return kind(**options) if kind is Iterative else kind()
+
+
 # -- the step loop -------------------------------------------------------------------
 
-def run_steps(system: System, *, algorithm: str, step: float, start: float, steps: int,
-              multiples: dict[str, int], observer: StepObserver | None = None, pacer: Pacer | None = None,
-              order: list[str] | None = None, tolerance: float = 1e-10, max_iterations: int = 20,
-              stats: LoopStatistics | None = None) -> LoopStatistics:
-    """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step."""
-    stats = stats or LoopStatistics()
-    order = order or (gauss_seidel_order(system) if algorithm == "gauss-seidel" else list(system.components))
-    perf = time.perf_counter
-    y = system.y
+def make_plan(system: System, order: list[str], stats: LoopStatistics, multiples: dict[str, int]) -> list[PlanEntry]:
+    """Every component's PlanEntry, in ``order``."""
     plan = []
     for name in order:
         component = system.components[name]
-        coupling = system.couplings[name]
-        timing = stats.timing.setdefault(name, Timing())
-        k = int(multiples.get(name, 1))
+        coupling_ = system.couplings[name]
         writer = system.writers.get(name)
         # Inputs are computed into the writer's own buffer when it has one; the
         # scaling is skipped for plain connections (no unit change, no transformation).
         buffer = getattr(writer, "buffer", None)
         if buffer is None and writer is not None:
-            buffer = np.zeros(len(coupling.index))
-        plain = bool(np.all(coupling.factor == 1.0) and np.all(coupling.offset == 0.0))
-        plan.append((name, component, component.do_step, system.readers.get(name), writer,
-                     coupling.index, coupling.factor, coupling.offset, system.output_slices[name], k, timing,
-                     buffer, plain))
-    # The compiled loop's structs are its plan, made before the clock starts like the one above.
-    native = (native_loop.NativeLoop(system, plan, algorithm == "jacobi", step, start, observer)
-              if algorithm != "iterative" and _native_possible(plan, observer) else None)
+            buffer = np.zeros(len(coupling_.index))
+        plan.append(PlanEntry(
+            name=name, component=component, do_step=component.do_step, reader=system.readers.get(name),
+            writer=writer, index=coupling_.index, factor=coupling_.factor, offset=coupling_.offset,
+            out=system.output_slices[name], multiple=int(multiples.get(name, 1)),
+            timing=stats.timing.setdefault(name, Timing()), buffer=buffer,
+            plain=bool(np.all(coupling_.factor == 1.0) and np.all(coupling_.offset == 0.0))))
+    return plan
+
+
+def run_steps(system: System, *, algorithm: CouplingAlgorithm, step: float, start: float, steps: int,
+              multiples: dict[str, int], observer: StepObserver | None = None, pacer: Pacer | None = None,
+              order: list[str] | None = None, stats: LoopStatistics | None = None) -> LoopStatistics:
+    """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step."""
+    stats = stats or LoopStatistics()
+    perf = time.perf_counter
+    run = Run(system, make_plan(system, order or algorithm.order(system), stats, multiples), step, start, steps,
+              observer, pacer, stats, at=[0])
+    algorithm.prepare(run)
     if observer is not None:
-        observer.record(0, start, y)
+        observer.record(0, start, system.y)
     if pacer is not None:
         pacer.start(start)
-
-    multiply, add = np.multiply, np.add
-
-    def write(entry, source):
-        writer = entry[4]
-        if writer is not None:
-            t0 = perf()
-            buffer = entry[11]
-            source.take(entry[5], out=buffer, mode="clip")  # indices are valid; "clip" avoids a copy
-            if not entry[12]:
-                multiply(buffer, entry[6], out=buffer)
-                add(buffer, entry[7], out=buffer)
-            writer(buffer)
-            entry[10].set_s += perf() - t0
-
-    def read(entry):
-        reader = entry[3]
-        if reader is not None:
-            t0 = perf()
-            y[entry[8]] = reader()
-            entry[10].get_s += perf() - t0
-
-    def advance(entry, t, n):
-        t0 = perf()
-        entry[2](t, step * entry[9])
-        timing = entry[10]
-        timing.doStep_s += perf() - t0
-        timing.calls += 1
-
     wall_start = perf()
-    at = [0]  # the macro step being taken (after a failure: the one that failed)
     try:
         with deferred_interrupt() as interrupt:
-            if algorithm == "iterative":
-                for n in range(steps):
-                    at[0] = n
-                    interrupt.check()
-                    t = start + n * step
-                    _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n)
-                    if observer is not None:
-                        observer.record(n + 1, start + (n + 1) * step, y)
-                    if pacer is not None:
-                        pacer.wait_until(start + (n + 1) * step)
-            elif native is not None:
-                stats.loop = "native"
-                _native_exchange_loop(native, step, start, steps, pacer, at, interrupt)
-            else:
-                _exchange_loop(plan, y, algorithm == "jacobi", step, start, steps, observer, pacer, at, interrupt)
-        at[0] = steps
+            run.interrupt = interrupt
+            algorithm.advance(run)
+        run.at[0] = steps
     except ComponentError as exc:
         raise CosimulationError(str(exc)) from None
     finally:
-        stats.steps = at[0]
+        stats.steps = run.at[0]
         stats.wall_time_s += perf() - wall_start
     return stats
 
 
-def _native_possible(plan, observer) -> bool:
+def _native_possible(plan: list[PlanEntry], observer) -> bool:
     """Can the compiled loop run this system (see native_loop)?"""
     if not native_loop.enabled() or native_loop.load() is None:
         return False
     if observer is not None and not hasattr(observer, "native_target"):
         return False
-    return all(entry[1].native_calls() is not None for entry in plan)
+    return all(entry.component.native_calls() is not None for entry in plan)
 
 
 def _native_exchange_loop(loop, step, start, steps, pacer, at, interrupt) -> None:
@@ -277,8 +371,8 @@ def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at, int
     """
     perf = time.perf_counter
     multiply, add = np.multiply, np.add
-    entries = [(component.do_step, reader, writer, index, factor, offset, out, k, buffer, plain, step * k)
-               for (_, component, _, reader, writer, index, factor, offset, out, k, _, buffer, plain) in plan]
+    entries = [(e.component.do_step, e.reader, e.writer, e.index, e.factor, e.offset, e.out, e.multiple, e.buffer,
+                e.plain, step * e.multiple) for e in plan]
     count = len(entries)
     set_s, do_s, get_s, calls = [0.0] * count, [0.0] * count, [0.0] * count, [0] * count
     multirate = any(entry[7] != 1 for entry in entries)
@@ -332,27 +426,43 @@ def _exchange_loop(plan, y, jacobi, step, start, steps, observer, pacer, at, int
             if pacer is not None:
                 pacer.wait_until(start + (n + 1) * step)
     finally:
-        for i, (_, _, _, _, _, _, _, _, _, _, timing, _, _) in enumerate(plan):
+        for i, timing in enumerate(entry.timing for entry in plan):
             timing.set_s += set_s[i]
             timing.doStep_s += do_s[i]
             timing.get_s += get_s[i]
             timing.calls += calls[i]
 
 
-def _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, read, advance, n):
+def _iterate(run: Run, t: float, tolerance: float, max_iterations: int) -> None:
     """One macro step of fixed-point coupling: roll back and redo until the coupled outputs agree."""
-    states = [entry[1].get_state() for entry in plan]
+    plan, y, stats, step = run.plan, run.system.y, run.stats, run.step
+    perf = time.perf_counter
+    states = [entry.component.get_state() for entry in plan]
     guess = y.copy()
     try:
         for iteration in range(1, max_iterations + 1):
             if iteration > 1:
                 for entry, state in zip(plan, states):
-                    entry[1].set_state(state)
+                    entry.component.set_state(state)
             for entry in plan:
-                write(entry, guess)
-                advance(entry, t, n)
+                if entry.writer is not None:  # the inputs from the guess
+                    t0 = perf()
+                    buffer = entry.buffer
+                    guess.take(entry.index, out=buffer, mode="clip")  # indices are valid; "clip" avoids a copy
+                    if not entry.plain:
+                        np.multiply(buffer, entry.factor, out=buffer)
+                        np.add(buffer, entry.offset, out=buffer)
+                    entry.writer(buffer)
+                    entry.timing.set_s += perf() - t0
+                t0 = perf()
+                entry.do_step(t, step * entry.multiple)
+                entry.timing.doStep_s += perf() - t0
+                entry.timing.calls += 1
             for entry in plan:
-                read(entry)
+                if entry.reader is not None:
+                    t0 = perf()
+                    y[entry.out] = entry.reader()
+                    entry.timing.get_s += perf() - t0
             change = np.abs(y - guess)
             if not change.size or np.all(change <= tolerance * (1.0 + np.abs(y))):
                 break
@@ -361,16 +471,9 @@ def _iterate(plan, system, y, t, step, tolerance, max_iterations, stats, write, 
             worst = int(np.argmax(change))
             raise CosimulationError(f"iterative coupling did not converge at t={t:g} in {max_iterations} "
                                     f"iterations (largest change {change[worst]:.3g} at "
-                                    f"{system.output_names[worst]})")
+                                    f"{run.system.output_names[worst]})")
     finally:
         for entry, state in zip(plan, states):
-            entry[1].free_state(state)
+            entry.component.free_state(state)
     stats.iterations_total += iteration
     stats.iterations_max = max(stats.iterations_max, iteration)
-
-
-def observed_order(steps: list[float], errors: list[float]) -> float:
-    """The slope of log(error) over log(step): the convergence order a set of runs shows."""
-    slope, _ = np.polyfit(np.log(steps), np.log(errors), 1)
-    return float(slope)
-

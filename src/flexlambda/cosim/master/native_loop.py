@@ -89,17 +89,19 @@ class NativeLoop:
     def __init__(self, system, plan, jacobi: bool, step: float, start: float, observer):
         self.library = load()
         self.y, self.jacobi, self.step, self.start = system.y, jacobi, step, start
-        self.timings = [entry[10] for entry in plan]
-        self.components = [entry[1] for entry in plan]
+        self.timings = [entry.timing for entry in plan]
+        self.components = [entry.component for entry in plan]
         self.calls = [component.native_calls() for component in self.components]
         self.structs = (NativeComponent * len(plan))()
         self._keep = []  # the arrays the structs point into
         for struct, entry, calls in zip(self.structs, plan, self.calls):
-            name, component, _, reader, writer, index, factor, offset, out, k, _, buffer, plain = entry
+            component, writer, index, factor, offset = entry.component, entry.writer, entry.index, entry.factor, \
+                entry.offset
+            buffer, plain, k, out, reader = entry.buffer, entry.plain, entry.multiple, entry.out, entry.reader
             struct.instance, struct.fmi3 = calls.instance, int(calls.fmi3)
             struct.do_step, struct.get_real, struct.set_real = calls.do_step, calls.get_real, calls.set_real
             struct.multiple = k
-            in_vrs = np.array(system.couplings[name].input_vrs, dtype=np.uint32)
+            in_vrs = np.array(system.couplings[entry.name].input_vrs, dtype=np.uint32)
             if writer is not None and len(in_vrs):
                 index = np.ascontiguousarray(index, dtype=np.intp)
                 factor, offset = np.ascontiguousarray(factor, float), np.ascontiguousarray(offset, float)
@@ -109,7 +111,7 @@ class NativeLoop:
                 struct.in_factor, struct.in_offset = _data(factor), _data(offset)
                 struct.in_plain, struct.in_buffer = int(plain), _data(in_buffer)
                 self._keep += [in_vrs, index, factor, offset, in_buffer]
-            out_vrs = np.array([component.variables[o].value_reference for o in system.outputs[name]],
+            out_vrs = np.array([component.variables[o].value_reference for o in system.outputs[entry.name]],
                                dtype=np.uint32)
             if reader is not None and len(out_vrs):
                 struct.n_out, struct.out_vrs, struct.out_start = len(out_vrs), _data(out_vrs), out.start

@@ -1,35 +1,43 @@
 """Recording: chosen outputs at every communication step into a preallocated buffer, then
 ``result.csv`` and ``summary.json``.
 
-A caller shapes the files through a ``ColumnProfile``: it may rename columns,
-add derived ones (computed on the whole buffer with numpy) and add summary
-metrics. The default profile keeps every recorded output as
-``COMPONENT.VARIABLE``.
+A caller shapes the files through a ``ColumnProfile`` it passes to the run: it
+may choose the outputs to record, rename columns, add derived ones (computed
+on the whole buffer with numpy) and add summary metrics. The default profile
+keeps every connected output as ``COMPONENT.VARIABLE``.
 """
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
+from ..errors import UserError
+
 
 class ColumnProfile(Protocol):
+    def record(self, spec) -> list[str] | None:
+        """The COMPONENT.VARIABLE outputs to record of this SystemStructure (None: every connected one)."""
+
     def columns(self, names: list[str], data: np.ndarray) -> tuple[list[str], np.ndarray]:
         """The columns to write (``names[0]`` is ``time``)."""
 
-    def metrics(self, names: list[str], data: np.ndarray) -> dict:
-        """Extra summary entries computed from the written columns."""
+    def metrics(self, names: list[str], data: np.ndarray, parameters: dict[str, dict[str, Any]]) -> dict:
+        """Extra summary entries computed from the written columns and the values each component was given."""
 
 
 class KeepAll:
-    """The default profile: every recorded output as COMPONENT.VARIABLE, no extra metrics."""
+    """The default profile: every connected output as COMPONENT.VARIABLE, no extra metrics."""
+
+    def record(self, spec):
+        return None
 
     def columns(self, names, data):
         return names, data
 
-    def metrics(self, names, data):
+    def metrics(self, names, data, parameters):
         return {}
 
 
@@ -65,11 +73,21 @@ class Recorder:
 
 
 def write_results(out_dir: str | Path, names: list[str], data: np.ndarray, summary: dict) -> None:
+    """``result.csv`` (a header of ``names``, one row per recorded step, every digit of each
+    float) and ``summary.json`` in ``out_dir``; UserError when the folder cannot be written."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    header = ",".join(names)
-    np.savetxt(out / "result.csv", data, delimiter=",", header=header, comments="", fmt="%.17g")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        np.savetxt(out / "result.csv", data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    except OSError as exc:
+        raise UserError(f"cannot write results to {out}: {exc}") from None
+
+
+def as_table(columns: dict) -> tuple[list[str], np.ndarray]:
+    """Equal-length columns ``{name: values}`` as (names, rows x columns data) for write_results."""
+    names = list(columns)
+    return names, np.column_stack([np.asarray(columns[n], float) for n in names])
 
 
 def _json_default(value):

@@ -1,21 +1,31 @@
-"""``flexlambda run``: one co-simulation of an SSP system."""
+"""``run``: one co-simulation of an SSP system.
+
+``configure`` and ``run`` are the core's command; an application's own run
+command (the robot's: flexlambda/robot/run_command.py) builds on
+``add_options`` and ``run_with``, adding its default system, shorthands and
+result profile.
+"""
 from __future__ import annotations
 
 import argparse
 
-from ..errors import UserError
-from .algorithms import ALGORITHMS
-from .run import cosimulate, default_system
+from .algorithms import ALGORITHMS, coupling
+from .recording import ColumnProfile
+from .run import cosimulate
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
-                                      f"(default: the project's system, now {default_system()})")
+    parser.add_argument("--ssp", required=True,
+                        help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive")
+    add_options(parser)
+
+
+def add_options(parser: argparse.ArgumentParser) -> None:
+    """Every option of the run but --ssp."""
     parser.add_argument("--scenario", help="apply scenario_SCENARIO.ssv (or SCENARIO.ssv) from the system's folder/archive")
-    parser.add_argument("--controller", help="shorthand for --param controller.controller=C")
     parser.add_argument("--step", type=float, default=None, help="communication step [s] (default 0.001)")
     parser.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the SSD's)")
-    parser.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
+    parser.add_argument("--algorithm", choices=tuple(ALGORITHMS), default="gauss-seidel",
                         help="coupling (default gauss-seidel: a sampled controller stepped before what it drives adds no delay)")
     parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                         help="override a start value or parameter (repeatable)")
@@ -43,11 +53,19 @@ def realtime_pacer(overrun: str = "continue"):
 
 
 def run(args: argparse.Namespace) -> int:
-    result = cosimulate(args.ssp, scenario=args.scenario, controller=args.controller, params=args.param,
-                        step=args.step, stop=args.stop, algorithm=args.algorithm, replace=args.replace,
-                        multiples=args.multiple, out=args.out, record=args.record,
-                        pacer=realtime_pacer(args.realtime_overrun) if args.realtime else None,
-                        tolerance=args.tolerance, max_iterations=args.max_iterations, safe=args.safe)
+    return run_with(args)
+
+
+def run_with(args: argparse.Namespace, *, ssp=None, params=None, profile: ColumnProfile | None = None,
+             summary_extra: dict | None = None) -> int:
+    """The run the options ask for; ``ssp`` and ``params`` instead of --ssp and --param when given."""
+    algorithm = coupling(args.algorithm, tolerance=args.tolerance, max_iterations=args.max_iterations)
+    result = cosimulate(ssp if ssp is not None else args.ssp, scenario=args.scenario,
+                        params=args.param if params is None else params, step=args.step, stop=args.stop,
+                        algorithm=algorithm, replace=args.replace,
+                        multiples=args.multiple, out=args.out, record=args.record, profile=profile,
+                        pacer=realtime_pacer(args.realtime_overrun) if args.realtime else None, safe=args.safe,
+                        summary_extra=summary_extra)
     s = result.summary
     rtf = s["real_time_factor"]
     print(f"{s['steps']} steps of {s['step']:g} s to t={s['stop']:g} ({s['algorithm']}) in "

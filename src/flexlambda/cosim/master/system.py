@@ -22,8 +22,11 @@ import numpy as np
 
 from ..errors import UserError
 from ..ssp.model import ComponentSpec, ParameterValue, SystemStructure, Unit
+from ..ssp.parameters import PARAM_ORIGIN, Setting, settings
+from ..value_types import typed
+from ..units import conversion, convert, units_of
+from .compatibility import connection_end_mismatch, connector_mismatches, unsettable
 from .component import Component, ComponentError, Variable
-from ..units import conversion, unit_from_fmpy
 
 
 class CosimulationError(UserError):
@@ -76,34 +79,10 @@ def make_component(spec: ComponentSpec) -> Component:
 
 def coerce(variable: Variable, value: Any, where: str) -> Any:
     """A parameter value (from an .ssv or the command line) as the FMU variable's type."""
-    kind = variable.type
     try:
-        if kind == "Real":
-            return float(value)
-        if kind in ("Integer", "Enumeration"):
-            if isinstance(value, float) and not value.is_integer():
-                raise ValueError
-            return int(value)
-        if kind == "Boolean":
-            if isinstance(value, str):
-                if value.strip().lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                return value.strip().lower() in ("true", "1")
-            return bool(value)
-        if kind == "String":
-            return str(value)
-    except (TypeError, ValueError):
-        raise UserError(f"{where}: {value!r} is not a valid {kind} for {variable.name!r}") from None
-    raise UserError(f"{where}: variables of type {kind} cannot be set")
-
-
-def parse_param(text: str) -> tuple[str, str, str]:
-    """``COMPONENT.VARIABLE=VALUE`` -> (component, variable, value text)."""
-    name, sep, value = text.partition("=")
-    component, dot, variable = name.strip().partition(".")
-    if not sep or not dot or not component or not variable:
-        raise UserError(f"--param {text!r}: expected COMPONENT.VARIABLE=VALUE")
-    return component, variable, value.strip()
+        return typed(variable.type, value)
+    except ValueError:
+        raise UserError(f"{where}: {value!r} is not a valid {variable.type} for {variable.name!r}") from None
 
 
 @dataclass
@@ -240,62 +219,46 @@ class System:
 # -- building ----------------------------------------------------------------------
 
 def _unit_table(spec: SystemStructure, components: dict[str, Component]) -> dict[str, Unit]:
-    units: dict[str, Unit] = {}
-    for component in components.values():
-        for unit in getattr(component, "unit_definitions", {}).values():
-            units.setdefault(unit.name, unit_from_fmpy(unit))
-    units.update(spec.units)  # the SSD's definitions win
-    return units
+    return units_of(spec.units, [unit for component in components.values()
+                                 for unit in getattr(component, "unit_definitions", {}).values()])
 
 
 def _check_connectors(spec: SystemStructure, components: dict[str, Component]) -> None:
     for cspec in spec.components.values():
         variables = components[cspec.name].variables
-        for connector in cspec.connectors.values():
-            if connector.name not in variables:
-                raise UserError(f"{spec.ssd_path}: component {cspec.name!r}: connector {connector.name!r} "
-                                f"is not a variable of {cspec.source}")
+        problems = [problem for connector in cspec.connectors.values()
+                    for problem in connector_mismatches(connector, variables.get(connector.name))]
+        if problems:
+            raise UserError(f"{spec.ssd_path}: component {cspec.name!r} ({cspec.source}): " + "; ".join(problems))
 
 
-def _collect_parameters(spec: SystemStructure, components: dict[str, Component], units: dict[str, Unit],
-                        overrides: list[str]) -> tuple[dict[str, dict[str, Any]], list[str]]:
-    raw: dict[tuple[str, str], tuple[ParameterValue | str, str]] = {}
-    ignored = []
-    for cspec in spec.components.values():
-        for binding in cspec.parameter_bindings:
-            for name, value in binding.named_values().items():
-                if name in components[cspec.name].variables:
-                    raw[(cspec.name, name)] = (value, str(binding.source or spec.ssd_path))
-                else:
-                    ignored.append(f"{cspec.name}.{name}")
-    for binding in spec.parameter_bindings:
-        for name, value in binding.named_values().items():
-            component, _, variable = name.partition(".")
-            if component in components and variable in components[component].variables:
-                raw[(component, variable)] = (value, str(binding.source or spec.ssd_path))
-            else:
-                ignored.append(name)  # SSP: names without a matching variable are ignored
-    for text in overrides:
-        component, variable, value = parse_param(text)
-        if component not in components:
-            raise UserError(f"--param {text!r}: no component {component!r} "
-                            f"(components: {', '.join(components)})")
-        if variable not in components[component].variables:
-            raise UserError(f"--param {text!r}: component {component!r} has no variable {variable!r}")
-        raw[(component, variable)] = (value, "--param")
-
+def _collect_parameters(settings: dict[str, Setting], components: dict[str, Component],
+                        units: dict[str, Unit]) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """The values each FMU gets (typed, in its variables' units) and the names no FMU takes."""
     parameters: dict[str, dict[str, Any]] = {name: {} for name in components}
-    for (component, variable_name), (value, where) in raw.items():
+    ignored = []
+    for setting in settings.values():
+        component, variable_name, value, where = setting.component, setting.variable, setting.value, setting.origin
+        if not component:
+            continue  # a connector of the system: a constant source (see _resolve)
+        if component not in components or variable_name not in components[component].variables:
+            if setting.origin != PARAM_ORIGIN:
+                ignored.append(setting.name)  # SSP: names without a matching variable are ignored
+            elif component not in components:
+                raise UserError(f"--param {setting.name}: no component {component!r} "
+                                f"(components: {', '.join(components)})")
+            else:
+                raise UserError(f"--param {setting.name}: component {component!r} has no variable "
+                                f"{variable_name!r}")
+            continue
         variable = components[component].variables[variable_name]
-        if variable.causality in ("output", "calculatedParameter", "independent") or \
-                variable.variability == "constant":
-            raise UserError(f"{where}: {component}.{variable_name} is a {variable.causality} "
-                            f"({variable.variability}) and cannot be set")
+        problem = unsettable(variable)
+        if problem:
+            raise UserError(f"{where}: {component}.{variable_name}: {problem}")
         if isinstance(value, ParameterValue):
             number = value.value
             if value.type == "Real" and variable.type == "Real":
-                factor, offset = conversion(value.unit, variable.unit, units, f"{where}: {component}.{variable_name}")
-                number = factor * number + offset
+                number = convert(number, value.unit, variable.unit, units, f"{where}: {component}.{variable_name}")
             parameters[component][variable_name] = coerce(variable, number, where)
         else:
             parameters[component][variable_name] = coerce(variable, value, where)
@@ -323,14 +286,14 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
              record: list[str] | None) -> System:
     _check_connectors(spec, components)
     units = _unit_table(spec, components)
-    parameters, ignored = _collect_parameters(spec, components, units, params)
+    values = settings(spec, params)
+    parameters, ignored = _collect_parameters(values, components, units)
 
     # System input connectors act as constant sources (their value from a system-level binding).
     system_inputs = {name: 0.0 for name, c in spec.system_connectors.items() if c.kind in ("input", "parameter")}
-    for binding in spec.parameter_bindings:
-        for name, value in binding.named_values().items():
-            if name in system_inputs:
-                system_inputs[name] = float(value.value)
+    for name, setting in values.items():
+        if not setting.component and name in system_inputs:
+            system_inputs[name] = float(setting.value.value)
 
     links = []  # (source element, source variable, end component, end variable, factor, offset)
     for connection in spec.connections:
@@ -338,13 +301,13 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
         if not connection.end_element:
             continue  # to a system output: recorded under the source's name
         end_var = components[connection.end_element].variables[connection.end_connector]
-        if end_var.causality != "input":
-            raise UserError(f"{where}: the end {connection.end} is a {end_var.causality}, not an input")
+        problem = connection_end_mismatch(connection.end, end_var, "end")
         if connection.start_element:
             start_var = components[connection.start_element].variables[connection.start_connector]
-            if start_var.causality not in ("output", "local", "calculatedParameter", "parameter"):
-                raise UserError(f"{where}: the start {connection.start} is a {start_var.causality}, "
-                                "not an output")
+            problem = connection_end_mismatch(connection.start, start_var, "start") or problem
+        if problem:
+            raise UserError(f"{where}: {problem}")
+        if connection.start_element:
             start_unit = connection.start_unit or start_var.unit
         else:
             start_var, start_unit = None, connection.start_unit

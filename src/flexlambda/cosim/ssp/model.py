@@ -10,18 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-
-@dataclass(frozen=True)
-class Unit:
-    """An SSP unit: SI base-unit exponents plus ``SI = factor * value + offset``."""
-
-    name: str
-    exponents: tuple[tuple[str, int], ...] = ()
-    factor: float = 1.0
-    offset: float = 0.0
-
-    def same_dimension(self, other: "Unit") -> bool:
-        return dict(self.exponents) == dict(other.exponents)
+from ..units import Unit
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,8 @@ from urllib.parse import unquote, urlparse
 from lxml import etree
 
 from ..errors import UserError
+from ..units import BASE_UNITS
+from ..value_types import typed
 from .model import (ComponentSpec, Connection, Connector, DefaultExperiment, LinearTransformation,
                     ParameterBinding, ParameterValue, SystemStructure, Unit)
 
@@ -23,7 +25,6 @@ NS = {"ssc": SSC, "ssd": SSD, "ssv": SSV}
 
 TYPE_NAMES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 CONNECTOR_KINDS = ("input", "output", "inout", "parameter", "calculatedParameter")
-BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 def _local(element) -> str:
@@ -60,28 +61,20 @@ def _parameter_value(path: Path, parameter) -> ParameterValue:
     name = parameter.get("name")
     if not name:
         raise UserError(f"{path}: {_describe(parameter)}: parameter without a name")
-    typed = [child for child in parameter if isinstance(child.tag, str) and _local(child) in TYPE_NAMES]
-    if len(typed) != 1:
+    elements = [child for child in parameter if isinstance(child.tag, str) and _local(child) in TYPE_NAMES]
+    if len(elements) != 1:
         raise UserError(f"{path}: parameter {name!r} (line {parameter.sourceline}): "
                         f"expected one of {', '.join(TYPE_NAMES)} as its value element")
-    element = typed[0]
+    element = elements[0]
     kind = _local(element)
     text = element.get("value")
     if text is None and kind != "Binary":
         raise UserError(f"{path}: parameter {name!r} (line {element.sourceline}): <{kind}> has no value")
+    if kind == "Binary":
+        raise UserError(f"{path}: parameter {name!r}: Binary parameter values are not supported")
     try:
-        if kind == "Real":
-            value = float(text)
-        elif kind == "Integer":
-            value = int(text)
-        elif kind == "Boolean":
-            if text.strip() not in ("true", "false", "1", "0"):
-                raise ValueError
-            value = text.strip() in ("true", "1")
-        elif kind in ("String", "Enumeration"):
-            value = text
-        else:
-            raise UserError(f"{path}: parameter {name!r}: Binary parameter values are not supported")
+        # an enumeration's value in an .ssv is the name of its item
+        value = text if kind == "Enumeration" else typed(kind, text)
     except ValueError:
         raise UserError(f"{path}: parameter {name!r} (line {element.sourceline}): "
                         f"value {text!r} is not a valid {kind}") from None

@@ -1,19 +1,22 @@
-"""How a co-simulation of the robot system is recorded and presented.
+"""How a co-simulation of the robot system is recorded and presented, and the run with the
+robot's defaults.
 
 The master records ``COMPONENT.VARIABLE`` outputs of any system; for ours the
 interfaces spec fixes the result columns (``x_ee``, ``e_abs``, ...) and the
-summary metrics. This profile recognizes the system by its components and
-variables, picks what to record, renames, and adds e_abs and the metrics —
+summary metrics. ``RobotProfile`` recognizes the system by its components and
+connectors, picks what to record, renames, and adds e_abs and the metrics —
 so ``flexlambda run`` on our system writes the same files as
-``flexlambda reference``.
+``flexlambda reference``; on any other system it keeps every output as it is.
+``robot_cosimulate`` is the one co-simulation call of the application (the
+run command, the paper, the sweep): the project's system unless told
+otherwise, ``--controller``, and this profile.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ...cosim.master.run import register_profile
-from ..parameters import plain_values
 from .metrics import COLUMNS, e_abs, strain_residual
+from .system import controller_param
 
 # result column -> COMPONENT.VARIABLE
 SOURCES = {
@@ -23,15 +26,32 @@ SOURCES = {
     "F_fric1": "friction.F_fric1", "F_fric2": "friction.F_fric2", "f_ee_x": "load.f_ee_x",
     "f_ee_y": "load.f_ee_y", "d_hat1": "controller.d_hat1", "d_hat2": "controller.d_hat2",
 }
+# The controller's parameters that end the motion: t_m + T.
+MOTION = ("t_m", "T")
+
+
+def is_robot_system(spec) -> bool:
+    """Does ``spec`` (a SystemStructure) have every connector the result columns come from?"""
+    for source in SOURCES.values():
+        component, variable = source.split(".")
+        if component not in spec.components or variable not in spec.components[component].connectors:
+            return False
+    return all(name in spec.components["controller"].connectors for name in MOTION)
 
 
 class RobotProfile:
-    """Result columns of the interfaces spec from the recorded outputs."""
+    """Result columns of the interfaces spec from the recorded outputs (any other system: as recorded)."""
 
-    def __init__(self, motion_end: float):
-        self.motion_end = motion_end
+    def __init__(self):
+        self.robot = False
+
+    def record(self, spec):
+        self.robot = is_robot_system(spec)
+        return list(dict.fromkeys(SOURCES.values())) if self.robot else None
 
     def columns(self, names, data):
+        if not self.robot:
+            return names, data
         index = {name: i for i, name in enumerate(names)}
         table = {"time": data[:, 0]}
         for column, source in SOURCES.items():
@@ -40,40 +60,29 @@ class RobotProfile:
         ordered = list(COLUMNS)
         return ordered, np.column_stack([table[c] for c in ordered]) if len(data) else np.zeros((0, len(ordered)))
 
-    def metrics(self, names, data):
+    def metrics(self, names, data, parameters):
+        if not self.robot:
+            return {}
         col = {name: data[:, i] for i, name in enumerate(names)}
         err = col["e_abs"]
+        motion_end = sum(float(parameters["controller"][name]) for name in MOTION)
         return {"e_abs_max": float(err.max()), "e_abs_rms": float(np.sqrt(np.mean(err**2))),
-                "strain_residual": strain_residual(col["time"], col["strain"], self.motion_end)}
+                "strain_residual": strain_residual(col["time"], col["strain"], motion_end)}
 
 
-def _controller_value(spec, params, name):
-    value = None
-    controller = spec.components["controller"]
-    for binding in controller.parameter_bindings:
-        values = plain_values(binding.named_values())
-        value = values.get(name, value)
-    for text in params:
-        key, _, v = text.partition("=")
-        if key == f"controller.{name}":
-            value = float(v)
-    return float(value)
+def robot_options(ssp=None, controller: str | None = None, params=(), summary_extra: dict | None = None) -> dict:
+    """The robot's defaults as arguments of ``cosimulate``: the project's system unless ``ssp``,
+    ``--controller`` (first, so a --param may still override it), RobotProfile."""
+    from ..project import default_system
+
+    texts = ([controller_param(controller)] if controller else []) + list(params)
+    return {"ssp": ssp if ssp is not None else default_system(), "params": texts, "profile": RobotProfile(),
+            "summary_extra": {"controller": controller, **(summary_extra or {})}}
 
 
-def robot_profile(spec, params):
-    """The recording for our system, None for any other."""
-    needed = {source.split(".")[0] for source in SOURCES.values()}
-    if not needed <= set(spec.components):
-        return None
-    for source in SOURCES.values():
-        component, variable = source.split(".")
-        if variable not in spec.components[component].connectors:
-            return None
-    try:
-        motion_end = _controller_value(spec, params, "t_m") + _controller_value(spec, params, "T")
-    except (TypeError, ValueError):
-        return None
-    return list(dict.fromkeys(SOURCES.values())), RobotProfile(motion_end)
+def robot_cosimulate(ssp=None, *, controller: str | None = None, params=(), summary_extra: dict | None = None,
+                     **options):
+    """``cosimulate`` (options: those of ``cosim.master.run.prepare``) with the robot's defaults."""
+    from ...cosim.master.run import cosimulate
 
-
-register_profile(robot_profile)
+    return cosimulate(**robot_options(ssp, controller, params, summary_extra), **options)

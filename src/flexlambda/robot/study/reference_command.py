@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..control.controllers import KINDS
 from .reference import run_reference
-from .results import write_results
+from ...cosim.master.recording import as_table, write_results
 from .system import SCENARIOS, component_parameters
 
 
@@ -23,7 +23,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     params = component_parameters(args.scenario, args.controller, args.param)
     result = run_reference(params, step=args.step, stop=args.stop, scenario=args.scenario)
-    write_results(args.out, result.columns, result.summary)
+    write_results(args.out, *as_table(result.columns), result.summary)
     s = result.summary
     print(f"{args.scenario} / {s['controller']}: e_abs max {s['e_abs_max'] * 1e3:.4f} mm, "
           f"rms {s['e_abs_rms'] * 1e3:.4f} mm, residual strain {s['strain_residual']:.3g}, "

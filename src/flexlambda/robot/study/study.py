@@ -23,7 +23,7 @@ from ...cosim.errors import UserError
 from ..model.robot import RobotModel
 from .analysis import add_rigid_ee
 from .reference import run_reference
-from .results import write_results
+from ...cosim.master.recording import as_table, write_results
 from .system import SCENARIOS, component_parameters
 
 CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
@@ -81,23 +81,21 @@ def run_task(task: Task) -> Outcome:
     motion = {"t_m": float(ctrl["t_m"]), "T": float(ctrl["T"])}
     ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario)
     ref.columns = add_rigid_ee(ref.columns, RobotModel(params["plant"]))
-    write_results(task.out / "reference", ref.columns, ref.summary)
+    write_results(task.out / "reference", *as_table(ref.columns), ref.summary)
     outcome = Outcome(task, ref.summary, ref.columns, motion=motion)
     if task.ssp is None:
         return outcome
 
-    from ...cosim.master.run import cosimulate
     from ...cosim.master.system import CosimulationError
+    from .cosim_profile import robot_cosimulate
 
     try:
-        from . import cosim_profile  # noqa: F401  (the robot's result columns, registered with the master)
-
         # Gauss-Seidel in the SSD's order steps the sampled controller before the plant:
         # the sampled loop of the reference, without Jacobi's one-step delay.
-        result = cosimulate(task.ssp, scenario=task.scenario, controller=task.controller,
-                            params=list(task.overrides), step=task.step, stop=task.stop,
-                            algorithm="gauss-seidel", out=task.out / "cosim",
-                            summary_extra={"scenario": task.scenario})
+        result = robot_cosimulate(task.ssp, controller=task.controller, params=task.overrides,
+                                  scenario=task.scenario, step=task.step, stop=task.stop,
+                                  algorithm="gauss-seidel", out=task.out / "cosim",
+                                  summary_extra={"scenario": task.scenario})
     except CosimulationError as exc:  # the rows up to the failure are in cosim/result.csv
         outcome.cosim_error = str(exc)
         return outcome

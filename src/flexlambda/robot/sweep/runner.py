@@ -49,7 +49,7 @@ class SweepOutcome:
 
 def project_system(build: bool = True) -> Path:
     """The project's own system; its FMUs are built first when they are missing (``flexlambda build``)."""
-    from ...cosim.master.run import default_system
+    from ..project import default_system
 
     path = default_system()
     if path.suffix == ".ssp" or not build:

@@ -121,17 +121,15 @@ def execute(spec: RunSpec) -> dict:
 def run_in_this_process(spec: RunSpec) -> dict:
     """Run ``spec`` here; the row of the table (never raises for a failed run)."""
     start = time.perf_counter()
-    # In a worker process too: the robot's result profile registers itself with the master on import.
-    from ..study import cosim_profile  # noqa: F401
-    from ...cosim.master.run import cosimulate
     from ...cosim.errors import UserError
-
     from ...cosim.master.system import Interrupted
+    from ..study.cosim_profile import robot_cosimulate
 
     where = f"{socket.gethostname()}:{os.getpid()}"
     try:
-        result = cosimulate(spec.ssp, scenario=spec.scenario, controller=spec.controller,
-                            params=spec.param_texts(), step=spec.step, stop=spec.stop, algorithm=spec.algorithm)
+        result = robot_cosimulate(spec.ssp, scenario=spec.scenario, controller=spec.controller,
+                                  params=spec.param_texts(), step=spec.step, stop=spec.stop,
+                                  algorithm=spec.algorithm)
     except Interrupted:
         raise  # no row: the child exits with INTERRUPTED_STATUS
     except UserError as exc:  # CosimulationError included: an FMU error, a loop that does not settle

@@ -1,9 +1,9 @@
 """What a sweep needs to know about the system before any run starts.
 
 Read from the SSP alone (no FMU is loaded): the components and their
-connectors (to refuse unknown parameter names), the nominal values in SSP
-precedence order (component bindings < system bindings < the scenario set —
-the same order the master applies), the scenarios it ships, and a digest of
+connectors (to refuse unknown parameter names), the nominal values (the
+winners of the core's precedence order, cosim.ssp.parameters, which the
+master applies), the scenarios it ships, and a digest of
 every file a run depends on, which goes into each run's id: a rebuilt FMU or
 an edited parameter file makes the old results stale.
 """
@@ -14,10 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...cosim.errors import UserError
-from ...cosim.ssp import read_parameter_set, read_system
-
-# Connector kinds a run may override with --param.
-SETTABLE_KINDS = ("parameter", "input", "inout")
+from ...cosim.master.compatibility import settable_kind
+from ...cosim.ssp import read_system
+from ...cosim.ssp.parameters import add_scenario, settings
 
 
 @dataclass
@@ -47,7 +46,7 @@ class SystemInfo:
             listed = ", ".join(known[:12]) + (", ..." if len(known) > 12 else "")
             raise UserError(f"{option} {name}: component {component!r} has no parameter {variable!r} "
                             f"(its parameters: {listed or 'none'})")
-        if connector is not None and connector.kind not in SETTABLE_KINDS:
+        if connector is not None and not settable_kind(connector.kind):
             raise UserError(f"{option} {name}: {variable!r} is an {connector.kind} of {component!r}, "
                             "not something a run can set")
         kind = (connector.type if connector is not None else None) or (value.type if value is not None else None)
@@ -73,33 +72,19 @@ def inspect_system(path: str | Path, scenario: str | None) -> SystemInfo:
     """The SystemInfo of ``path`` (an .ssp archive, an .ssd or a folder) with ``scenario`` applied."""
     path = Path(path).resolve()
     with read_system(path) as spec:
-        nominal: dict[str, object] = {}
+        if scenario:
+            add_scenario(spec, scenario)
+        nominal = {name: setting.value for name, setting in settings(spec).items()}
         depends: list[Path] = [spec.ssd_path]
         missing = []
         for cspec in spec.components.values():
-            for binding in cspec.parameter_bindings:
-                if binding.source is not None:
-                    depends.append(binding.source)
-                for name, value in binding.named_values().items():
-                    nominal[f"{cspec.name}.{name}"] = value
+            depends += [binding.source for binding in cspec.parameter_bindings if binding.source is not None]
             if not cspec.is_remote:
                 if Path(cspec.source).is_file():
                     depends.append(Path(cspec.source))
                 else:
                     missing.append(f"{cspec.name}: {cspec.source}")
-        for binding in spec.parameter_bindings:
-            if binding.source is not None:
-                depends.append(binding.source)
-            nominal.update(binding.named_values())
-        if scenario:
-            # The master's convention (cosim/master/run.py): scenario S is scenario_S.ssv (or S.ssv) next to the SSD.
-            found = spec.find_resource(f"scenario_{scenario}.ssv") or spec.find_resource(f"{scenario}.ssv")
-            if found is None:
-                known = sorted(p.stem.removeprefix("scenario_") for p in spec.base_dir.rglob("scenario_*.ssv"))
-                raise UserError(f"--scenario {scenario}: no such scenario in {path} "
-                                f"(scenarios: {', '.join(known) or 'none'})")
-            depends.append(found)
-            nominal.update(read_parameter_set(found))
+        depends += [binding.source for binding in spec.parameter_bindings if binding.source is not None]
         # An archive holds everything a run reads; a folder's runs read the files listed.
         digest = _sha256([path] if path.is_file() and path.suffix != ".ssd" else list(dict.fromkeys(depends)))
         return SystemInfo(path=path, digest=digest,

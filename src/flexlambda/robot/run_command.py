@@ -1,0 +1,25 @@
+"""``flexlambda run``: one co-simulation, by default of the project's own system.
+
+The core's run command (cosim/master/run_command.py) with the robot's
+defaults: without ``--ssp`` the project's system, ``--controller C`` for
+``--param controller.controller=C``, and the robot's result columns and
+metrics (study/cosim_profile.py) whenever the system is the robot's.
+"""
+from __future__ import annotations
+
+import argparse
+
+from ..cosim.master.run_command import add_options, run_with
+from .project import default_system
+from .study.cosim_profile import robot_options
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
+                                      f"(default: the project's system, now {default_system()})")
+    parser.add_argument("--controller", help="shorthand for --param controller.controller=C")
+    add_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    return run_with(args, **robot_options(args.ssp, args.controller, args.param))
