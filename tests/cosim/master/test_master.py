@@ -234,3 +234,53 @@ def test_profile_renames_and_adds_columns(tmp_path, c_fmu):
     assert result.summary["gap_max"] == pytest.approx(1.0)
     assert result.summary["x0"] == 1.0  # the metrics see the values the components were given
     assert (tmp_path / "o" / "result.csv").read_text().splitlines()[0].endswith(",gap")
+
+
+def test_one_connector_rule_for_the_build_replace_and_validate(tmp_path, c_fmu):
+    """SSP 1.0: an FMI 2.0 variable's causality must match its connector's kind, so an SSD
+    parameter connector naming the FMU's input is refused alike by all three."""
+    from flexlambda.cosim.fmu.checks import check_path
+    from flexlambda.cosim.master.compatibility import replacement_mismatches
+    from flexlambda.cosim.ssp import read_system
+
+    gain = c_fmu("Gain")
+    ssd = write_ssd(tmp_path / "sys", {"g": (gain, [("u", "parameter", None), ("y", "output", None)], {})}, [])
+    problem = "'u' is a input, the SSD connector is parameter"
+    with pytest.raises(UserError, match=f"component 'g' .*{problem}"):
+        cosimulate(ssd, step=0.1, stop=0.1)
+    assert [f for f in check_path(ssd) if problem in f]
+    with read_system(ssd) as spec:
+        assert problem in replacement_mismatches(spec.components["g"], gain)
+    fits = write_ssd(tmp_path / "ok", {"g": (gain, [("u", "input", None), ("k", "parameter", None)], {})}, [])
+    assert cosimulate(fits, step=0.1, stop=0.1).summary["steps"] == 1
+    assert not [f for f in check_path(fits) if "the SSD connector is" in f]  # (the schema wants a connection)
+    with read_system(fits) as spec:
+        assert replacement_mismatches(spec.components["g"], gain) == []
+
+
+def test_a_coupling_algorithm_is_an_object_chosen_by_name_at_the_edge(tmp_path, c_fmu):
+    from flexlambda.cosim.master.algorithms import ALGORITHMS, GaussSeidel, Iterative, coupling
+
+    ssd = two_masses(tmp_path / "sys", c_fmu, d=0.3)
+    assert list(ALGORITHMS) == ["jacobi", "gauss-seidel", "iterative"]
+    by_name = cosimulate(ssd, step=1e-2, stop=0.5, algorithm="gauss-seidel")
+    by_object = cosimulate(ssd, step=1e-2, stop=0.5, algorithm=GaussSeidel())
+    assert np.array_equal(by_name.data, by_object.data) and by_object.summary["algorithm"] == "gauss-seidel"
+    strict = cosimulate(ssd, step=1e-2, stop=0.5, algorithm=coupling("iterative", tolerance=1e-14, max_iterations=50))
+    loose = cosimulate(ssd, step=1e-2, stop=0.5, algorithm=Iterative(tolerance=1e-2))
+    assert strict.summary["iterations_total"] > loose.summary["iterations_total"] >= 50
+    with pytest.raises(UserError, match="unknown algorithm 'newton' \\(choose from jacobi, gauss-seidel, iterative\\)"):
+        coupling("newton")
+
+
+def test_the_core_command_runs_without_the_application(tmp_path, c_fmu):
+    import subprocess
+    import sys
+
+    ssd = two_masses(tmp_path / "sys", c_fmu, stop=0.05)
+    script = ("import sys\nfrom flexlambda.cosim.command_line import main\n"
+              f"status = main(['run', '--ssp', {str(ssd)!r}, '--step', '0.01', '--out', {str(tmp_path / 'o')!r}])\n"
+              "print(status, sorted(m for m in sys.modules if m.startswith(('flexlambda.robot', 'flexlambda.cli'))))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.stdout.strip().splitlines()[-1] == "0 []", done.stderr[-2000:]
+    assert (tmp_path / "o" / "result.csv").is_file()
