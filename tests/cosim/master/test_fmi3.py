@@ -16,12 +16,12 @@ from flexlambda.cosim.command_line import main
 from flexlambda.cosim.master.algorithms import gauss_seidel_order
 from flexlambda.cosim.master.fmu_component import LocalFMU
 from flexlambda.cosim.master.run import cosimulate
-from flexlambda.cosim.master.system import CosimulationError, build_system
+from flexlambda.cosim.master.system import build_system
 from flexlambda.cosim.fmu.archive import zip_folder
 from flexlambda.cosim.ssp import read_system
 
 from cosim_ssd import MASS, SPRING, write_ssd
-from test_master import analytic_x1
+from test_master import against_the_analytic_solution
 
 C_FMUS3 = Path(__file__).resolve().parents[2] / "data" / "c_fmus3"
 SOURCES = {"Mass": "mass3.c", "SpringDamper": "spring_damper3.c"}
@@ -121,21 +121,13 @@ def test_gauss_seidel_order_comes_from_the_fmi3_dependencies(tmp_path, fmi3_fmu,
 
 def test_mixed_fmi2_fmi3_system_matches_the_analytic_solution(mixed, tmp_path, c_fmu):
     fmi2_only = mass_spring_mass(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"))
-    errors = {}
-    for algorithm in ("jacobi", "gauss-seidel", "iterative"):
-        result = cosimulate(mixed, step=2.5e-4, stop=2.0, algorithm=algorithm)
-        t = result.column("time")
-        assert t[0] == 0 and t[-1] == pytest.approx(2.0) and len(t) == 8001
-        errors[algorithm] = np.max(np.abs(result.column("mass1.x") - analytic_x1(t)))
-        assert np.allclose(result.column("mass1.v") + result.column("mass2.v"), 0, atol=1e-9)
+    for algorithm, (result, _) in against_the_analytic_solution(mixed).items():
         # the FMI 3.0 mass computes what the FMI 2.0 one does: the same run to the last bit
         reference = cosimulate(fmi2_only, step=2.5e-4, stop=2.0, algorithm=algorithm)
         assert result.names == reference.names and np.array_equal(result.data, reference.data), algorithm
         if algorithm == "iterative":
             # every step was redone at least once from the FMUs' states saved by fmi3GetFMUState
             assert result.summary["iterations_total"] >= 2 * result.summary["steps"]
-    assert max(errors.values()) < 2e-3, errors
-    assert errors["gauss-seidel"] < errors["jacobi"]
 
 
 def test_all_fmi3_system_with_multirate(tmp_path, fmi3_fmu, c_fmu):

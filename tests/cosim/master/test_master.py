@@ -19,18 +19,25 @@ def analytic_x1(t, k=4.0, x1=1.0):
     return 0.5 * x1 * (1 + np.cos(omega * t))
 
 
-def test_two_masses_match_the_analytic_solution(tmp_path, c_fmu):
-    ssd = two_masses(tmp_path / "sys", c_fmu)
-    errors = {}
+def against_the_analytic_solution(ssd) -> dict:
+    """Each algorithm's 2 s run of two unit masses on a spring (mass1 at x1=1) and its largest
+    deviation from ``analytic_x1``; checks the time grid and the momentum on the way."""
+    runs = {}
     for algorithm in ("jacobi", "gauss-seidel", "iterative"):
         result = cosimulate(ssd, step=2.5e-4, stop=2.0, algorithm=algorithm)
         t = result.column("time")
         assert t[0] == 0 and t[-1] == pytest.approx(2.0) and len(t) == 8001
-        errors[algorithm] = np.max(np.abs(result.column("mass1.x") - analytic_x1(t)))
         # momentum is conserved by the exact spring force exchange
         assert np.allclose(result.column("mass1.v") + result.column("mass2.v"), 0, atol=1e-9)
+        runs[algorithm] = (result, np.max(np.abs(result.column("mass1.x") - analytic_x1(t))))
+    errors = {algorithm: error for algorithm, (_, error) in runs.items()}
     assert max(errors.values()) < 2e-3, errors
     assert errors["gauss-seidel"] < errors["jacobi"]
+    return runs
+
+
+def test_two_masses_match_the_analytic_solution(tmp_path, c_fmu):
+    against_the_analytic_solution(two_masses(tmp_path / "sys", c_fmu))
 
 
 def observed_order(steps: list[float], errors: list[float]) -> float:

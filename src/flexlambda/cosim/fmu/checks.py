@@ -11,10 +11,10 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import UserError
-from ..master.compatibility import connection_end_mismatch, connector_mismatches, unsettable
+from ..master.compatibility import connection_end_mismatch, connector_mismatches, system_end_mismatch, unsettable
 from ..ssp.model import Connection, SystemStructure
 from ..ssp.reader import read_system
-from ..units import units_of
+from ..units import conversion, units_of
 
 _SCHEMAS = {
     "SystemStructureDescription": "SystemStructureDescription.xsd",
@@ -126,10 +126,9 @@ def _end(system: SystemStructure, components: dict[str, _Component], connection:
     where = f"connection {connection.start} -> {connection.end}"
     if not element:
         declared = system.system_connectors[connector]
-        want = {"start": {"input", "inout", "parameter"}, "end": {"output", "inout"}}[side]
-        if declared.kind not in want:
-            findings.append(f"{where}: the system connector {connector!r} is a {declared.kind}, "
-                            f"which cannot be the {side} of a connection")
+        problem = system_end_mismatch(declared, side)
+        if problem:
+            findings.append(f"{where}: {problem}")
         return declared.type, getattr(connection, f"{side}_unit"), {}
     if element not in components:
         return None  # its FMU is missing or unreadable: reported already
@@ -169,9 +168,10 @@ def check_system_semantics(system: SystemStructure) -> list[str]:
         if start_type and end_type and start_type != end_type:
             findings.append(f"{where}: joins a {start_type} to a {end_type}")
         if start_unit and end_unit and start_unit != end_unit and not connection.suppress_unit_conversion:
-            units = units_of(system.units, [*start_units.values(), *end_units.values()])
-            a, b = units.get(start_unit), units.get(end_unit)
-            if a is None or b is None or not a.same_dimension(b):
+            try:
+                conversion(start_unit, end_unit, units_of(system.units, [*start_units.values(), *end_units.values()]),
+                           where)
+            except UserError:
                 findings.append(f"{where}: unit {start_unit!r} cannot be converted to {end_unit!r}")
 
     bound: dict[str, set[str]] = {name: set() for name in system.components}

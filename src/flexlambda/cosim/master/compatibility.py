@@ -57,6 +57,18 @@ def connector_mismatches(connector: Connector, variable, before=None) -> list[st
     return problems
 
 
+# A connector of the system itself: an input (or a parameter) is a constant source for the
+# components, an output takes a component's output.
+SYSTEM_CONNECTION_KINDS = {"start": ("input", "inout", "parameter"), "end": ("output", "inout")}
+
+
+def system_end_mismatch(connector: Connector, side: str) -> str | None:
+    """Why the system's ``connector`` cannot be the ``side`` of a connection, or None when it can."""
+    if connector.kind in SYSTEM_CONNECTION_KINDS[side]:
+        return None
+    return f"the system connector {connector.name!r} is a {connector.kind}, which cannot be the {side} of a connection"
+
+
 def connection_end_mismatch(name: str, variable, side: str) -> str | None:
     """Why ``variable`` (COMPONENT.VARIABLE ``name``) cannot be the ``side`` ("start"/"end") of a
     connection, or None when it can."""

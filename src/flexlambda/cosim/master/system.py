@@ -25,7 +25,7 @@ from ..ssp.model import ComponentSpec, ParameterValue, SystemStructure, Unit
 from ..ssp.parameters import PARAM_ORIGIN, Setting, settings
 from ..value_types import typed
 from ..units import conversion, convert, units_of
-from .compatibility import connection_end_mismatch, connector_mismatches, unsettable
+from .compatibility import connection_end_mismatch, connector_mismatches, system_end_mismatch, unsettable
 from .component import Component, ComponentError, Variable
 
 
@@ -290,7 +290,7 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
     parameters, ignored = _collect_parameters(values, components, units)
 
     # System input connectors act as constant sources (their value from a system-level binding).
-    system_inputs = {name: 0.0 for name, c in spec.system_connectors.items() if c.kind in ("input", "parameter")}
+    system_inputs = {name: 0.0 for name, c in spec.system_connectors.items() if not system_end_mismatch(c, "start")}
     for name, setting in values.items():
         if not setting.component and name in system_inputs:
             system_inputs[name] = float(setting.value.value)
@@ -298,6 +298,11 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
     links = []  # (source element, source variable, end component, end variable, factor, offset)
     for connection in spec.connections:
         where = f"{spec.ssd_path}: connection {connection.start} -> {connection.end}"
+        for side, element, connector in (("start", connection.start_element, connection.start_connector),
+                                         ("end", connection.end_element, connection.end_connector)):
+            problem = None if element else system_end_mismatch(spec.system_connectors[connector], side)
+            if problem:
+                raise UserError(f"{where}: {problem}")
         if not connection.end_element:
             continue  # to a system output: recorded under the source's name
         end_var = components[connection.end_element].variables[connection.end_connector]
