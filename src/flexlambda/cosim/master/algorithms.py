@@ -307,11 +307,11 @@ def make_plan(system: System, order: list[str], stats: LoopStatistics, multiples
 
 def run_steps(system: System, *, algorithm: CouplingAlgorithm, step: float, start: float, steps: int,
               multiples: dict[str, int], observer: StepObserver | None = None, pacer: Pacer | None = None,
-              order: list[str] | None = None, stats: LoopStatistics | None = None) -> LoopStatistics:
+              stats: LoopStatistics | None = None) -> LoopStatistics:
     """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step."""
     stats = stats or LoopStatistics()
     perf = time.perf_counter
-    run = Run(system, make_plan(system, order or algorithm.order(system), stats, multiples), step, start, steps,
+    run = Run(system, make_plan(system, algorithm.order(system), stats, multiples), step, start, steps,
               observer, pacer, stats, at=[0])
     algorithm.prepare(run)
     if observer is not None:

@@ -12,7 +12,7 @@ Whatever happens, every FMU instance is terminated and freed and an extracted
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +37,6 @@ class Result:
     names: list[str]
     data: np.ndarray
     summary: dict
-    out_dir: Path | None = None
-    ignored_parameters: list[str] = field(default_factory=list)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.names.index(name)]
@@ -219,8 +217,7 @@ def report(prepared: Prepared, execution: Execution, out: str | Path | None = No
         summary["error"] = str(error)
         if execution.safe_stop is not None:
             summary["safe_stop"] = execution.safe_stop
-    result = Result(names=names, data=data, summary=summary, out_dir=Path(out) if out else None,
-                    ignored_parameters=ignored)
+    result = Result(names=names, data=data, summary=summary)
     if out is not None:
         write_results(out, names, data, summary)
     if error is not None:

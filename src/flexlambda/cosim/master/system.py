@@ -29,6 +29,10 @@ from .compatibility import connection_end_mismatch, connector_mismatches, system
 from .component import Component, ComponentError, Variable
 
 
+# The fixed-point iteration that settles the connected inputs at initialization.
+INIT_MAX_ITERATIONS, INIT_TOLERANCE = 100, 1e-10
+
+
 class CosimulationError(UserError):
     """A run that failed after it started; ``partial`` holds what was recorded up to the failure."""
 
@@ -120,13 +124,10 @@ class System:
         if name in self.readers:
             self.y[self.output_slices[name]] = self.readers[name]()
 
-    def inputs_for(self, name: str, y: np.ndarray | None = None) -> np.ndarray:
-        c = self.couplings[name]
-        return c.factor * (self.y if y is None else y)[c.index] + c.offset
-
-    def write_inputs(self, name: str, y: np.ndarray | None = None) -> None:
+    def write_inputs(self, name: str) -> None:
         if name in self.writers:
-            self.writers[name](self.inputs_for(name, y))
+            c = self.couplings[name]
+            self.writers[name](c.factor * self.y[c.index] + c.offset)
 
     # -- life cycle -------------------------------------------------------------------
     def instantiate(self) -> None:
@@ -160,19 +161,17 @@ class System:
             if coupling is not None and coupling.input_vrs:
                 self.writers[name] = component.real_writer(coupling.input_vrs)
 
-    def initialize(self, start_time: float, stop_time: float | None, order: list[str],
-                   tolerance: float | None = None, max_iterations: int = 100,
-                   loop_tolerance: float = 1e-10) -> int:
+    def initialize(self, start_time: float, stop_time: float | None, order: list[str]) -> int:
         """FMI 2.0 initialization; returns the fixed-point iterations the inputs needed to settle."""
         if not self._instantiated:
             self.instantiate()
         self.prepare_batches()
         for component in self.components.values():
-            component.setup_experiment(start_time, stop_time, tolerance)
+            component.setup_experiment(start_time, stop_time, None)  # no tolerance: the FMUs' own
         for name, component in self.components.items():
             component.enter_initialization_mode()
             self._initialized.add(name)
-        iterations = self.settle(order, max_iterations, loop_tolerance, "initialization")
+        iterations = self.settle(order, INIT_MAX_ITERATIONS, INIT_TOLERANCE, "initialization")
         for component in self.components.values():
             component.exit_initialization_mode()
         for name in order:  # the outputs at the start time, as the FMUs computed them after init
