@@ -1,9 +1,11 @@
 """The component graph of one co-simulation, built from an SSP system structure.
 
-``build_system`` loads every component, checks the connections against the
-FMUs, folds unit conversion and LinearTransformation into one factor/offset per
-connection, and applies parameters in SSP precedence order (FMU start values <
-component bindings < system bindings (scenario last) < ``--param`` overrides).
+``build_system`` loads every component, checks its connectors and the
+connections against the FMUs (the rules of compatibility.py), folds unit
+conversion and LinearTransformation into one factor/offset per connection, and
+gives each FMU the values of the SSP precedence order (cosim.ssp.parameters:
+FMU start values < component bindings < system bindings (scenario last) <
+``--param`` overrides), typed and converted into the FMU variables' units.
 ``System.initialize`` then runs FMI initialization and settles the connected
 inputs by fixed-point iteration. ``System.free`` ends every instance in a fixed
 order (terminate -> freeInstance -> unload), whatever happened before.
