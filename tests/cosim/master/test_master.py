@@ -4,13 +4,11 @@ import json
 import numpy as np
 import pytest
 
-from flexlambda.cli import main
-from flexlambda.cosim.master.algorithms import observed_order
+from flexlambda.cosim.command_line import main
 from flexlambda.cosim.master.run import cosimulate
-from flexlambda.cosim.master.system import CosimulationError
 from flexlambda.cosim.errors import UserError
 
-from cosim_ssd import MASS, SPRING, two_masses, write_ssd
+from cosim_ssd import two_masses, write_ssd
 
 GAIN = [("u", "input", None), ("y", "output", None)]
 
@@ -21,18 +19,31 @@ def analytic_x1(t, k=4.0, x1=1.0):
     return 0.5 * x1 * (1 + np.cos(omega * t))
 
 
-def test_two_masses_match_the_analytic_solution(tmp_path, c_fmu):
-    ssd = two_masses(tmp_path / "sys", c_fmu)
-    errors = {}
+def against_the_analytic_solution(ssd) -> dict:
+    """Each algorithm's 2 s run of two unit masses on a spring (mass1 at x1=1) and its largest
+    deviation from ``analytic_x1``; checks the time grid and the momentum on the way."""
+    runs = {}
     for algorithm in ("jacobi", "gauss-seidel", "iterative"):
         result = cosimulate(ssd, step=2.5e-4, stop=2.0, algorithm=algorithm)
         t = result.column("time")
         assert t[0] == 0 and t[-1] == pytest.approx(2.0) and len(t) == 8001
-        errors[algorithm] = np.max(np.abs(result.column("mass1.x") - analytic_x1(t)))
         # momentum is conserved by the exact spring force exchange
         assert np.allclose(result.column("mass1.v") + result.column("mass2.v"), 0, atol=1e-9)
+        runs[algorithm] = (result, np.max(np.abs(result.column("mass1.x") - analytic_x1(t))))
+    errors = {algorithm: error for algorithm, (_, error) in runs.items()}
     assert max(errors.values()) < 2e-3, errors
     assert errors["gauss-seidel"] < errors["jacobi"]
+    return runs
+
+
+def test_two_masses_match_the_analytic_solution(tmp_path, c_fmu):
+    against_the_analytic_solution(two_masses(tmp_path / "sys", c_fmu))
+
+
+def observed_order(steps: list[float], errors: list[float]) -> float:
+    """The slope of log(error) over log(step): the convergence order a set of runs shows."""
+    slope, _ = np.polyfit(np.log(steps), np.log(errors), 1)
+    return float(slope)
 
 
 def test_convergence_order_over_steps(tmp_path, c_fmu):
@@ -160,7 +171,7 @@ def test_unknown_connector_is_a_one_line_error(tmp_path, c_fmu, capsys):
 
 def test_ssd_connector_that_the_fmu_lacks(tmp_path, c_fmu):
     ssd = write_ssd(tmp_path / "sys", {"g": (c_fmu("Gain"), [("u", "input", None), ("z", "output", None)], {})}, [])
-    with pytest.raises(UserError, match="connector 'z' is not a variable"):
+    with pytest.raises(UserError, match="component 'g'.*no output 'z'"):
         cosimulate(ssd, step=0.1, stop=0.1)
 
 
@@ -193,7 +204,7 @@ def test_parameter_precedence(tmp_path, c_fmu):
     assert override.column("mass1.x")[0] == 3.0  # --param over everything
     with pytest.raises(UserError, match="no variable 'x9'"):
         cosimulate(ssd, params=["mass1.x9=3"], step=0.01, stop=0.01)
-    with pytest.raises(UserError, match="no scenario 'near'"):
+    with pytest.raises(UserError, match="--scenario near: no such scenario"):
         cosimulate(ssd, scenario="near", step=0.01, stop=0.01)
 
 
@@ -213,16 +224,70 @@ def test_command_writes_results(tmp_path, c_fmu, capsys):
 
 def test_profile_renames_and_adds_columns(tmp_path, c_fmu):
     class Profile:
+        def record(self, spec):
+            return ["mass1.x", "mass2.x"]
+
         def columns(self, names, data):
             names = ["x1" if n == "mass1.x" else n for n in names]
             gap = data[:, names.index("x1")] - data[:, names.index("mass2.x")]
             return names + ["gap"], np.column_stack([data, gap])
 
-        def metrics(self, names, data):
-            return {"gap_max": float(np.max(np.abs(data[:, names.index("gap")])))}
+        def metrics(self, names, data, parameters):
+            return {"gap_max": float(np.max(np.abs(data[:, names.index("gap")]))), "x0": parameters["mass1"]["x0"]}
 
     ssd = two_masses(tmp_path / "sys", c_fmu)
     result = cosimulate(ssd, step=0.01, stop=0.1, profile=Profile(), out=tmp_path / "o")
-    assert "x1" in result.names and result.names[-1] == "gap"
+    assert result.names == ["time", "x1", "mass2.x", "gap"]  # the profile chose what to record
     assert result.summary["gap_max"] == pytest.approx(1.0)
+    assert result.summary["x0"] == 1.0  # the metrics see the values the components were given
     assert (tmp_path / "o" / "result.csv").read_text().splitlines()[0].endswith(",gap")
+
+
+def test_one_connector_rule_for_the_build_replace_and_validate(tmp_path, c_fmu):
+    """SSP 1.0: an FMI 2.0 variable's causality must match its connector's kind, so an SSD
+    parameter connector naming the FMU's input is refused alike by all three."""
+    from flexlambda.cosim.fmu.checks import check_path
+    from flexlambda.cosim.master.compatibility import replacement_mismatches
+    from flexlambda.cosim.ssp import read_system
+
+    gain = c_fmu("Gain")
+    ssd = write_ssd(tmp_path / "sys", {"g": (gain, [("u", "parameter", None), ("y", "output", None)], {})}, [])
+    problem = "'u' is a input, the SSD connector is parameter"
+    with pytest.raises(UserError, match=f"component 'g' .*{problem}"):
+        cosimulate(ssd, step=0.1, stop=0.1)
+    assert [f for f in check_path(ssd) if problem in f]
+    with read_system(ssd) as spec:
+        assert problem in replacement_mismatches(spec.components["g"], gain)
+    fits = write_ssd(tmp_path / "ok", {"g": (gain, [("u", "input", None), ("k", "parameter", None)], {})}, [])
+    assert cosimulate(fits, step=0.1, stop=0.1).summary["steps"] == 1
+    assert not [f for f in check_path(fits) if "the SSD connector is" in f]  # (the schema wants a connection)
+    with read_system(fits) as spec:
+        assert replacement_mismatches(spec.components["g"], gain) == []
+
+
+def test_a_coupling_algorithm_is_an_object_chosen_by_name_at_the_edge(tmp_path, c_fmu):
+    from flexlambda.cosim.master.algorithms import ALGORITHMS, GaussSeidel, Iterative, coupling
+
+    ssd = two_masses(tmp_path / "sys", c_fmu, d=0.3)
+    assert list(ALGORITHMS) == ["jacobi", "gauss-seidel", "iterative"]
+    by_name = cosimulate(ssd, step=1e-2, stop=0.5, algorithm="gauss-seidel")
+    by_object = cosimulate(ssd, step=1e-2, stop=0.5, algorithm=GaussSeidel())
+    assert np.array_equal(by_name.data, by_object.data) and by_object.summary["algorithm"] == "gauss-seidel"
+    strict = cosimulate(ssd, step=1e-2, stop=0.5, algorithm=coupling("iterative", tolerance=1e-14, max_iterations=50))
+    loose = cosimulate(ssd, step=1e-2, stop=0.5, algorithm=Iterative(tolerance=1e-2))
+    assert strict.summary["iterations_total"] > loose.summary["iterations_total"] >= 50
+    with pytest.raises(UserError, match="unknown algorithm 'newton' \\(choose from jacobi, gauss-seidel, iterative\\)"):
+        coupling("newton")
+
+
+def test_the_core_command_runs_without_the_application(tmp_path, c_fmu):
+    import subprocess
+    import sys
+
+    ssd = two_masses(tmp_path / "sys", c_fmu, stop=0.05)
+    script = ("import sys\nfrom flexlambda.cosim.command_line import main\n"
+              f"status = main(['run', '--ssp', {str(ssd)!r}, '--step', '0.01', '--out', {str(tmp_path / 'o')!r}])\n"
+              "print(status, sorted(m for m in sys.modules if m.startswith(('flexlambda.robot', 'flexlambda.cli'))))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.stdout.strip().splitlines()[-1] == "0 []", done.stderr[-2000:]
+    assert (tmp_path / "o" / "result.csv").is_file()

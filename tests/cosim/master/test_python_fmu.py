@@ -84,7 +84,7 @@ def test_a_stop_signal_stops_between_steps_and_keeps_the_rows(oscillator, tmp_pa
     marker = tmp_path / "started"
     script = textwrap.dedent(f"""
         import sys
-        from flexlambda.cli import main
+        from flexlambda.cosim.command_line import main
         from flexlambda.cosim.master import algorithms
         run_steps = algorithms.run_steps
 

@@ -1,9 +1,11 @@
 """The component graph of one co-simulation, built from an SSP system structure.
 
-``build_system`` loads every component, checks the connections against the
-FMUs, folds unit conversion and LinearTransformation into one factor/offset per
-connection, and applies parameters in SSP precedence order (FMU start values <
-component bindings < system bindings (scenario last) < ``--param`` overrides).
+``build_system`` loads every component, checks its connectors and the
+connections against the FMUs (the rules of compatibility.py), folds unit
+conversion and LinearTransformation into one factor/offset per connection, and
+gives each FMU the values of the SSP precedence order (cosim.ssp.parameters:
+FMU start values < component bindings < system bindings (scenario last) <
+``--param`` overrides), typed and converted into the FMU variables' units.
 ``System.initialize`` then runs FMI initialization and settles the connected
 inputs by fixed-point iteration. ``System.free`` ends every instance in a fixed
 order (terminate -> freeInstance -> unload), whatever happened before.
@@ -24,8 +26,15 @@ import numpy as np
 
 from ..errors import UserError
 from ..ssp.model import ComponentSpec, ParameterValue, SystemStructure, Unit
+from ..ssp.parameters import PARAM_ORIGIN, Setting, settings
+from ..value_types import typed
+from ..units import conversion, convert, units_of
+from .compatibility import connection_end_mismatch, connector_mismatches, system_end_mismatch, unsettable
 from .component import Component, ComponentError, Variable
-from ..units import conversion, unit_from_fmpy
+
+
+# The fixed-point iteration that settles the connected inputs at initialization.
+INIT_MAX_ITERATIONS, INIT_TOLERANCE = 100, 1e-10
 
 
 class CosimulationError(UserError):
@@ -93,34 +102,10 @@ def make_component(spec: ComponentSpec) -> Component:
 
 def coerce(variable: Variable, value: Any, where: str) -> Any:
     """A parameter value (from an .ssv or the command line) as the FMU variable's type."""
-    kind = variable.type
     try:
-        if kind == "Real":
-            return float(value)
-        if kind in ("Integer", "Enumeration"):
-            if isinstance(value, float) and not value.is_integer():
-                raise ValueError
-            return int(value)
-        if kind == "Boolean":
-            if isinstance(value, str):
-                if value.strip().lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                return value.strip().lower() in ("true", "1")
-            return bool(value)
-        if kind == "String":
-            return str(value)
-    except (TypeError, ValueError):
-        raise UserError(f"{where}: {value!r} is not a valid {kind} for {variable.name!r}") from None
-    raise UserError(f"{where}: variables of type {kind} cannot be set")
-
-
-def parse_param(text: str) -> tuple[str, str, str]:
-    """``COMPONENT.VARIABLE=VALUE`` -> (component, variable, value text)."""
-    name, sep, value = text.partition("=")
-    component, dot, variable = name.strip().partition(".")
-    if not sep or not dot or not component or not variable:
-        raise UserError(f"--param {text!r}: expected COMPONENT.VARIABLE=VALUE")
-    return component, variable, value.strip()
+        return typed(variable.type, value)
+    except ValueError:
+        raise UserError(f"{where}: {value!r} is not a valid {variable.type} for {variable.name!r}") from None
 
 
 @dataclass
@@ -158,13 +143,10 @@ class System:
         if name in self.readers:
             self.y[self.output_slices[name]] = self.readers[name]()
 
-    def inputs_for(self, name: str, y: np.ndarray | None = None) -> np.ndarray:
-        c = self.couplings[name]
-        return c.factor * (self.y if y is None else y)[c.index] + c.offset
-
-    def write_inputs(self, name: str, y: np.ndarray | None = None) -> None:
+    def write_inputs(self, name: str) -> None:
         if name in self.writers:
-            self.writers[name](self.inputs_for(name, y))
+            c = self.couplings[name]
+            self.writers[name](c.factor * self.y[c.index] + c.offset)
 
     # -- life cycle -------------------------------------------------------------------
     def instantiate(self) -> None:
@@ -198,19 +180,17 @@ class System:
             if coupling is not None and coupling.input_vrs:
                 self.writers[name] = component.real_writer(coupling.input_vrs)
 
-    def initialize(self, start_time: float, stop_time: float | None, order: list[str],
-                   tolerance: float | None = None, max_iterations: int = 100,
-                   loop_tolerance: float = 1e-10) -> int:
+    def initialize(self, start_time: float, stop_time: float | None, order: list[str]) -> int:
         """FMI 2.0 initialization; returns the fixed-point iterations the inputs needed to settle."""
         if not self._instantiated:
             self.instantiate()
         self.prepare_batches()
         for component in self.components.values():
-            component.setup_experiment(start_time, stop_time, tolerance)
+            component.setup_experiment(start_time, stop_time, None)  # no tolerance: the FMUs' own
         for name, component in self.components.items():
             component.enter_initialization_mode()
             self._initialized.add(name)
-        iterations = self.settle(order, max_iterations, loop_tolerance, "initialization")
+        iterations = self.settle(order, INIT_MAX_ITERATIONS, INIT_TOLERANCE, "initialization")
         for component in self.components.values():
             component.exit_initialization_mode()
         for name in order:  # the outputs at the start time, as the FMUs computed them after init
@@ -257,62 +237,46 @@ class System:
 # -- building ----------------------------------------------------------------------
 
 def _unit_table(spec: SystemStructure, components: dict[str, Component]) -> dict[str, Unit]:
-    units: dict[str, Unit] = {}
-    for component in components.values():
-        for unit in getattr(component, "unit_definitions", {}).values():
-            units.setdefault(unit.name, unit_from_fmpy(unit))
-    units.update(spec.units)  # the SSD's definitions win
-    return units
+    return units_of(spec.units, [unit for component in components.values()
+                                 for unit in getattr(component, "unit_definitions", {}).values()])
 
 
 def _check_connectors(spec: SystemStructure, components: dict[str, Component]) -> None:
     for cspec in spec.components.values():
         variables = components[cspec.name].variables
-        for connector in cspec.connectors.values():
-            if connector.name not in variables:
-                raise UserError(f"{spec.ssd_path}: component {cspec.name!r}: connector {connector.name!r} "
-                                f"is not a variable of {cspec.source}")
+        problems = [problem for connector in cspec.connectors.values()
+                    for problem in connector_mismatches(connector, variables.get(connector.name))]
+        if problems:
+            raise UserError(f"{spec.ssd_path}: component {cspec.name!r} ({cspec.source}): " + "; ".join(problems))
 
 
-def _collect_parameters(spec: SystemStructure, components: dict[str, Component], units: dict[str, Unit],
-                        overrides: list[str]) -> tuple[dict[str, dict[str, Any]], list[str]]:
-    raw: dict[tuple[str, str], tuple[ParameterValue | str, str]] = {}
-    ignored = []
-    for cspec in spec.components.values():
-        for binding in cspec.parameter_bindings:
-            for name, value in binding.named_values().items():
-                if name in components[cspec.name].variables:
-                    raw[(cspec.name, name)] = (value, str(binding.source or spec.ssd_path))
-                else:
-                    ignored.append(f"{cspec.name}.{name}")
-    for binding in spec.parameter_bindings:
-        for name, value in binding.named_values().items():
-            component, _, variable = name.partition(".")
-            if component in components and variable in components[component].variables:
-                raw[(component, variable)] = (value, str(binding.source or spec.ssd_path))
-            else:
-                ignored.append(name)  # SSP: names without a matching variable are ignored
-    for text in overrides:
-        component, variable, value = parse_param(text)
-        if component not in components:
-            raise UserError(f"--param {text!r}: no component {component!r} "
-                            f"(components: {', '.join(components)})")
-        if variable not in components[component].variables:
-            raise UserError(f"--param {text!r}: component {component!r} has no variable {variable!r}")
-        raw[(component, variable)] = (value, "--param")
-
+def _collect_parameters(settings: dict[str, Setting], components: dict[str, Component],
+                        units: dict[str, Unit]) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """The values each FMU gets (typed, in its variables' units) and the names no FMU takes."""
     parameters: dict[str, dict[str, Any]] = {name: {} for name in components}
-    for (component, variable_name), (value, where) in raw.items():
+    ignored = []
+    for setting in settings.values():
+        component, variable_name, value, where = setting.component, setting.variable, setting.value, setting.origin
+        if not component:
+            continue  # a connector of the system: a constant source (see _resolve)
+        if component not in components or variable_name not in components[component].variables:
+            if setting.origin != PARAM_ORIGIN:
+                ignored.append(setting.name)  # SSP: names without a matching variable are ignored
+            elif component not in components:
+                raise UserError(f"--param {setting.name}: no component {component!r} "
+                                f"(components: {', '.join(components)})")
+            else:
+                raise UserError(f"--param {setting.name}: component {component!r} has no variable "
+                                f"{variable_name!r}")
+            continue
         variable = components[component].variables[variable_name]
-        if variable.causality in ("output", "calculatedParameter", "independent") or \
-                variable.variability == "constant":
-            raise UserError(f"{where}: {component}.{variable_name} is a {variable.causality} "
-                            f"({variable.variability}) and cannot be set")
+        problem = unsettable(variable)
+        if problem:
+            raise UserError(f"{where}: {component}.{variable_name}: {problem}")
         if isinstance(value, ParameterValue):
             number = value.value
             if value.type == "Real" and variable.type == "Real":
-                factor, offset = conversion(value.unit, variable.unit, units, f"{where}: {component}.{variable_name}")
-                number = factor * number + offset
+                number = convert(number, value.unit, variable.unit, units, f"{where}: {component}.{variable_name}")
             parameters[component][variable_name] = coerce(variable, number, where)
         else:
             parameters[component][variable_name] = coerce(variable, value, where)
@@ -340,28 +304,33 @@ def _resolve(spec: SystemStructure, components: dict[str, Component], params: li
              record: list[str] | None) -> System:
     _check_connectors(spec, components)
     units = _unit_table(spec, components)
-    parameters, ignored = _collect_parameters(spec, components, units, params)
+    values = settings(spec, params)
+    parameters, ignored = _collect_parameters(values, components, units)
 
     # System input connectors act as constant sources (their value from a system-level binding).
-    system_inputs = {name: 0.0 for name, c in spec.system_connectors.items() if c.kind in ("input", "parameter")}
-    for binding in spec.parameter_bindings:
-        for name, value in binding.named_values().items():
-            if name in system_inputs:
-                system_inputs[name] = float(value.value)
+    system_inputs = {name: 0.0 for name, c in spec.system_connectors.items() if not system_end_mismatch(c, "start")}
+    for name, setting in values.items():
+        if not setting.component and name in system_inputs:
+            system_inputs[name] = float(setting.value.value)
 
     links = []  # (source element, source variable, end component, end variable, factor, offset)
     for connection in spec.connections:
         where = f"{spec.ssd_path}: connection {connection.start} -> {connection.end}"
+        for side, element, connector in (("start", connection.start_element, connection.start_connector),
+                                         ("end", connection.end_element, connection.end_connector)):
+            problem = None if element else system_end_mismatch(spec.system_connectors[connector], side)
+            if problem:
+                raise UserError(f"{where}: {problem}")
         if not connection.end_element:
             continue  # to a system output: recorded under the source's name
         end_var = components[connection.end_element].variables[connection.end_connector]
-        if end_var.causality != "input":
-            raise UserError(f"{where}: the end {connection.end} is a {end_var.causality}, not an input")
+        problem = connection_end_mismatch(connection.end, end_var, "end")
         if connection.start_element:
             start_var = components[connection.start_element].variables[connection.start_connector]
-            if start_var.causality not in ("output", "local", "calculatedParameter", "parameter"):
-                raise UserError(f"{where}: the start {connection.start} is a {start_var.causality}, "
-                                "not an output")
+            problem = connection_end_mismatch(connection.start, start_var, "start") or problem
+        if problem:
+            raise UserError(f"{where}: {problem}")
+        if connection.start_element:
             start_unit = connection.start_unit or start_var.unit
         else:
             start_var, start_unit = None, connection.start_unit
