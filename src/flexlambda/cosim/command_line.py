@@ -13,7 +13,7 @@ import importlib
 import importlib.util
 import sys
 
-from .errors import UserError
+from .errors import UserError, write_bug_log
 
 # command name -> (module, one-line help); the modules' names relative to this package
 COMMANDS = {
@@ -66,3 +66,12 @@ def main(argv: list[str] | None = None, *, commands: dict = COMMANDS, prog: str 
     except KeyboardInterrupt:
         print(f"{prog} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug of ours: one line, the traceback in a log file
+        log = write_bug_log(exc, f"{prog.split()[-1]}-{args.command}")
+        text = " ".join(str(exc).split())
+        print(f"{prog} {args.command}: internal error (a bug, please report it): {type(exc).__name__}"
+              f"{': ' + text if text else ''}; details in {log}", file=sys.stderr)
+        return INTERNAL_ERROR
+
+
+INTERNAL_ERROR = 70  # EX_SOFTWARE: what a command exits with on a bug of ours

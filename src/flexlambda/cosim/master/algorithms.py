@@ -216,7 +216,8 @@ class _Exchange(CouplingAlgorithm):
     def advance(self, run: Run) -> None:
         if self.native is not None:
             run.stats.loop = "native"
-            _native_exchange_loop(self.native, run.step, run.start, run.steps, run.pacer, run.at, run.interrupt)
+            _native_exchange_loop(self.native, run.step, run.start, run.steps, run.pacer, run.at, run.interrupt,
+                                  getattr(run.observer, "capacity", native_loop.CHUNK))
         else:
             _exchange_loop(run.plan, run.system.y, self.jacobi, run.step, run.start, run.steps, run.observer,
                            run.pacer, run.at, run.interrupt)
@@ -307,8 +308,11 @@ def make_plan(system: System, order: list[str], stats: LoopStatistics, multiples
 
 def run_steps(system: System, *, algorithm: CouplingAlgorithm, step: float, start: float, steps: int,
               multiples: dict[str, int], observer: StepObserver | None = None, pacer: Pacer | None = None,
-              stats: LoopStatistics | None = None) -> LoopStatistics:
-    """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step."""
+              stats: LoopStatistics | None = None, on_hang=None, hang_grace: float = 3.0) -> LoopStatistics:
+    """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step.
+
+    ``on_hang(request)`` is what the interrupt watchdog calls before it ends the
+    process when a stop request is not taken within ``hang_grace`` seconds."""
     stats = stats or LoopStatistics()
     perf = time.perf_counter
     run = Run(system, make_plan(system, algorithm.order(system), stats, multiples), step, start, steps,
@@ -320,7 +324,7 @@ def run_steps(system: System, *, algorithm: CouplingAlgorithm, step: float, star
         pacer.start(start)
     wall_start = perf()
     try:
-        with deferred_interrupt() as interrupt:
+        with deferred_interrupt(hang_grace, on_hang) as interrupt:
             run.interrupt = interrupt
             algorithm.advance(run)
         run.at[0] = steps
@@ -336,14 +340,15 @@ def _native_possible(plan: list[PlanEntry], observer) -> bool:
     """Can the compiled loop run this system (see native_loop)?"""
     if not native_loop.enabled() or native_loop.load() is None:
         return False
-    if observer is not None and not hasattr(observer, "native_target"):
+    if observer is not None and not hasattr(observer, "native_rows"):
         return False
     return all(entry.component.native_calls() is not None for entry in plan)
 
 
-def _native_exchange_loop(loop, step, start, steps, pacer, at, interrupt) -> None:
-    """``_exchange_loop`` in compiled code: in chunks, or one step at a time when paced."""
-    chunk = 1 if pacer is not None else native_loop.CHUNK
+def _native_exchange_loop(loop, step, start, steps, pacer, at, interrupt, rows: int) -> None:
+    """``_exchange_loop`` in compiled code: in chunks (at most ``rows``, what the recorder holds at once),
+    or one step at a time when paced."""
+    chunk = 1 if pacer is not None else min(native_loop.CHUNK, rows)
     try:
         n = 0
         while n < steps:

@@ -6,11 +6,11 @@ added as much again, eleven times per step for the robot. ``kernel/exchange_loop
 makes the same calls in the same order with the same arithmetic, so its
 results are bit-identical to ``algorithms._exchange_loop``; the Python side
 only fills one struct per component and runs the loop in chunks, recording
-straight into the recorder's buffer.
+straight into the recorder's buffer (``native_rows``).
 
 It is used when every component exposes its FMI function pointers
 (``Component.native_calls``), the algorithm is Jacobi or Gauss-Seidel and the
-observer (if any) offers ``native_target``; otherwise, or with
+observer (if any) offers ``native_rows``; otherwise, or with
 ``FLEXLAMBDA_NATIVE_LOOP=0``, the Python loop runs. The library is loaded as a
 ``PyDLL``: the GIL stays held during a chunk, since a pythonfmu FMU takes it
 for every call anyway (and releasing it in between costs 0.25 us a call).
@@ -117,23 +117,19 @@ class NativeLoop:
                 struct.n_out, struct.out_vrs, struct.out_start = len(out_vrs), _data(out_vrs), out.start
                 self._keep.append(out_vrs)
         self.failure = NativeFailure()
-        target = observer.native_target() if observer is not None else None
-        if target is not None:
-            self.rows, record = target
-            self.record = np.ascontiguousarray(record, dtype=np.intp)
-        else:
-            self.rows, self.record = None, np.zeros(0, dtype=np.intp)
-        self.observer = observer
+        self.observer = observer if observer is not None and hasattr(observer, "native_rows") else None
+        self.record = (np.ascontiguousarray(observer.index, dtype=np.intp) if self.observer is not None
+                       else np.zeros(0, dtype=np.intp))
 
     def run(self, first: int, count: int) -> int:
         """Steps first .. first + count - 1; returns how many completed (raises on a failure)."""
-        rows = (self.rows[first + 1:first + 1 + count].ctypes.data if self.rows is not None else None)
+        rows = self.observer.native_rows(first + 1, count).ctypes.data if self.observer is not None else None
         done = self.library.fx_run(ctypes.addressof(self.structs), len(self.structs), self.y.ctypes.data,
                                    int(self.jacobi), self.start, self.step, first, count,
                                    self.record.ctypes.data, len(self.record), rows,
                                    ctypes.byref(self.failure))
         self.completed = done
-        if self.observer is not None and self.rows is not None:
+        if self.observer is not None:
             self.observer.native_recorded(first + 1 + done)
         if done < count:
             raise self._error()

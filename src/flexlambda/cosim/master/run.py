@@ -11,14 +11,17 @@ Whatever happens, every FMU instance is terminated and freed and an extracted
 """
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import UserError, write_bug_log
 from ..remote.protocol import is_remote_source
 from ..ssp import SystemStructure, read_system
 from ..ssp.parameters import add_scenario
@@ -26,11 +29,21 @@ from .algorithms import (CouplingAlgorithm, LoopStatistics, Pacer, coupling, gau
                          run_steps)
 from .compatibility import replacement_mismatches
 from .component import ComponentError
-from .recording import ColumnProfile, KeepAll, Recorder, write_results
+from .output import RESULT_NAME, OutputDir, ResultFile, write_summary
+from .recording import ColumnProfile, KeepAll, Recorder
 from .safe_stop import SafeState, read_safe_state, safe_stop
 from .system import CosimulationError, Interrupted, System, build_system
 
 DEFAULT_STEP = 1e-3
+FLUSH_SIMULATED = 0.1  # [s] of simulated time at most between two hand-ons of the rows to disk
+FLUSH_WALL = 1.0  # [s] of wall time likewise
+HANG_GRACE = 3.0  # [s] a stop request may wait for the step in progress before the watchdog ends the run
+
+
+class InternalError(CosimulationError):
+    """A bug of ours (or an exception nobody foresaw) during a run: one line, the details in a log file."""
+
+    exit_status = 70  # EX_SOFTWARE
 
 
 @dataclass
@@ -64,6 +77,9 @@ class Prepared:
     pacer: Pacer | None
     safe: SafeState
     started: float  # perf_counter() when preparing began
+    output: OutputDir | None = None  # the claimed --out folder, streamed into while the run goes
+    keep: bool = True  # the rows also in memory, for the Result
+    summary_extra: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -92,9 +108,31 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
             stop: float | None = None, start: float | None = None,
             algorithm: str | CouplingAlgorithm = "gauss-seidel", replace: dict | list = None,
             multiples: dict | list = None, record: list[str] | None = None, profile: ColumnProfile | None = None,
-            pacer: Pacer | None = None, safe: list[str] | None = None) -> Prepared:
-    """Everything before the first FMU call: UserError (one line) for what does not fit."""
+            pacer: Pacer | None = None, safe: list[str] | None = None, out: str | Path | None = None,
+            keep: bool = True, progress: Callable[[float, float], None] | None = None,
+            summary_extra: dict | None = None) -> Prepared:
+    """Everything before the first FMU call: UserError (one line) for what does not fit.
+
+    With ``out`` the folder is claimed first (created, proven writable, locked
+    against a second run), and ``result.csv`` is written while the run goes;
+    ``keep=False`` keeps no rows in memory (the Result then has none).
+    ``progress(t, stop)`` is called whenever rows reach the disk.
+    """
     started = time.perf_counter()
+    output = OutputDir.claim(out) if out is not None else None
+    try:
+        return _prepare(ssp, started, output, scenario=scenario, params=params, step=step, stop=stop,
+                        start=start, algorithm=algorithm, replace=replace, multiples=multiples, record=record,
+                        profile=profile, pacer=pacer, safe=safe, keep=keep, progress=progress,
+                        summary_extra=summary_extra)
+    except BaseException:
+        if output is not None:
+            output.release()
+        raise
+
+
+def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algorithm, replace, multiples, record,
+             profile, pacer, safe, keep, progress, summary_extra) -> Prepared:
     algorithm = coupling(algorithm) if isinstance(algorithm, str) else algorithm
     replace = _parse_pairs(replace, "--replace")
     try:
@@ -121,8 +159,12 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
             _replace(spec, name, path, step=h * multiples.get(name, 1), needs_state=algorithm.needs_state)
         system = build_system(spec, params=params, record=record)
         steps = plan_steps(system, h, t0, t_end, multiples, algorithm)
-        recorder = Recorder(system.output_names, steps + 1,
-                            variables=record if record is not None else system.connected_outputs)
+        capacity = min(steps + 1, max(1, int(FLUSH_SIMULATED / h + 1e-9)))
+        recorder = Recorder(system.output_names, record if record is not None else system.connected_outputs,
+                            capacity=capacity, profile=profile, keep=keep or output is None, wall_flush=FLUSH_WALL,
+                            on_flush=(lambda t: progress(t, t_end)) if progress is not None else None)
+        if output is not None:
+            recorder.sink = ResultFile(output.path / RESULT_NAME, recorder.written_names)
     except BaseException as exc:
         if system is not None:
             system.free()
@@ -130,10 +172,15 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
         if isinstance(exc, ComponentError):  # a component that cannot be loaded or reached
             raise CosimulationError(str(exc)) from None
         raise
-    return Prepared(ssp=str(ssp), spec=spec, system=system, algorithm=algorithm, step=h, start=t0, stop=t_end,
+    prepared = Prepared(ssp=str(ssp), spec=spec, system=system, algorithm=algorithm, step=h, start=t0,
+                        stop=t_end,
                     steps=steps, multiples=multiples, replace=replace, params=params, scenario=scenario,
                     recorder=recorder, profile=profile, pacer=pacer,
-                    safe=_safe_state(spec).merged(extra_safe), started=started)
+                    safe=_safe_state(spec).merged(extra_safe), started=started, output=output,
+                    keep=keep or output is None, summary_extra=dict(summary_extra or {}))
+    if output is not None:  # until the run ends, the folder says that it has not
+        write_summary(output.path, {**_summary_head(prepared), "completed": False, "status": "running"})
+    return prepared
 
 
 def _replace(spec: SystemStructure, name: str, path: str, *, step: float, needs_state: bool) -> None:
@@ -153,10 +200,14 @@ def _replace(spec: SystemStructure, name: str, path: str, *, step: float, needs_
 def execute(prepared: Prepared) -> Execution:
     """Initialize and step the system; frees it (and the extracted .ssp) whatever happens.
 
-    A failure after the start (an FMU error, a loop that does not converge, a lost
-    remote component, Ctrl-C) commands the safe state (the SSD's annotation
-    org.flexlambda.safe-state, plus the ``safe`` pairs) to every component still
-    reachable and is returned, not raised; a UserError of the set-up is raised.
+    Every failure after the start ends the same way and is returned, not
+    raised: an FMU error, a loop that does not converge, a lost remote
+    component, a stop request (Ctrl-C, SIGTERM, SIGHUP), a bad value from a
+    peer, a bug of ours. The safe state (the SSD's annotation
+    org.flexlambda.safe-state, plus the ``safe`` pairs) is commanded to every
+    component still reachable, and the rows so far are kept. A component that
+    hangs in a step, so that a stop request is never taken, is handled by the
+    watchdog of ``interrupts``: rows and summary on disk, one line, exit.
     """
     system, algorithm = prepared.system, prepared.algorithm
     stats = LoopStatistics()
@@ -166,7 +217,8 @@ def execute(prepared: Prepared) -> Execution:
         # initialization settles the inputs in signal-flow order, whatever the coupling
         stats.init_iterations = system.initialize(prepared.start, prepared.stop, gauss_seidel_order(system))
         run_steps(system, algorithm=algorithm, step=prepared.step, start=prepared.start, steps=prepared.steps,
-                  multiples=prepared.multiples, observer=prepared.recorder, pacer=prepared.pacer, stats=stats)
+                  multiples=prepared.multiples, observer=prepared.recorder, pacer=prepared.pacer, stats=stats,
+                  on_hang=lambda request: _last_words(prepared, stats, request), hang_grace=HANG_GRACE)
     except CosimulationError as exc:
         error = exc
     except KeyboardInterrupt as exc:
@@ -174,10 +226,13 @@ def execute(prepared: Prepared) -> Execution:
         signum = getattr(exc, "signum", signal.SIGINT)
         error = Interrupted(f"interrupted ({getattr(exc, 'what', 'Ctrl-C')}) after {stats.steps} steps",
                             signum=signum)
-    except UserError:
-        raise
     except ComponentError as exc:  # during instantiation or initialization
         error = CosimulationError(str(exc))
+    except UserError as exc:  # a value the set-up could not foresee (e.g. from a peer)
+        error = CosimulationError(str(exc))
+    except Exception as exc:  # a bug: one line here, the traceback in the log
+        error = InternalError(f"internal error after {stats.steps} steps: {_one_line(exc)}; "
+                              f"details in {_bug_log(prepared, exc)}")
     finally:
         if error is not None:
             # Before anything is freed: command the safe state to what is still reachable.
@@ -190,20 +245,67 @@ def execute(prepared: Prepared) -> Execution:
                      safe_stop=report)
 
 
-def report(prepared: Prepared, execution: Execution, out: str | Path | None = None,
-           summary_extra: dict | None = None) -> Result:
-    """The Result (and with ``out`` result.csv and summary.json there) of an executed run.
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
-    A failed run raises its ``CosimulationError`` (a UserError, one line) with the
-    partial Result, the rows recorded up to the failure, in ``.partial``.
+
+def _bug_log(prepared: Prepared, exc: BaseException) -> str:
+    return write_bug_log(exc, "run", str(prepared.output.path) if prepared.output is not None else None)
+
+
+def _last_words(prepared: Prepared, stats: LoopStatistics, request) -> None:
+    """A stop request the loop never took: a component hangs inside a step. Called by the watchdog
+    thread just before it ends the process: the rows so far and the summary to disk, the safe state
+    to components in other processes (one hanging here cannot be called safely), one line."""
+    line = (f"interrupted ({request.what}), but a component did not return from its step within "
+            f"{HANG_GRACE:g} s (it hangs)")
+    remote = {name: c for name, c in prepared.system.components.items() if hasattr(c, "reachable")}
+    if remote:
+        stopped = safe_stop(remote, prepared.safe)
+        line += f"; {stopped.line()}"
+    else:
+        line += "; no safe state could be commanded to components in this process (run them with --isolate)"
+    try:
+        prepared.recorder.flush()
+        if prepared.output is not None:
+            summary = {**_summary_head(prepared), "completed": False, "rows": prepared.recorder.rows,
+                       "steps": max(prepared.recorder.rows - 1, 0), "error": line}
+            write_summary(prepared.output.path, summary)
+            line += f"; rows so far in {prepared.output.path / RESULT_NAME}"
+    except Exception:  # the line matters more than the files now
+        pass
+    print(f"{Path(sys.argv[0]).name or 'run'}: error: {line}", file=sys.stderr, flush=True)
+
+
+def _summary_head(prepared: Prepared) -> dict:
+    """The summary entries known before the run starts."""
+    return {"ssp": prepared.ssp, "scenario": prepared.scenario, "step": prepared.step, "stop": prepared.stop,
+            "algorithm": prepared.algorithm.name, "multiples": prepared.multiples, "replace": prepared.replace,
+            "params": prepared.params, **prepared.summary_extra}
+
+
+def report(prepared: Prepared, execution: Execution) -> Result:
+    """The Result (and in the claimed output folder the final summary.json) of an executed run.
+
+    The summary says whether the run completed. A failed run raises its
+    ``CosimulationError`` (a UserError, one line) with the partial Result, the
+    rows recorded up to the failure, in ``.partial``.
     """
-    stats, error, profile = execution.stats, execution.error, prepared.profile
-    names, data = profile.columns(prepared.recorder.names, prepared.recorder.data)
-    simulated = (data[-1, 0] - data[0, 0]) if len(data) else 0.0
-    summary = {"ssp": prepared.ssp, "scenario": prepared.scenario, "step": prepared.step, "stop": prepared.stop,
-               "algorithm": prepared.algorithm.name, "multiples": prepared.multiples, "replace": prepared.replace,
-               "params": prepared.params, "steps": stats.steps, "wall_time_s": execution.wall_time_s,
-               "loop_wall_time_s": stats.wall_time_s,
+    stats, error, profile, recorder = execution.stats, execution.error, prepared.profile, prepared.recorder
+    try:
+        recorder.flush()
+    except UserError as exc:  # the disk filled up, or the folder went away
+        error = error or CosimulationError(str(exc))
+    if recorder.sink is not None:
+        recorder.sink.close()
+    if prepared.keep:
+        names, data = profile.columns(recorder.names, recorder.data)
+    else:
+        names, data = recorder.written_names, _read_back(prepared, recorder.written_names)
+    simulated = recorder.last_time - recorder.first_time if recorder.rows else 0.0
+    summary = {**_summary_head(prepared), "steps": stats.steps, "rows": recorder.rows,
+               "wall_time_s": execution.wall_time_s, "loop_wall_time_s": stats.wall_time_s,
                "real_time_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
                "init_iterations": stats.init_iterations, "loop": stats.loop,
                "timing": {n: t.as_dict() for n, t in stats.timing.items()}}
@@ -213,27 +315,44 @@ def report(prepared: Prepared, execution: Execution, out: str | Path | None = No
     ignored = prepared.system.ignored_parameters
     if ignored:
         summary["ignored_parameters"] = ignored
-    summary.update(summary_extra or {})
     if len(data):
         summary.update(profile.metrics(names, data, prepared.system.parameters))
+    summary["completed"] = error is None
     if error is not None:
         summary["error"] = str(error)
         if execution.safe_stop is not None:
             summary["safe_stop"] = execution.safe_stop
-    result = Result(names=names, data=data, summary=summary)
-    if out is not None:
-        write_results(out, names, data, summary)
+    result = Result(names=names, data=data if prepared.keep else data[:0], summary=summary)
+    try:
+        if prepared.output is not None:
+            write_summary(prepared.output.path, summary)
+    except UserError as exc:
+        error = error or CosimulationError(str(exc))
+    finally:
+        if prepared.output is not None:
+            prepared.output.release()
     if error is not None:
         raise error.amended(partial=result)
     return result
 
 
-def cosimulate(ssp: str | Path, *, out: str | Path | None = None, summary_extra: dict | None = None,
-               **options) -> Result:
+def _read_back(prepared: Prepared, names: list[str]):
+    """The columns the profile's metrics read, from the streamed result.csv (a run that kept no rows)."""
+    wanted = getattr(prepared.profile, "metric_columns", None)
+    if not wanted or prepared.recorder.rows == 0:
+        return np.zeros((0, len(names)))
+    columns = [names.index(c) for c in wanted if c in names]
+    data = np.loadtxt(prepared.output.path / RESULT_NAME, delimiter=",", skiprows=1, usecols=columns, ndmin=2)
+    full = np.full((len(data), len(names)), np.nan)
+    full[:, columns] = data
+    return full
+
+
+def cosimulate(ssp: str | Path, **options) -> Result:
     """Run one co-simulation of ``ssp`` (options: those of ``prepare``); with ``out`` write
-    result.csv and summary.json there. A failed run raises as ``report`` says."""
+    result.csv (while the run goes) and summary.json there. A failed run raises as ``report`` says."""
     prepared = prepare(ssp, **options)
-    return report(prepared, execute(prepared), out, summary_extra)
+    return report(prepared, execute(prepared))
 
 
 def _safe_state(spec) -> SafeState:

@@ -8,6 +8,8 @@ result profile.
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 
 from .algorithms import ALGORITHMS, coupling
 from .recording import ColumnProfile
@@ -45,6 +47,29 @@ def add_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/run", help="output directory (default out/run)")
 
 
+class Progress:
+    """``t = 12.3 s of 1000 s (1 %)`` on the terminal, for runs longer than a few seconds of wall time."""
+
+    AFTER = 2.0  # [s] of wall time before the first line
+
+    def __init__(self):
+        self.started = time.monotonic()
+        self.shown = False
+
+    def __call__(self, t: float, stop: float) -> None:
+        if time.monotonic() - self.started < self.AFTER:
+            return
+        share = f" ({100 * t / stop:.0f} %)" if stop > 0 else ""
+        sys.stderr.write(f"\r  t = {t:.6g} s of {stop:g} s{share}   ")
+        sys.stderr.flush()
+        self.shown = True
+
+    def clear(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+
+
 def realtime_pacer(overrun: str = "continue"):
     """The wall-clock pacer for --realtime."""
     from .realtime import RealTimePacer
@@ -60,12 +85,17 @@ def run_with(args: argparse.Namespace, *, ssp=None, params=None, profile: Column
              summary_extra: dict | None = None) -> int:
     """The run the options ask for; ``ssp`` and ``params`` instead of --ssp and --param when given."""
     algorithm = coupling(args.algorithm, tolerance=args.tolerance, max_iterations=args.max_iterations)
-    result = cosimulate(ssp if ssp is not None else args.ssp, scenario=args.scenario,
-                        params=args.param if params is None else params, step=args.step, stop=args.stop,
-                        algorithm=algorithm, replace=args.replace,
-                        multiples=args.multiple, out=args.out, record=args.record, profile=profile,
-                        pacer=realtime_pacer(args.realtime_overrun) if args.realtime else None, safe=args.safe,
-                        summary_extra=summary_extra)
+    progress = Progress() if sys.stderr.isatty() else None
+    try:
+        result = cosimulate(ssp if ssp is not None else args.ssp, scenario=args.scenario,
+                            params=args.param if params is None else params, step=args.step, stop=args.stop,
+                            algorithm=algorithm, replace=args.replace,
+                            multiples=args.multiple, out=args.out, record=args.record, profile=profile,
+                            pacer=realtime_pacer(args.realtime_overrun) if args.realtime else None, safe=args.safe,
+                            summary_extra=summary_extra, keep=False, progress=progress)
+    finally:
+        if progress is not None:
+            progress.clear()
     s = result.summary
     rtf = s["real_time_factor"]
     print(f"{s['steps']} steps of {s['step']:g} s to t={s['stop']:g} ({s['algorithm']}) in "

@@ -42,6 +42,8 @@ def is_robot_system(spec) -> bool:
 class RobotProfile:
     """The result columns of docs/interfaces.md §6 from the recorded outputs (any other system: as recorded)."""
 
+    metric_columns = ("time", "e_abs", "strain")  # what ``metrics`` reads of the written columns
+
     def __init__(self):
         self.robot = False
 

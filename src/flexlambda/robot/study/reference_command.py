@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..control.controllers import KINDS
 from .reference import run_reference
-from ...cosim.master.recording import as_table, write_results
+from ...cosim.master.output import as_table, write_results
 from .system import SCENARIOS, component_parameters
 
 

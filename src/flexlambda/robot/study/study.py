@@ -23,7 +23,7 @@ from ...cosim.errors import UserError
 from ..model.robot import RobotModel
 from .analysis import add_rigid_ee
 from .reference import run_reference
-from ...cosim.master.recording import as_table, write_results
+from ...cosim.master.output import as_table, write_results
 from .system import SCENARIOS, component_parameters
 
 CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
