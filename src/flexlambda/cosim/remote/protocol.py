@@ -35,6 +35,7 @@ from dataclasses import asdict
 from typing import Any
 from urllib.parse import urlsplit
 
+from ..limits import limit
 from ..master.component import Capabilities, Variable
 
 SCHEME = "remote"
@@ -53,6 +54,7 @@ CALLS = (
 DEFERRABLE = frozenset({"set_real", "set_integer", "set_boolean", "set_string"})
 
 _ID = struct.Struct("<Q")
+MAX_BLOBS = 16  # binary frames in one message (a request carries at most one state)
 
 
 class ProtocolError(ValueError):
@@ -125,14 +127,19 @@ def _encode_blobs(items: list, blobs: list[bytes]) -> list:
     return out
 
 
-def _decode_blobs(value: Any, blobs: list[bytes]) -> Any:
+# Deepest nesting of lists in ``calls``/``results`` that can hold a binary frame reference
+# (calls > call > argument); a blob is never deeper.
+_BLOB_DEPTH = 3
+
+
+def _decode_blobs(value: Any, blobs: list[bytes], depth: int = 0) -> Any:
     if isinstance(value, dict) and "$blob" in value:
-        try:
-            return blobs[value["$blob"]]
-        except (IndexError, TypeError):
-            raise ProtocolError("a message references a missing binary frame") from None
-    if isinstance(value, list):
-        return [_decode_blobs(v, blobs) for v in value]
+        index = value["$blob"]
+        if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(blobs):
+            raise ProtocolError("a message references a missing binary frame")
+        return blobs[index]
+    if isinstance(value, list) and depth < _BLOB_DEPTH:
+        return [_decode_blobs(v, blobs, depth + 1) for v in value]
     return value
 
 
@@ -145,14 +152,26 @@ def encode(request_id: int, body: dict, has_blobs: bool = False) -> list[bytes]:
     return [_ID.pack(request_id), json.dumps(body, separators=(",", ":")).encode(), *blobs]
 
 
+def message_size(frames: list[bytes]) -> int:
+    return sum(len(frame) for frame in frames)
+
+
 def decode(frames: list[bytes]) -> tuple[int, dict]:
+    """(request id, body) of a message; ProtocolError, never anything else, for one that is not."""
     if len(frames) < 2 or len(frames[0]) != _ID.size:
         raise ProtocolError("a message needs a request id and a body")
+    if len(frames) > 2 + MAX_BLOBS:
+        raise ProtocolError(f"a message has {len(frames)} frames, more than {2 + MAX_BLOBS}")
+    size = message_size(frames)
+    if size > limit("message_bytes"):
+        raise ProtocolError(f"a message of {size} bytes is larger than the limit of {limit('message_bytes')}")
     (request_id,) = _ID.unpack(frames[0])
     try:
         body = json.loads(frames[1])
     except (ValueError, UnicodeDecodeError) as exc:
-        raise ProtocolError(f"the body is not JSON: {exc}") from None
+        raise ProtocolError(f"the body is not JSON: {str(exc)[:80]}") from None
+    except RecursionError:
+        raise ProtocolError("the body is nested too deeply") from None
     if not isinstance(body, dict):
         raise ProtocolError("the body is not a JSON object")
     if len(frames) > 2:  # only then can a value stand for a binary frame

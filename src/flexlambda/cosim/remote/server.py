@@ -9,6 +9,7 @@ crashed master does not block the server forever.
 """
 from __future__ import annotations
 
+import struct
 import sys
 import threading
 import time
@@ -17,8 +18,10 @@ from typing import Any, Callable, TextIO
 import zmq
 
 from ..master.component import Component, ComponentError
+from ..limits import limit
 from .protocol import (CALLS, Blob, ProtocolError, check_bind_host, decode, describe_payload, encode,
-                              tcp_endpoint)
+                       tcp_endpoint)
+from .validation import CallRefused, RequestChecker
 
 
 class HardwareFault(ComponentError):
@@ -34,6 +37,7 @@ class ComponentServer:
         check_bind_host(host, allow_remote)
         self._factory = factory
         self._component = factory()
+        self._checker = RequestChecker(self._component.variables)
         self._once = once
         self._session_timeout = session_timeout
         self._describe_extra = describe_extra or {}
@@ -48,6 +52,8 @@ class ComponentServer:
         self._context = zmq.Context()
         self._socket = self._context.socket(zmq.ROUTER)
         self._socket.setsockopt(zmq.LINGER, 0)
+        # A larger frame drops the connection inside ZeroMQ, before it is ever held here whole.
+        self._socket.setsockopt(zmq.MAXMSGSIZE, limit("message_bytes"))
         self._socket.bind(tcp_endpoint(host, port))
         endpoint = self._socket.getsockopt_string(zmq.LAST_ENDPOINT)
         self.host = host
@@ -68,11 +74,19 @@ class ComponentServer:
             while not self._stop.is_set():
                 if not poller.poll(100):
                     continue
-                frames = self._socket.recv_multipart()
+                frames = self._socket.recv_multipart(copy=True)
                 identity, message = frames[0], frames[1:]
-                reply = self._answer(identity, message)
+                try:
+                    reply = self._answer(identity, message)
+                except Exception as exc:  # a bug of ours or a component's: answer it and keep serving
+                    self._say(f"a request failed unexpectedly ({type(exc).__name__}: {str(exc)[:200]})")
+                    reply = self._error_reply(message, "protocol", f"the server could not answer: "
+                                                                   f"{type(exc).__name__}")
                 if reply is not None:
-                    self._socket.send_multipart([identity, *reply])
+                    try:
+                        self._socket.send_multipart([identity, *reply])
+                    except zmq.ZMQError as exc:  # the peer went away; the next request is another's
+                        self._say(f"could not send a reply: {exc}")
                 if self._once and self._owner is None and not self._live and self._served_a_session:
                     break
         finally:
@@ -81,16 +95,21 @@ class ComponentServer:
             self._context.term()
 
     # -- one request ---------------------------------------------------------
+    @staticmethod
+    def _error_reply(message: list[bytes], kind: str, error: str) -> list[bytes] | None:
+        """An error answer to ``message`` if it carries a request id to answer to."""
+        if not message or len(message[0]) != 8:
+            return None
+        (request_id,) = struct.unpack("<Q", message[0])
+        return encode(request_id, {"ok": False, "index": 0, "kind": kind, "error": error})
+
     def _answer(self, identity: bytes, message: list[bytes]) -> list[bytes] | None:
         try:
             request_id, body = decode(message)
+            calls = self._checker.calls(body)
         except ProtocolError as exc:
-            self._say(f"dropped a malformed message: {exc}")
-            return None
-        calls = body.get("calls")
-        if not isinstance(calls, list) or not all(isinstance(c, list) and c for c in calls):
-            return encode(request_id, {"ok": False, "index": 0, "kind": "protocol",
-                                       "error": "the request holds no list of calls"})
+            self._say(f"refused a malformed message: {exc}")
+            return self._error_reply(message, "protocol", str(exc))
         only_describe = all(call[0] == "describe" for call in calls)
         if not only_describe and not self._claim(identity):
             return encode(request_id, {"ok": False, "index": 0, "kind": "busy",
@@ -99,11 +118,15 @@ class ComponentServer:
         has_blobs = False
         for index, (op, *args) in enumerate(calls):
             try:
+                self._checker.check(op, args, len(self._states))
                 results.append(self._call(op, args))
+                self._checker.done(op)
             except HardwareFault as exc:
                 return encode(request_id, {"ok": False, "index": index, "kind": "fault", "error": str(exc)})
             except ProtocolError as exc:
-                return encode(request_id, {"ok": False, "index": index, "kind": "protocol", "error": str(exc)})
+                return encode(request_id, {"ok": False, "index": index, "kind": "protocol", "error": f"{op}: {exc}"})
+            except CallRefused as exc:
+                return encode(request_id, {"ok": False, "index": index, "kind": "component", "error": str(exc)})
             except Exception as exc:  # the FMU's failure is the master's to handle, never the server's end
                 text = str(exc) or type(exc).__name__
                 return encode(request_id, {"ok": False, "index": index, "kind": "component",
@@ -177,6 +200,7 @@ class ComponentServer:
             except Exception:
                 pass
         self._states.clear()
+        self._checker.reset()
         if was_live:
             try:
                 self._component.free()
