@@ -104,3 +104,32 @@ def test_state_blob_with_code_is_refused():
 
     evil = pickle.dumps({"time": 0.0, "attr:x": print})
     assert StatefulSlave._fmu_state_from_bytes(evil) is None
+
+
+def _global(module: str, name: str) -> bytes:
+    return b"c" + module.encode() + b"\n" + name.encode() + b"\n"
+
+
+# Blobs of a few dozen bytes that ask for a gigabyte each (pickle opcodes written by hand).
+_GIGABYTE = b"J\x00\xca\x9a;"  # the int 10**9
+HUGE_BLOBS = {
+    "bytes(10**9)": b"\x80\x05" + _global("builtins", "bytes") + b"(" + _GIGABYTE + b"tR.",
+    "an empty array of 10**9 elements": b"\x80\x05" + _global("numpy._core.multiarray", "_reconstruct")
+    + _global("numpy", "ndarray") + _GIGABYTE + b"\x85C\x01b\x87R.",
+    "a data type of 800 MB": b"\x80\x05" + _global("numpy", "dtype") + b"X\x02\x00\x00\x00f8"
+    + b"J\x00\xe1\xf5\x05" + b"\x85\x86\x85R.",
+    "an OrderedDict of 10**9 items": b"\x80\x05" + _global("collections", "OrderedDict")
+    + _global("builtins", "range") + _GIGABYTE + b"\x85R\x85R.",
+}
+
+
+def test_a_small_state_blob_cannot_allocate_more_than_its_size():
+    import pytest
+    from flexlambda.cosim.fmu.slave import StatefulSlave, _StateUnpickler
+
+    for what, blob in HUGE_BLOBS.items():
+        assert len(blob) < 100, what
+        with pytest.raises(Exception) as refused:
+            _StateUnpickler(blob).load()
+        assert "may not contain" in str(refused.value) or "asks for" in str(refused.value), what
+        assert StatefulSlave._fmu_state_from_bytes(blob) is None, what

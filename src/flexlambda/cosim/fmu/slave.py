@@ -52,6 +52,7 @@ is pythonfmu's (``python bench/bench_fmu_calls.py``). Without the extension
 """
 from __future__ import annotations
 
+import collections
 import copy
 import functools
 import io
@@ -171,20 +172,51 @@ _MAX_PLANS = 64
 
 
 class _StateUnpickler(pickle.Unpickler):
-    """Unpickles plain data and numpy arrays only: a state blob is data, never code."""
+    """Unpickles plain data and numpy arrays only: a state blob is data, never code.
 
-    _BUILTINS = {"complex", "float", "int", "bool", "str", "bytes", "list", "tuple", "dict", "set",
-                 "frozenset", "slice", "range"}
+    Nothing it builds may be larger than the blob itself: the few callables a
+    state needs are checked, so a blob of a few bytes cannot ask for gigabytes
+    (``bytes(10**9)``, an empty array of a huge shape). Plain containers come
+    from pickle's own opcodes, which read every element from the blob.
+    """
+
+    def __init__(self, data: bytes):
+        super().__init__(io.BytesIO(data))
+        self._budget = len(data)
+
+    def _fits(self, nbytes: int, what: str) -> None:
+        if not 0 <= nbytes <= self._budget:
+            raise pickle.UnpicklingError(f"a saved FMU state of {self._budget} bytes asks for {what} of "
+                                         f"{nbytes} bytes")
 
     def find_class(self, module: str, name: str):
-        if module == "builtins" and name in self._BUILTINS:
+        if module == "builtins" and name in ("complex", "slice", "range"):  # no allocation of their own
             return super().find_class(module, name)
         if module == "collections" and name == "OrderedDict":
-            return super().find_class(module, name)
-        if module.split(".")[0] == "numpy" and name in {"_reconstruct", "ndarray", "dtype", "scalar",
-                                                       "_frombuffer"}:
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"a saved FMU state may not contain {module}.{name}")
+            return lambda: collections.OrderedDict()  # its items follow as opcodes
+        top = module.split(".")[0]
+        if top != "numpy" or name not in {"_reconstruct", "ndarray", "dtype", "scalar", "_frombuffer"}:
+            raise pickle.UnpicklingError(f"a saved FMU state may not contain {module}.{name}")
+        found = super().find_class(module, name)
+        if name == "dtype":
+            def dtype(*args):
+                made = found(*args)
+                self._fits(made.itemsize, "a data type")
+                return made
+            return dtype
+        if name == "scalar":
+            def scalar(dtype, *args):
+                self._fits(getattr(dtype, "itemsize", -1), "a scalar")
+                return found(dtype, *args)
+            return scalar
+        if name == "_reconstruct":
+            def reconstruct(subtype, shape, dtype, *args):
+                import numpy
+
+                self._fits(int(numpy.prod(shape, dtype=object)) * numpy.dtype(dtype).itemsize, "an array")
+                return found(subtype, shape, dtype, *args)
+            return reconstruct
+        return found  # ndarray (a class for _reconstruct), _frombuffer (a view of the blob's bytes)
 
 
 class StatefulSlave(Fmi2Slave):
@@ -462,7 +494,7 @@ class StatefulSlave(Fmi2Slave):
     @staticmethod
     def _fmu_state_from_bytes(data: bytes) -> dict[str, Any] | None:
         try:
-            return _StateUnpickler(io.BytesIO(data)).load()
+            return _StateUnpickler(data).load()
         except Exception:  # set state then fails with a logged reason
             return None
 
