@@ -193,7 +193,12 @@ class _StateUnpickler(pickle.Unpickler):
         if module == "builtins" and name in ("complex", "slice", "range"):  # no allocation of their own
             return super().find_class(module, name)
         if module == "collections" and name == "OrderedDict":
-            return lambda: collections.OrderedDict()  # its items follow as opcodes
+            def ordered_dict(*args):
+                if args:  # pickle sends its items as opcodes; an argument could be an endless iterable
+                    raise pickle.UnpicklingError("a saved FMU state asks for an OrderedDict built from an "
+                                                 "argument")
+                return collections.OrderedDict()
+            return ordered_dict
         top = module.split(".")[0]
         if top != "numpy" or name not in {"_reconstruct", "ndarray", "dtype", "scalar", "_frombuffer"}:
             raise pickle.UnpicklingError(f"a saved FMU state may not contain {module}.{name}")
