@@ -16,6 +16,11 @@ observes:
   message the next time round, and served from that answer as long as
   nothing but reads has happened since.
 
+The address may carry options, ``remote://HOST:PORT?timeout=S&step_timeout=S``
+and the CURVE keys of an authenticated server (``address_options``, ``keys``);
+a server that refuses this master's key, or wants keys it was not given,
+fails the first call at once with the reason.
+
 Any failure of the link (a timeout, the connection lost, nothing listening)
 raises ``LinkError`` and leaves the component unreachable: later calls fail at
 once, and ``safe_stop`` skips it. A fault the hardware reports raises
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import time
 import weakref
 from urllib.parse import parse_qs, urlsplit
@@ -33,14 +39,22 @@ from typing import Any, Sequence
 import zmq
 from zmq.utils.monitor import recv_monitor_message
 
+from ..limits import limit
 from ..master.component import Capabilities, Component, ComponentError, Variable
+from . import keys as curve
+from .keys import ClientKeys
 from .protocol import (Blob, DEFERRABLE, ProtocolError, decode, encode, format_address, parse_address,
                               parse_describe, tcp_endpoint)
 
 DEFAULT_TIMEOUT = 5.0
 _MAX_PREFETCH = 4
 
-_MONITORED = zmq.EVENT_CONNECTED | zmq.EVENT_DISCONNECTED | zmq.EVENT_CONNECT_RETRIED
+MAX_TIMEOUT = 3600.0  # s; a longer wait is a typo, not a plan
+_OPTIONS = ("timeout", "step_timeout", "serverkey", "serverkey_file", "clientkey")
+
+_HANDSHAKE_FAILED = (zmq.EVENT_HANDSHAKE_FAILED_NO_DETAIL | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL
+                     | zmq.EVENT_HANDSHAKE_FAILED_AUTH)
+_MONITORED = zmq.EVENT_CONNECTED | zmq.EVENT_DISCONNECTED | zmq.EVENT_CONNECT_RETRIED | _HANDSHAKE_FAILED
 
 
 class LinkError(ComponentError):
@@ -77,13 +91,24 @@ def _close(socket: zmq.Socket, monitor: zmq.Socket, context: zmq.Context) -> Non
 class RemoteComponent(Component):
     """A Component whose calls are answered by ``flexlambda serve`` or ``hil-emulator``."""
 
-    def __init__(self, name: str, address: str, *, timeout: float = DEFAULT_TIMEOUT,
-                 step_timeout: float | None = None):
-        host, port = parse_address(address)
+    def __init__(self, name: str, address: str, *, timeout: float | None = None,
+                 step_timeout: float | None = None, keys: ClientKeys | None = None):
+        try:
+            host, port = parse_address(address)
+            options = address_options(address)
+        except ValueError as exc:
+            raise ComponentError(f"{name}: {exc}") from None
         self.name = name
         self.address = format_address(host, port)
+        timeout = options.get("timeout", DEFAULT_TIMEOUT) if timeout is None else timeout
+        step_timeout = options.get("step_timeout", timeout) if step_timeout is None else step_timeout
+        for what, value in (("timeout", timeout), ("step_timeout", step_timeout)):
+            if not (isinstance(value, (int, float)) and 0 < value <= MAX_TIMEOUT):  # NaN fails too
+                raise ComponentError(f"{name}: {what}={value!r} in {address}: expected seconds in (0, {MAX_TIMEOUT:g}]")
         self.timeout = timeout
-        self.step_timeout = timeout if step_timeout is None else step_timeout
+        self.step_timeout = step_timeout
+        keys = options.get("keys") if keys is None else keys
+        self.authenticated = keys is not None
         self.reachable = True
         self._broken: str | None = None
         self._connected = False
@@ -96,6 +121,11 @@ class RemoteComponent(Component):
         self._context = zmq.Context()
         self._socket = self._context.socket(zmq.DEALER)
         self._socket.setsockopt(zmq.LINGER, 0)
+        self._socket.setsockopt(zmq.MAXMSGSIZE, limit("message_bytes"))
+        if keys is not None:
+            self._socket.curve_serverkey = keys.server
+            self._socket.curve_publickey = keys.public
+            self._socket.curve_secretkey = keys.secret
         self._monitor = self._socket.get_monitor_socket(_MONITORED)
         self._finalizer = weakref.finalize(self, _close, self._socket, self._monitor, self._context)
         self._socket.connect(tcp_endpoint(host, port))
@@ -134,6 +164,13 @@ class RemoteComponent(Component):
                 self._fail(f"connection to {self.address} lost (the server closed it or died)")
             elif event == zmq.EVENT_CONNECT_RETRIED and not self._connected:
                 self._fail(f"nothing answers at {self.address} (is the server running?)")
+            elif event == zmq.EVENT_HANDSHAKE_FAILED_AUTH:
+                self._fail(f"{self.address} refused this master's key (not among the server's allowed clients)")
+            elif event & _HANDSHAKE_FAILED:
+                self._fail(f"the security handshake with {self.address} failed: "
+                           + ("is serverkey the server's public key?" if self.authenticated else
+                              "the server wants CURVE keys (serverkey=... in the address, and this master's "
+                              "key pair)"))
 
     def _request(self, calls: list[list], timeout: float | None = None, has_blobs: bool = False) -> list:
         if self._broken is not None:
@@ -301,17 +338,54 @@ class RemoteComponent(Component):
         return RemoteState(self._call("deserialize_state", Blob(data)))
 
 
+def address_options(address: str) -> dict[str, Any]:
+    """The options in ``remote://HOST:PORT?...``: timeout and step_timeout [s], and CURVE keys.
+
+    ``serverkey=HEX`` (or ``serverkey_file=PATH``) is the server's public key;
+    this master's own key pair comes from ``clientkey=PATH`` or the file named
+    by FLEXLAMBDA_CLIENT_KEY. ValueError, one line, for anything else.
+    """
+    options: dict[str, Any] = {}
+    query = parse_qs(urlsplit(address).query, keep_blank_values=True)
+    for key, values in query.items():
+        if key not in _OPTIONS:
+            raise ValueError(f"unknown option '{key}' in {address} (known: {', '.join(_OPTIONS)})")
+        if len(values) > 1:
+            raise ValueError(f"option '{key}' given twice in {address}")
+    for key in ("timeout", "step_timeout"):
+        if key in query:
+            try:
+                value = float(query[key][0])
+            except ValueError:
+                raise ValueError(f"{key} in {address} is not a number of seconds") from None
+            if not 0 < value <= MAX_TIMEOUT:  # NaN and infinity fail too
+                raise ValueError(f"{key}={query[key][0]} in {address}: expected seconds in (0, {MAX_TIMEOUT:g}]")
+            options[key] = value
+    if "serverkey" in query and "serverkey_file" in query:
+        raise ValueError(f"give serverkey or serverkey_file in {address}, not both")
+    server = None
+    if "serverkey" in query:
+        server = curve.parse_server_key(query["serverkey"][0])
+    elif "serverkey_file" in query:
+        server = curve.load_public(query["serverkey_file"][0])
+    own = query["clientkey"][0] if "clientkey" in query else os.environ.get(curve.CLIENT_KEY_ENV) or None
+    if server is None:
+        if "clientkey" in query:
+            raise ValueError(f"clientkey in {address} needs serverkey (the server's public key)")
+        return options
+    if not curve.available():
+        raise ValueError("this ZeroMQ has no CURVE support (libzmq built without libsodium)")
+    if own is None:
+        raise ValueError(f"{address} names a server key, but this master has no key pair "
+                         f"(clientkey=FILE.key_secret in the address, or {curve.CLIENT_KEY_ENV})")
+    public, secret = curve.load_key_pair(own)
+    options["keys"] = ClientKeys(server, public, secret)
+    return options
+
+
 def _from_spec(spec) -> RemoteComponent:
-    """The master's factory for SSD components whose source is remote://HOST:PORT[?timeout=S&step_timeout=S]."""
-    options = {}
-    for key, values in parse_qs(urlsplit(spec.source).query).items():
-        if key not in ("timeout", "step_timeout"):
-            raise ComponentError(f"{spec.name}: unknown option '{key}' in {spec.source}")
-        try:
-            options[key] = float(values[-1])
-        except ValueError:
-            raise ComponentError(f"{spec.name}: {key} in {spec.source} is not a number of seconds") from None
-    return RemoteComponent(spec.name, spec.source, **options)
+    """The master's factory for SSD components whose source is remote://HOST:PORT[?OPTIONS] (address_options)."""
+    return RemoteComponent(spec.name, spec.source)
 
 
 def _register() -> None:

@@ -69,9 +69,14 @@ def is_remote_source(source: str) -> bool:
 def parse_address(source: str) -> tuple[str, int]:
     """``remote://HOST:PORT`` -> (host, port)."""
     parts = urlsplit(source)
-    if parts.scheme != SCHEME or not parts.hostname or parts.port is None:
-        raise ValueError(f"'{source}' is not a remote component address (expected remote://HOST:PORT)")
-    return parts.hostname, parts.port
+    try:
+        port = parts.port
+    except ValueError:  # not a number, or beyond 65535
+        port = None
+    if parts.scheme != SCHEME or not parts.hostname or port is None or not 1 <= port <= 65535:
+        raise ValueError(f"'{source}' is not a remote component address (expected remote://HOST:PORT, "
+                         "PORT in 1-65535)")
+    return parts.hostname, port
 
 
 def format_address(host: str, port: int) -> str:
@@ -97,12 +102,18 @@ def is_loopback(host: str) -> bool:
     return bool(infos) and all(ipaddress.ip_address(info[4][0]).is_loopback for info in infos)
 
 
-def check_bind_host(host: str, allow_remote: bool) -> None:
-    """Refuse to listen beyond this machine unless asked to explicitly."""
-    if not allow_remote and not is_loopback(host):
+def check_bind_host(host: str, allow_remote: bool, authenticated: bool = False) -> None:
+    """Refuse to listen beyond this machine unless asked to explicitly, and then only with CURVE keys."""
+    if is_loopback(host):
+        return
+    if not allow_remote:
         raise ValueError(
             f"refusing to listen on '{host}': it is not a loopback address; "
-            "anyone who reaches it could drive the component (pass --allow-remote to do it anyway)")
+            "anyone who reaches it could drive the component (--allow-remote with CURVE keys opens it "
+            "to the masters you allow)")
+    if not authenticated:
+        raise ValueError("--allow-remote needs CURVE keys: --secret-key SERVER.key_secret and "
+                         "--allow-client MASTER.key (or a directory of them); make them with flexlambda keygen DIR")
 
 
 # -- messages --------------------------------------------------------------

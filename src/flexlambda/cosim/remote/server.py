@@ -6,6 +6,12 @@ hil-emulator``) and maps each protocol call onto the method of that name.
 It serves one master at a time; a master that goes silent for longer than
 ``session_timeout`` loses its session to the next one that asks, so a
 crashed master does not block the server forever.
+
+Nothing a peer sends can end it: every request is checked before it is acted
+on (``validation``), a frame above the size limit never gets past ZeroMQ, and
+whatever still goes wrong answering a request is answered as an error while
+the server goes on. With ``keys`` (CURVE) only the masters whose public keys
+are allowed get through the handshake, and the link is encrypted.
 """
 from __future__ import annotations
 
@@ -21,6 +27,7 @@ from ..master.component import Component, ComponentError
 from ..limits import limit
 from .protocol import (CALLS, Blob, ProtocolError, check_bind_host, decode, describe_payload, encode,
                        tcp_endpoint)
+from .keys import ServerKeys
 from .validation import CallRefused, RequestChecker
 
 
@@ -28,13 +35,27 @@ class HardwareFault(ComponentError):
     """The served hardware (or its stand-in) reports a fault such as a drive limit."""
 
 
+class _AllowedMasters:
+    """The CURVE credentials check: a master's public key is one of the allowed ones."""
+
+    def __init__(self, allowed: frozenset[bytes], say: Callable[[str], None]):
+        self._allowed, self._say = allowed, say
+
+    def callback(self, domain: str, key: bytes) -> bool:
+        if key in self._allowed:
+            return True
+        self._say(f"refused a master whose public key is not allowed ({key.decode(errors='replace')[:8]}...)")
+        return False
+
+
 class ComponentServer:
     """A ROUTER socket answering remote-protocol calls with one component."""
 
     def __init__(self, factory: Callable[[], Component], host: str = "127.0.0.1", port: int = 0, *,
                  allow_remote: bool = False, once: bool = False, session_timeout: float = 10.0,
-                 describe_extra: dict | None = None, log: TextIO | None = sys.stderr):
-        check_bind_host(host, allow_remote)
+                 describe_extra: dict | None = None, log: TextIO | None = sys.stderr,
+                 keys: ServerKeys | None = None):
+        check_bind_host(host, allow_remote, authenticated=keys is not None)
         self._factory = factory
         self._component = factory()
         self._checker = RequestChecker(self._component.variables)
@@ -50,14 +71,36 @@ class ComponentServer:
         self._served_a_session = False
         self._stop = threading.Event()
         self._context = zmq.Context()
+        self._authenticator = None
+        self.public_key = keys.public if keys is not None else None
         self._socket = self._context.socket(zmq.ROUTER)
         self._socket.setsockopt(zmq.LINGER, 0)
+        if keys is not None:
+            self._authenticate(keys)
         # A larger frame drops the connection inside ZeroMQ, before it is ever held here whole.
         self._socket.setsockopt(zmq.MAXMSGSIZE, limit("message_bytes"))
-        self._socket.bind(tcp_endpoint(host, port))
+        try:
+            self._socket.bind(tcp_endpoint(host, port))
+        except BaseException:
+            self._socket.close()
+            if self._authenticator is not None:
+                self._authenticator.stop()
+            self._context.term()
+            raise
         endpoint = self._socket.getsockopt_string(zmq.LAST_ENDPOINT)
         self.host = host
         self.port = int(endpoint.rsplit(":", 1)[1])
+
+    def _authenticate(self, keys: ServerKeys) -> None:
+        """CURVE on the socket: only the allowed masters' keys get through the handshake, and it is encrypted."""
+        from zmq.auth.thread import ThreadAuthenticator
+
+        self._authenticator = ThreadAuthenticator(self._context)
+        self._authenticator.start()
+        self._authenticator.configure_curve_callback("*", credentials_provider=_AllowedMasters(keys.allowed, self._say))
+        self._socket.curve_secretkey = keys.secret
+        self._socket.curve_publickey = keys.public
+        self._socket.curve_server = True
 
     @property
     def component(self) -> Component:
@@ -92,6 +135,8 @@ class ComponentServer:
         finally:
             self._release()
             self._socket.close()
+            if self._authenticator is not None:
+                self._authenticator.stop()
             self._context.term()
 
     # -- one request ---------------------------------------------------------
