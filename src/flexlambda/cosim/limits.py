@@ -27,6 +27,7 @@ BOUNDS = {
     "archive_members": Bound("FLEXLAMBDA_MAX_ARCHIVE_MEMBERS", 100_000, "files"),
     # plans
     "steps": Bound("FLEXLAMBDA_MAX_STEPS", 100_000_000, "communication steps"),
+    "record_bytes": Bound("FLEXLAMBDA_MAX_RECORD_BYTES", 1 << 30, "bytes of recorded rows held in memory"),
     "runs": Bound("FLEXLAMBDA_MAX_RUNS", 1_000_000, "runs"),
     # the remote protocol
     "message_bytes": Bound("FLEXLAMBDA_MAX_MESSAGE_BYTES", 64 << 20, "bytes in one message"),
@@ -55,6 +56,7 @@ def check(name: str, count: int, what: str) -> int:
     bound = BOUNDS[name]
     most = limit(name)
     if count > most:
+        count = f"{count:.3g}" if isinstance(count, float) else count
         raise UserError(f"{what}: {count} is more than the limit of {most} {bound.what} "
                         f"(set {bound.env} to allow more)")
     return count

@@ -290,6 +290,9 @@ def test_a_sweep_runs_on_a_cluster_started_with_dask_commands(system, tmp_path, 
     (["--grid", "plant.x_ee=0:1:2"], "is an output of 'plant'"),
     (["--grid", "friction.Fc=4:12:2", "--controller", "pid"], "--controller pid: unknown controller"),
     (["--grid", "friction.Fc=4:12:2", "--scenario", "storm"], "--scenario storm: no such scenario"),
+    (["--grid", "friction.Fc=4:12:1000", "--grid", "friction.Fs=10:14:1000", "--grid", "load.A_step=0:2:1000"],
+     "1000000000 is more than the limit of 1000000 runs"),
+    (["--sample", "friction.Fc=uniform%:50", "--samples", "1000000000000"], "FLEXLAMBDA_MAX_RUNS"),
 ])
 def test_bad_input_is_one_line_and_nothing_runs(system, tmp_path, capsys, args, reason):
     base = {"--scenario": "combined", "--controller": "nlc-dob"}

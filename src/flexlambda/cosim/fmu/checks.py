@@ -11,6 +11,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import UserError
+from ..extraction import ArchiveError, check_archive
 from ..ssp.model import Connection, SystemStructure
 from ..ssp.reader import read_system
 from ..units import UNITS
@@ -43,6 +44,10 @@ def check_fmu(path: str | Path) -> list[str]:
         return [f"{path}: no such FMU"]
     if not zipfile.is_zipfile(path):
         return [f"{path}: not an FMU (not a zip archive)"]
+    try:
+        check_archive(path)
+    except ArchiveError as exc:
+        return [str(exc)]
     try:
         with zipfile.ZipFile(path) as archive:
             bad = archive.testzip()
@@ -271,6 +276,10 @@ def _ssd_schema_findings(path: Path) -> list[str]:
             else sorted(path.glob("*.ssd"))
         return check_schema(candidates[0]) if len(candidates) == 1 else []
     if zipfile.is_zipfile(path):
+        try:
+            check_archive(path)
+        except ArchiveError:
+            return []  # read_system refuses it next, with the reason
         with zipfile.ZipFile(path) as archive:
             if "SystemStructure.ssd" not in archive.namelist():
                 return []

@@ -11,6 +11,7 @@ others when the macro time reaches the end of its step.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -18,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import UserError
+from ..limits import check, limit
 from . import native_loop
 from .component import ComponentError
 from .interrupts import deferred_interrupt
@@ -116,6 +118,8 @@ def plan_steps(system: System, step: float, start: float, stop: float, multiples
     if not stop > start:
         raise UserError(f"the stop time {stop} must be after the start time {start}")
     exact = (stop - start) / step
+    if not exact <= limit("steps"):  # before anything is sized by it; infinity too
+        check("steps", exact if math.isinf(exact) else math.ceil(exact), f"--stop {stop:g} at --step {step:g}")
     steps = round(exact)
     if steps < 1 or abs(exact - steps) > 1e-9 * max(1.0, exact):
         raise UserError(f"the stop time {stop:g} is not a whole number of steps of {step:g} "

@@ -16,6 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..extraction import ArchiveError, check_archive, extract_to_temporary
 from ..pythonfmu_compat.wrapper_guard import reset_guard
 from .component import Capabilities, Component, ComponentError, NativeCalls, Variable
 
@@ -38,6 +39,11 @@ def read_interface(filename: str | Path):
     """(model description, variables by name, capabilities) of an FMU file or extracted directory."""
     import fmpy
 
+    if Path(filename).is_file():  # fmpy reads modelDescription.xml whole: check the archive's sizes first
+        try:
+            check_archive(filename)
+        except ArchiveError as exc:
+            raise ComponentError(str(exc)) from None
     try:
         md = fmpy.read_model_description(str(filename), validate=False)
     except Exception as exc:  # fmpy raises plain Exceptions for unreadable archives
@@ -192,7 +198,10 @@ class LocalFMU(Component):
         from fmpy.fmi3 import FMU3Slave
 
         if self._unzip_dir is None:
-            self._unzip_dir = fmpy.extract(self.filename)
+            try:  # our own unpacking: sizes, names and integrity checked (cosim/extraction.py)
+                self._unzip_dir = str(extract_to_temporary(self.filename, "flexlambda-fmu-"))
+            except ArchiveError as exc:
+                raise ComponentError(f"{self.name}: {exc}") from None
             self._owns_unzip_dir = True
         md = self.model_description
         kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),

@@ -14,6 +14,8 @@ from typing import Protocol
 
 import numpy as np
 
+from ..limits import check
+
 
 class ColumnProfile(Protocol):
     def columns(self, names: list[str], data: np.ndarray) -> tuple[list[str], np.ndarray]:
@@ -43,6 +45,7 @@ class Recorder:
             raise KeyError(f"not read by the system: {', '.join(missing)}")
         self.names = ["time", *chosen]
         self.index = np.array([output_names.index(v) for v in chosen], dtype=np.intp)
+        check("record_bytes", rows * len(self.names) * 8, f"{rows} rows of {len(self.names)} columns")
         self.buffer = np.full((rows, len(self.names)), np.nan)
         self.rows = 0
 

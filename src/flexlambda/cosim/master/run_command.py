@@ -2,10 +2,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..errors import UserError
 from .algorithms import ALGORITHMS
 from .run import cosimulate, default_system
+
+MAX_ITERATIONS = 10_000  # iterative coupling, per step
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +45,21 @@ def realtime_pacer(overrun: str = "continue"):
     return RealTimePacer(overrun=overrun)
 
 
+def check_numbers(args: argparse.Namespace) -> None:
+    """Every numeric option finite and in range, before anything is loaded (one line otherwise)."""
+    for option, value in (("--step", args.step), ("--stop", args.stop)):
+        if value is not None and not math.isfinite(value):
+            raise UserError(f"{option} {value}: expected a finite number of seconds")
+    if args.step is not None and not args.step > 0:
+        raise UserError(f"--step {args.step:g}: the communication step must be positive")
+    if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 1):
+        raise UserError(f"--tolerance {args.tolerance:g}: expected a relative tolerance in (0, 1)")
+    if not 1 <= args.max_iterations <= MAX_ITERATIONS:
+        raise UserError(f"--max-iterations {args.max_iterations}: expected 1 to {MAX_ITERATIONS}")
+
+
 def run(args: argparse.Namespace) -> int:
+    check_numbers(args)
     result = cosimulate(args.ssp, scenario=args.scenario, controller=args.controller, params=args.param,
                         step=args.step, stop=args.stop, algorithm=args.algorithm, replace=args.replace,
                         multiples=args.multiple, out=args.out, record=args.record,

@@ -13,6 +13,7 @@ from urllib.parse import unquote, urlparse
 from lxml import etree
 
 from ..errors import UserError
+from ..extraction import ArchiveError, extract_archive
 from .model import (ComponentSpec, Connection, Connector, DefaultExperiment, LinearTransformation,
                     ParameterBinding, ParameterValue, SystemStructure, Unit)
 
@@ -275,8 +276,10 @@ def read_system(path: str | Path) -> SystemStructure:
     if zipfile.is_zipfile(path):
         tempdir = tempfile.TemporaryDirectory(prefix="flexlambda-ssp-")
         try:
-            with zipfile.ZipFile(path) as archive:
-                archive.extractall(tempdir.name)
+            try:  # sizes, names and integrity checked before and while unpacking (cosim/extraction.py)
+                extract_archive(path, tempdir.name)
+            except ArchiveError as exc:
+                raise UserError(str(exc)) from None
             ssd = Path(tempdir.name) / "SystemStructure.ssd"
             if not ssd.is_file():
                 raise UserError(f"{path}: the archive has no SystemStructure.ssd at its top level")

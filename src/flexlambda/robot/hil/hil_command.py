@@ -18,14 +18,16 @@ NAME:LOW:HIGH`` sets or replaces one (on any input or output).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from typing import Any, Mapping
 
 from ...cosim.errors import UserError
 from ...cosim.remote.emulator import MASS_PLANT, HilEmulator, Limit, PlantSpec
-from ...cosim.remote.serve_command import add_server_options, serve, start_server
+from ...cosim.remote.serve_command import add_server_options, check_seconds, serve, start_server
 
 DEFAULT_LIMITS = ("u1:-300:300", "u2:-300:300", "s1:-1.2:0.8", "s2:-1.2:0.8")
+MIN_PERIOD = 1e-5  # s; a faster plant loop than this machine can keep is a typo
 ROBOT_INPUTS = {"u1": "N", "u2": "N", "F_fric1": "N", "F_fric2": "N", "f_ee_x": "N", "f_ee_y": "N"}
 
 
@@ -96,6 +98,8 @@ def parse_limit(text: str) -> Limit:
         low, high = (float(b) for b in bounds)
     except ValueError:
         raise UserError(f"--limit {text!r}: expected NAME:LOW:HIGH with numbers") from None
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise UserError(f"--limit {text!r}: LOW and HIGH must be finite numbers")
     if not low <= high:
         raise UserError(f"--limit {text!r}: LOW must not exceed HIGH")
     return Limit(name, low, high)
@@ -119,8 +123,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.period > 0:
-        raise UserError("--period must be positive")
+    if not (math.isfinite(args.period) and MIN_PERIOD <= args.period <= 1.0):
+        raise UserError(f"--period {args.period:g}: expected a plant step in [{MIN_PERIOD:g}, 1] s")
+    check_seconds("--watchdog", args.watchdog, most=3600.0, zero=True)
     if args.plant == "robot":
         spec = robot_spec(args.friction)
         defaults = () if args.no_default_limits else DEFAULT_LIMITS

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...cosim.errors import UserError
+from ...cosim.limits import check
 
 DISTRIBUTIONS = ("uniform", "normal", "uniform%", "normal%")
 
@@ -221,6 +222,8 @@ def make_space(grid: list[str] = (), sample: list[str] = (), samples: int | None
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
         raise UserError(f"parameter {repeated[0]} is varied twice")
-    if grid:
+    if grid:  # every combination is a run: refuse a plan larger than the bound before making it
+        check("runs", math.prod(axis.count for axis in parsed), "--grid " + " ".join(grid))
         return Space(grid=tuple(parsed))
+    check("runs", samples, f"--samples {samples}")
     return Space(sampled=tuple(parsed), samples=samples, seed=seed if seed is not None else 0)
