@@ -78,8 +78,11 @@ def test_pacer_on_the_real_clock_keeps_time():
     assert time.perf_counter() - start >= 0.05  # never early; how late depends on the machine
 
 
+FORCE_LIMITS = [Limit("u", -1e3, 1e3), Limit("F_ext", -1e3, 1e3)]
+
+
 def _emulator(**options):
-    emulator = HilEmulator(MASS_PLANT, period=1e-3, **options)
+    emulator = HilEmulator(MASS_PLANT, period=1e-3, limits=FORCE_LIMITS, **options)
     vr = {name: v.value_reference for name, v in emulator.variables.items()}
     emulator.instantiate()
     emulator.set_real([vr["mass"]], [2.0])

@@ -22,12 +22,12 @@ def _initialize(component, parameters=None):
 
 
 def test_the_robot_emulator_offers_the_plant_connectors_of_the_system():
-    from flexlambda.robot.hil.hil_command import robot_spec
+    from flexlambda.robot.hil.hil_command import DEFAULT_LIMITS, parse_limit, robot_spec
     from flexlambda.robot.parameters import project_ssp_dir
 
     with read_system(project_ssp_dir() / "LambdaRobot.ssd") as system:
         connectors = system.components["plant"].connectors
-    emulator = HilEmulator(robot_spec(friction=False))
+    emulator = HilEmulator(robot_spec(friction=False), limits=[parse_limit(t) for t in DEFAULT_LIMITS])
     for name, connector in connectors.items():
         variable = emulator.variables.get(name)
         assert variable is not None, name

@@ -29,7 +29,11 @@ watchdog when the master has been silent too long (the link dropped). From
 then on the drive inputs are held at zero whatever is commanded (inputs sent
 are still recorded and reported, so the master's safe command can be seen),
 and every ``do_step`` raises ``HardwareFault`` with the reason; ``hil_fault``
-reads 1.
+reads 1. Every force that reaches the plant (the drive commands and the
+spec's ``force_inputs``: friction, an external load) must have a limit, and a
+fault holds all of them at zero; a non-finite input or plant state is a fault
+too. A master that dies or loses the link stops calling, so the watchdog
+puts the plant in that safe state within ``watchdog`` seconds.
 
 The plant is anything with ``advance(h, inputs)`` and ``outputs()``, built
 by ``PlantSpec.build`` from the parameters the master set in initialization
@@ -39,6 +43,7 @@ mode; the robot is one such plant (``hil_command``), a point mass another
 from __future__ import annotations
 
 import collections
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -48,6 +53,7 @@ from ..master.component import Capabilities, Component, ComponentError, Variable
 from .server import HardwareFault
 
 EXTRA_OUTPUTS = {"hil_time": "s", "hil_fault": None}
+MAX_AHEAD = 10.0  # s of plant time a do_step may wait for
 
 
 class RealTimePlant(Protocol):
@@ -65,6 +71,13 @@ class PlantSpec:
     parameters: dict[str, tuple[Any, str | None]]  # name -> (default, unit); the type follows the default
     build: Callable[[dict[str, Any]], RealTimePlant]
     drive_inputs: tuple[str, ...] = ()  # zeroed on a fault
+    # every other input that is a force on the mechanism (friction, an external load): each one
+    # must have a limit, and a fault zeroes them too, so nothing the master sends moves the plant
+    force_inputs: tuple[str, ...] = ()
+
+    @property
+    def zeroed_on_fault(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys((*self.drive_inputs, *self.force_inputs)))
 
 
 def _type_of(value: Any) -> str:
@@ -118,6 +131,10 @@ class HilEmulator(Component):
         for limit in limits:
             if limit.name not in known:
                 raise ValueError(f"a limit names '{limit.name}', which is not an input or output of the plant")
+        unlimited = [n for n in spec.zeroed_on_fault if n not in {limit.name for limit in limits}]
+        if unlimited:
+            raise ValueError(f"no limit on {', '.join(unlimited)}: every force that reaches the plant needs one "
+                             "(--limit NAME:LOW:HIGH)")
         self.limits = tuple(limits)
         # 'no feedthrough': the outputs are the plant's state, the inputs act from the next step on
         self.capabilities = Capabilities(can_get_and_set_state=False, can_serialize_state=False,
@@ -159,14 +176,17 @@ class HilEmulator(Component):
                 if lag > dt:
                     self.late_steps += 1
                 self.max_lag = max(self.max_lag, lag)
+            t = self._t0 + (steps + 1) * dt
             with self._lock:
                 inputs = dict(self._inputs)
-                if self.fault is not None:
-                    inputs.update((n, 0.0) for n in self.spec.drive_inputs)
+                # checked before they act: a force beyond its limit never reaches the plant
+                fault = self._check_inputs(inputs, t) if self.fault is None else None
+                if self.fault is not None or fault is not None:
+                    inputs.update((n, 0.0) for n in self.spec.zeroed_on_fault)
             try:
                 self._plant.advance(dt, inputs)
                 outputs = dict(self._plant.outputs())
-                fault = self._check(inputs, outputs, self._t0 + (steps + 1) * dt)
+                fault = fault or self._check_outputs(outputs, t)
             except Exception as exc:  # the plant itself failed: as a fault, the thread stops
                 outputs, fault = self._outputs, f"the plant failed: {exc}"
                 self._running = False
@@ -177,18 +197,33 @@ class HilEmulator(Component):
                 self._history.append((self._time, outputs))
                 if fault is not None and self.fault is None:
                     self.fault = fault
-                    self._say(f"FAULT at t = {self._time:.4f} s: {fault}; drive inputs held at zero")
+                    self._say(f"FAULT at t = {self._time:.4f} s: {fault}; held at zero: "
+                              f"{', '.join(self.spec.zeroed_on_fault) or 'nothing'}")
                 self._lock.notify_all()
 
-    def _check(self, inputs: Mapping[str, float], outputs: Mapping[str, float], t: float) -> str | None:
+    def _check_inputs(self, inputs: Mapping[str, float], t: float) -> str | None:
         for limit in self.limits:
-            value = inputs[limit.name] if limit.name in inputs else outputs[limit.name]
-            if limit.violated(value) and not (limit.name in self.spec.drive_inputs and self.fault):
-                return (f"drive limit: {limit.name} = {value:.6g} outside [{limit.low:g}, {limit.high:g}] "
-                        f"at t = {t:.4f} s")
+            if limit.name in inputs and limit.violated(inputs[limit.name]):
+                return self._beyond(limit, inputs[limit.name], t)
+        for name, value in inputs.items():
+            if not math.isfinite(value):
+                return f"the input {name} is {value} at t = {t:.4f} s"
         if self.watchdog is not None and self._clock() - self._last_call > self.watchdog:
             return f"watchdog: no call from the master for more than {self.watchdog:g} s"
         return None
+
+    def _check_outputs(self, outputs: Mapping[str, float], t: float) -> str | None:
+        for limit in self.limits:
+            if limit.name in outputs and limit.violated(outputs[limit.name]):
+                return self._beyond(limit, outputs[limit.name], t)
+        for name, value in outputs.items():
+            if not math.isfinite(value):
+                return f"the plant output {name} is {value} at t = {t:.4f} s"
+        return None
+
+    @staticmethod
+    def _beyond(limit: Limit, value: float, t: float) -> str:
+        return f"drive limit: {limit.name} = {value:.6g} outside [{limit.low:g}, {limit.high:g}] at t = {t:.4f} s"
 
     def _touch(self) -> None:
         self._last_call = self._clock()
@@ -234,10 +269,14 @@ class HilEmulator(Component):
         if self._thread is None and self._plant is not None and self.fault is None:
             self._start()
         target = current_time + step_size - 1e-9 * max(1.0, abs(current_time))
+        if target - self._time > MAX_AHEAD:  # the wait would hold the server (and the plant) hostage
+            raise ComponentError(f"{self.name}: do_step to t = {current_time + step_size:g} s, but the plant is at "
+                                 f"{self._time:g} s; a step may end at most {MAX_AHEAD:g} s ahead of it")
         with self._lock:
             while self.fault is None and self._running and self._time < target:
                 self._lock.wait(0.1)
-            if self.fault is not None:
+            if self.fault is not None:  # the measurements from now on are the present state
+                self._latched = (self._time, self._outputs)
                 raise HardwareFault(f"{self.name}: {self.fault}")
             if self._time < target:
                 raise ComponentError(f"{self.name}: the plant is not running")
@@ -356,4 +395,6 @@ MASS_PLANT = PlantSpec(
     parameters={"mass": (1.0, "kg"), "x0": (0.0, "m")},
     build=lambda p: MassPlant(float(p["mass"]), float(p["x0"])),
     drive_inputs=("u",),
+    force_inputs=("F_ext",),
 )
+MASS_LIMITS = ("u:-1000:1000", "F_ext:-1000:1000")

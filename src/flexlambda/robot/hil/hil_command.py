@@ -11,9 +11,11 @@ the project's ``friction.ssv``), as real drives do: the ``F_fric`` inputs are
 then ignored, and the system's ``friction`` component should be disabled
 (``--param friction.enabled=false``).
 
-Drive limits latch a fault that the master turns into a safe stop: by default
-|u| ≤ 300 N on each drive and each cart within its rail; ``--limit
-NAME:LOW:HIGH`` sets or replaces one (on any input or output).
+Limits latch a fault that the master turns into a safe stop: by default
+|u| ≤ 300 N on each drive, |F_fric| ≤ 300 N, |f_ee| ≤ 100 N on each axis and
+each cart within its rail; ``--limit NAME:LOW:HIGH`` sets or replaces one (on
+any input or output). Every force input must keep a limit; a fault holds
+them all at zero.
 """
 from __future__ import annotations
 
@@ -23,10 +25,11 @@ import sys
 from typing import Any, Mapping
 
 from ...cosim.errors import UserError
-from ...cosim.remote.emulator import MASS_PLANT, HilEmulator, Limit, PlantSpec
+from ...cosim.remote.emulator import MASS_LIMITS, MASS_PLANT, HilEmulator, Limit, PlantSpec
 from ...cosim.remote.serve_command import add_server_options, check_seconds, serve, start_server
 
-DEFAULT_LIMITS = ("u1:-300:300", "u2:-300:300", "s1:-1.2:0.8", "s2:-1.2:0.8")
+DEFAULT_LIMITS = ("u1:-300:300", "u2:-300:300", "F_fric1:-300:300", "F_fric2:-300:300",
+                  "f_ee_x:-100:100", "f_ee_y:-100:100", "s1:-1.2:0.8", "s2:-1.2:0.8")
 MIN_PERIOD = 1e-5  # s; a faster plant loop than this machine can keep is a typo
 ROBOT_INPUTS = {"u1": "N", "u2": "N", "F_fric1": "N", "F_fric2": "N", "f_ee_x": "N", "f_ee_y": "N"}
 
@@ -89,7 +92,7 @@ def robot_spec(friction: bool) -> PlantSpec:
                   for name, value in defaults.items()}
     parameters["internal_step"] = (5e-4, "s")  # as the LambdaRobot FMU
     return PlantSpec(inputs=dict(ROBOT_INPUTS), outputs=outputs, parameters=parameters, build=build,
-                     drive_inputs=("u1", "u2"))
+                     drive_inputs=("u1", "u2"), force_inputs=("F_fric1", "F_fric2", "f_ee_x", "f_ee_y"))
 
 
 def parse_limit(text: str) -> Limit:
@@ -132,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         if args.friction:
             raise UserError("--friction needs --plant robot")
-        spec, defaults = MASS_PLANT, ()
+        spec, defaults = MASS_PLANT, () if args.no_default_limits else MASS_LIMITS
     limits = {limit.name: limit for limit in map(parse_limit, (*defaults, *args.limit))}
     known = set(spec.inputs) | set(spec.outputs)
     unknown = sorted(set(limits) - known)
