@@ -60,3 +60,9 @@ def check(name: str, count: int, what: str) -> int:
         raise UserError(f"{what}: {count} is more than the limit of {most} {bound.what} "
                         f"(set {bound.env} to allow more)")
     return count
+
+
+def help_text(*names: str) -> str:
+    """The bounds ``names`` and their variables, for a command's --help."""
+    return "bounds (environment variables): " + "; ".join(
+        f"{BOUNDS[n].env}={BOUNDS[n].default} {BOUNDS[n].what}" for n in names)

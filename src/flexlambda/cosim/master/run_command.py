@@ -5,6 +5,7 @@ import argparse
 import math
 
 from ..errors import UserError
+from ..limits import help_text
 from .algorithms import ALGORITHMS
 from .run import cosimulate, default_system
 
@@ -12,6 +13,7 @@ MAX_ITERATIONS = 10_000  # iterative coupling, per step
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = help_text("archive_bytes", "archive_members", "steps", "record_bytes")
     parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
                                       f"(default: the project's system, now {default_system()})")
     parser.add_argument("--scenario", help="apply scenario_SCENARIO.ssv (or SCENARIO.ssv) from the system's folder/archive")

@@ -24,6 +24,11 @@ call that failed; the calls after it are not executed. ``KIND`` is one of
 ``component`` (the component returned an error), ``fault`` (the hardware
 reports a fault, e.g. a drive limit), ``busy`` (the server serves another
 master) or ``protocol`` (a malformed request).
+
+Both sides bound a message: ``limits.BOUNDS['message_bytes']`` in all (also
+ZeroMQ's MAXMSGSIZE on each frame), at most ``MAX_BLOBS`` binary frames, and
+what a server checks in a request before it acts on it is ``validation``'s.
+The link may be authenticated and encrypted with CURVE keys (``keys``).
 """
 from __future__ import annotations
 

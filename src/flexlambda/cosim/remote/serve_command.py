@@ -15,11 +15,13 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
+from ..limits import help_text
 from ..master.component import ComponentError
 from .protocol import format_address
 
 
 def add_server_options(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = help_text("message_bytes", "message_values", "states")
     parser.add_argument("--port", type=int, required=True,
                         help="TCP port to listen on (0: any free port, printed on stdout)")
     parser.add_argument("--host", default="127.0.0.1",
