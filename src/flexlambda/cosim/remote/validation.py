@@ -9,7 +9,8 @@ been checked here first:
   arguments that call takes (numbers finite where a time is meant, value
   references that are whole numbers, values of the variable's type, lists of
   equal length), and no deeper nesting than that;
-- sizes: calls and values per message (``limits``), saved states per session;
+- sizes: calls and values per message (``limits``), saved states per session,
+  and the calls with large answers (a description, a state's bytes) few;
 - value references: each one names a variable of the call's type;
 - FMI call order: instantiate before anything else, set-up and initialization
   before stepping, nothing after free but a new instantiate.
@@ -24,10 +25,11 @@ from typing import Any, Mapping
 
 from ..limits import limit
 from ..master.component import Variable
-from .protocol import CALLS, ProtocolError
+from .protocol import CALLS, MAX_BLOBS, ProtocolError
 
 _INT32 = (-(1 << 31), (1 << 31) - 1)
 MAX_TEXT = 1 << 20  # characters in one string value
+MAX_CALLS = 4096  # in one request (a master batches a step's few set/do_step/get calls)
 
 _TYPES = {"real": ("Real",), "integer": ("Integer", "Enumeration"), "boolean": ("Boolean",),
           "string": ("String",)}
@@ -102,13 +104,19 @@ class RequestChecker:
         calls = body.get("calls")
         if not isinstance(calls, list) or not calls:
             raise ProtocolError("the request holds no list of calls")
-        if len(calls) > limit("message_values"):
-            raise ProtocolError(f"the request holds {len(calls)} calls, more than the limit")
+        if len(calls) > MAX_CALLS:
+            raise ProtocolError(f"the request holds {len(calls)} calls, more than the limit of {MAX_CALLS}")
         for call in calls:
             if not isinstance(call, list) or not call or not isinstance(call[0], str):
                 raise ProtocolError("every call must be a list starting with its name")
             if call[0] not in CALLS:
                 raise ProtocolError(f"unknown call {call[0][:40]!r}")
+        # the calls whose answers are large come alone (a description) or few (a state's bytes)
+        names = [call[0] for call in calls]
+        if "describe" in names and len(calls) > 1:
+            raise ProtocolError("describe must be the only call of its request")
+        if names.count("serialize_state") > MAX_BLOBS:
+            raise ProtocolError(f"more than {MAX_BLOBS} serialize_state calls in one request")
         values = sum(len(arg) for call in calls for arg in call[1:] if isinstance(arg, list))
         if values > limit("message_values"):
             raise ProtocolError(f"the request holds {values} values, more than the limit of "
