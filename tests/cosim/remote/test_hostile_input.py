@@ -5,16 +5,13 @@ Mass FMU behind it) from a bare DEALER socket, as an attacker or a broken
 master would; afterwards the server must still answer and serve a normal run.
 """
 import json
-import random
 import struct
 
 import pytest
 import zmq
 
-from flexlambda.cosim.master.run import cosimulate
-from flexlambda.cosim.remote.client import LinkError, RemoteComponent
+from flexlambda.cosim.remote.client import RemoteComponent
 
-from .conftest import write_oscillator
 
 REPLY_TIMEOUT_MS = 5000
 

@@ -193,7 +193,6 @@ class LocalFMU(Component):
 
     # -- life cycle -------------------------------------------------------------
     def instantiate(self) -> None:
-        import fmpy
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
 
