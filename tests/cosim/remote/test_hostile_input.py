@@ -10,7 +10,9 @@ import struct
 import pytest
 import zmq
 
+from flexlambda.cosim.master.component import Capabilities, Component, Variable
 from flexlambda.cosim.remote.client import RemoteComponent
+from flexlambda.cosim.remote.server import ComponentServer
 
 
 REPLY_TIMEOUT_MS = 5000
@@ -161,3 +163,49 @@ def test_a_message_above_the_size_limit_is_refused_and_the_server_goes_on(c_fmu,
     finally:
         client.close()
     _still_serves(server)
+
+
+class _Odd(Component):
+    """A component whose answers the server cannot encode (a bug of its own)."""
+
+    name = "odd"
+    variables = {"y": Variable("y", 0, "Real", "output")}
+    capabilities = Capabilities()
+
+    def instantiate(self): ...
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None): ...
+    def enter_initialization_mode(self): ...
+    def exit_initialization_mode(self): ...
+    def do_step(self, current_time, step_size): ...
+    def terminate(self): ...
+    def free(self): ...
+    def get_real(self, vrs): return [object() for _ in vrs]  # noqa: E704 - not JSON
+    def set_real(self, vrs, values): ...
+    def get_integer(self, vrs): return []  # noqa: E704
+    def set_integer(self, vrs, values): ...
+    def get_boolean(self, vrs): return []  # noqa: E704
+    def set_boolean(self, vrs, values): ...
+    def get_string(self, vrs): return []  # noqa: E704
+    def set_string(self, vrs, values): ...
+
+
+def test_an_answer_the_server_cannot_encode_is_an_error_reply_and_it_goes_on():
+    import io
+    import threading
+
+    log = io.StringIO()
+    server = ComponentServer(_Odd, log=log)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    client = RawClient(f"remote://127.0.0.1:{server.port}")
+    try:
+        _, body, _ = client.call(["instantiate"], ["get_real", [0]])
+        assert body["ok"] is False and body["kind"] == "protocol" and "could not answer: TypeError" in body["error"]
+        _, body, _ = client.call(["describe"])
+        assert body["ok"] is True and body["results"][0]["name"] == "odd"
+    finally:
+        client.close()
+        server.stop()
+        thread.join(timeout=10)
+    assert not thread.is_alive()
+    assert "a request failed unexpectedly (TypeError" in log.getvalue()
