@@ -30,7 +30,7 @@ BOUNDS = {
     "record_bytes": Bound("FLEXLAMBDA_MAX_RECORD_BYTES", 1 << 30, "bytes of recorded rows held in memory"),
     "runs": Bound("FLEXLAMBDA_MAX_RUNS", 1_000_000, "runs"),
     # the remote protocol
-    "message_bytes": Bound("FLEXLAMBDA_MAX_MESSAGE_BYTES", 64 << 20, "bytes in one message"),
+    "message_bytes": Bound("FLEXLAMBDA_MAX_MESSAGE_BYTES", 16 << 20, "bytes in one message"),
     "message_values": Bound("FLEXLAMBDA_MAX_MESSAGE_VALUES", 1_000_000, "values in one message"),
     "states": Bound("FLEXLAMBDA_MAX_STATES", 1024, "saved FMU states in one session"),
 }

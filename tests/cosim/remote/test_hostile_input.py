@@ -118,7 +118,7 @@ REFUSED = [
     ("deserialize without a frame", [["instantiate"], ["deserialize_state", "abc"]], "protocol", "binary frame"),
     ("a million value references", [["instantiate"], ["get_real", [0] * 1_000_001]], "protocol",
      "more than the limit"),
-    ("a million calls", [["get_state"]] * 1_000_000, "protocol", "more than the limit of 4096"),
+    ("a hundred thousand calls", [["get_state"]] * 100_000, "protocol", "more than the limit of 4096"),
     ("describe among other calls", [["describe"]] * 4000, "protocol", "the only call"),
     ("many state serializations", [["instantiate"], *[["serialize_state", 1]] * 17], "protocol",
      "serialize_state calls"),

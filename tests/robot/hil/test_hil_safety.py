@@ -193,3 +193,18 @@ def test_a_master_that_dies_mid_run_leaves_the_emulator_safe_within_its_watchdog
     plant.instantiate()
     plant.free()
     assert emulator.process.poll() is None
+
+
+def test_the_emulator_takes_curve_keys_like_serve(servers, tmp_path):
+    from flexlambda.cosim.remote.client import LinkError
+    from flexlambda.cosim.remote.keys import generate
+
+    for name in ("server", "master"):
+        generate(tmp_path, name)
+    emulator = servers.start("hil-emulator", "--plant", "mass", "--secret-key", str(tmp_path / "server.key_secret"),
+                             "--allow-client", str(tmp_path))
+    plant = RemoteComponent("plant", f"{emulator.address}&clientkey={tmp_path / 'master.key_secret'}", timeout=5.0)
+    plant.instantiate()
+    plant.free()
+    with pytest.raises(LinkError, match="wants CURVE keys"):
+        RemoteComponent("plant", emulator.address.split("?")[0], timeout=5.0)
