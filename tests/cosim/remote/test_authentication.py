@@ -94,6 +94,7 @@ def test_the_run_command_refuses_in_one_line(tmp_path, c_fmu, curve_server):
     (["--allow-client", "{keys}/master.key"], "--allow-client needs --secret-key"),
     (["--secret-key", "{keys}/server.key", "--allow-client", "{keys}/master.key"], "holds no secret key"),
     (["--secret-key", "{keys}/nothing.key_secret", "--allow-client", "{keys}/master.key"], "no such key file"),
+    (["--secret-key", "{keys}", "--allow-client", "{keys}/master.key"], "a directory, not a key file"),
     (["--secret-key", "{keys}/server.key_secret", "--allow-client", "{empty}"], "no .key files"),
     (["--secret-key", "{keys}/server.key_secret", "--allow-client", "{garbage}"], "not a ZeroMQ certificate"),
 ])

@@ -60,6 +60,8 @@ def generate(directory: str | Path, name: str) -> tuple[Path, Path]:
 
 def _load(path: str | Path) -> tuple[bytes, bytes | None]:
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: a directory, not a key file")
     if not path.is_file():
         raise ValueError(f"{path}: no such key file")
     try:
