@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zmq
-import zmq.auth
 import zmq.utils.z85
 
 CLIENT_KEY_ENV = "FLEXLAMBDA_CLIENT_KEY"
@@ -47,6 +46,8 @@ def generate(directory: str | Path, name: str) -> tuple[Path, Path]:
             raise ValueError(f"{path} exists already; remove it or pick another name")
     try:
         directory.mkdir(parents=True, exist_ok=True)
+        import zmq.auth  # here: it brings asyncio, which a master without keys need not load
+
         previous = os.umask(0o077)  # the secret file is born private
         try:
             zmq.auth.create_certificates(str(directory), name)
@@ -59,6 +60,8 @@ def generate(directory: str | Path, name: str) -> tuple[Path, Path]:
 
 
 def _load(path: str | Path) -> tuple[bytes, bytes | None]:
+    import zmq.auth
+
     path = Path(path)
     if path.is_dir():
         raise ValueError(f"{path}: a directory, not a key file")

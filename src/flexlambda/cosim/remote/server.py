@@ -189,6 +189,7 @@ class ComponentServer:
         if self._owner is None:
             self._owner = identity
             self._served_a_session = True
+            self._say("a master took the session")
         self._last_seen = now
         return True
 
