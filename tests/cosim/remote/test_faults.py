@@ -58,7 +58,13 @@ def _oscillate(mass, spring, steps, inject=None, inject_at=100):
 
 
 @pytest.fixture
-def oscillator(c_fmu, servers):
+def killed_servers_unpack_into_tmp_path(tmp_path, monkeypatch):
+    """A server killed here cannot remove its unpacked FMU: let it unpack into the test's own folder."""
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+
+
+@pytest.fixture
+def oscillator(c_fmu, servers, killed_servers_unpack_into_tmp_path):
     mass_server = servers.start("serve", str(c_fmu("Mass")))
     spring_server = servers.start("serve", str(c_fmu("SpringDamper")))
     mass = RemoteComponent("mass", mass_server.address, timeout=TIMEOUT)
@@ -95,7 +101,8 @@ def test_a_dead_or_silent_server_stops_the_loop_and_the_rest_goes_safe(oscillato
         spring.get_real(_vr(spring, "F1"))
 
 
-def test_the_run_command_stops_with_partial_results_and_a_non_zero_exit(tmp_path, c_fmu, servers):
+def test_the_run_command_stops_with_partial_results_and_a_non_zero_exit(tmp_path, c_fmu, servers,
+                                                                      killed_servers_unpack_into_tmp_path):
     spring_server = servers.start("serve", str(c_fmu("SpringDamper")))
     ssd = write_oscillator(tmp_path, str(c_fmu("Mass")), spring_server.address + f"?timeout={TIMEOUT}", stop=5.0)
     stop_killing = threading.Event()
