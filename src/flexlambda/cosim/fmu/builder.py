@@ -121,7 +121,6 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
     ``package_dir`` bundles another copy of the package than this one (tests
     use it to build FMUs of two versions). Every failure is a one-line ``UserError``.
     """
-    import pythonfmu
     from pythonfmu.builder import FmuBuilder
 
     source = Path(source_py).resolve()

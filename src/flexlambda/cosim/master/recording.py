@@ -15,6 +15,8 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
+from ..limits import check
+
 
 class ColumnProfile(Protocol):
     def record(self, spec) -> list[str] | None:
@@ -60,7 +62,7 @@ class Recorder:
 
     def __init__(self, output_names: list[str], variables: list[str] | None = None, *, capacity: int,
                  profile=None, sink=None, keep: bool = True, wall_flush: float = 1.0,
-                 on_flush: Callable[[float], None] | None = None):
+                 on_flush: Callable[[float], None] | None = None, expected_rows: int | None = None):
         chosen = variables if variables is not None else output_names
         missing = [v for v in chosen if v not in output_names]
         if missing:
@@ -68,6 +70,8 @@ class Recorder:
         self.names = ["time", *chosen]
         self.index = np.array([output_names.index(v) for v in chosen], dtype=np.intp)
         self.capacity = max(1, int(capacity))
+        held = expected_rows if keep and expected_rows is not None else self.capacity  # rows in memory at once
+        check("record_bytes", held * len(self.names) * 8, f"{held} rows of {len(self.names)} columns")
         self.buffer = np.full((self.capacity, len(self.names)), np.nan)
         self.profile = profile or KeepAll()
         self.sink, self.keep, self.on_flush = sink, keep, on_flush

@@ -11,7 +11,6 @@ Whatever happens, every FMU instance is terminated and freed and an extracted
 """
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import time
@@ -162,7 +161,8 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
         capacity = min(steps + 1, max(1, int(FLUSH_SIMULATED / h + 1e-9)))
         recorder = Recorder(system.output_names, record if record is not None else system.connected_outputs,
                             capacity=capacity, profile=profile, keep=keep or output is None, wall_flush=FLUSH_WALL,
-                            on_flush=(lambda t: progress(t, t_end)) if progress is not None else None)
+                            on_flush=(lambda t: progress(t, t_end)) if progress is not None else None,
+                            expected_rows=steps + 1)
         if output is not None:
             recorder.sink = ResultFile(output.path / RESULT_NAME, recorder.written_names)
     except BaseException as exc:

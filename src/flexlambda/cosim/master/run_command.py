@@ -8,12 +8,17 @@ result profile.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
+from ..errors import UserError
+from ..limits import help_text
 from .algorithms import ALGORITHMS, coupling
 from .recording import ColumnProfile
 from .run import cosimulate
+
+MAX_ITERATIONS = 10_000  # iterative coupling, per step
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +29,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def add_options(parser: argparse.ArgumentParser) -> None:
     """Every option of the run but --ssp."""
+    parser.epilog = help_text("archive_bytes", "archive_members", "steps", "record_bytes")
     parser.add_argument("--scenario", help="apply scenario_SCENARIO.ssv (or SCENARIO.ssv) from the system's folder/archive")
     parser.add_argument("--step", type=float, default=None, help="communication step [s] (default 0.001)")
     parser.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the SSD's)")
@@ -77,6 +83,19 @@ def realtime_pacer(overrun: str = "continue"):
     return RealTimePacer(overrun=overrun)
 
 
+def check_numbers(args: argparse.Namespace) -> None:
+    """Every numeric option finite and in range, before anything is loaded (one line otherwise)."""
+    for option, value in (("--step", args.step), ("--stop", args.stop)):
+        if value is not None and not math.isfinite(value):
+            raise UserError(f"{option} {value}: expected a finite number of seconds")
+    if args.step is not None and not args.step > 0:
+        raise UserError(f"--step {args.step:g}: the communication step must be positive")
+    if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 1):
+        raise UserError(f"--tolerance {args.tolerance:g}: expected a relative tolerance in (0, 1)")
+    if not 1 <= args.max_iterations <= MAX_ITERATIONS:
+        raise UserError(f"--max-iterations {args.max_iterations}: expected 1 to {MAX_ITERATIONS}")
+
+
 def run(args: argparse.Namespace) -> int:
     return run_with(args)
 
@@ -84,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
 def run_with(args: argparse.Namespace, *, ssp=None, params=None, profile: ColumnProfile | None = None,
              summary_extra: dict | None = None) -> int:
     """The run the options ask for; ``ssp`` and ``params`` instead of --ssp and --param when given."""
+    check_numbers(args)
     algorithm = coupling(args.algorithm, tolerance=args.tolerance, max_iterations=args.max_iterations)
     progress = Progress() if sys.stderr.isatty() else None
     try:

@@ -24,6 +24,11 @@ call that failed; the calls after it are not executed. ``KIND`` is one of
 ``component`` (the component returned an error), ``fault`` (the hardware
 reports a fault, e.g. a drive limit), ``busy`` (the server serves another
 master) or ``protocol`` (a malformed request).
+
+Both sides bound a message: ``limits.BOUNDS['message_bytes']`` in all (also
+ZeroMQ's MAXMSGSIZE on each frame), at most ``MAX_BLOBS`` binary frames, and
+what a server checks in a request before it acts on it is ``validation``'s.
+The link may be authenticated and encrypted with CURVE keys (``keys``).
 """
 from __future__ import annotations
 
@@ -35,6 +40,7 @@ from dataclasses import asdict
 from typing import Any
 from urllib.parse import urlsplit
 
+from ..limits import limit
 from ..master.component import Capabilities, Variable
 
 SCHEME = "remote"
@@ -53,6 +59,7 @@ CALLS = (
 DEFERRABLE = frozenset({"set_real", "set_integer", "set_boolean", "set_string"})
 
 _ID = struct.Struct("<Q")
+MAX_BLOBS = 16  # binary frames in one message (a request carries at most one state)
 
 
 class ProtocolError(ValueError):
@@ -67,9 +74,14 @@ def is_remote_source(source: str) -> bool:
 def parse_address(source: str) -> tuple[str, int]:
     """``remote://HOST:PORT`` -> (host, port)."""
     parts = urlsplit(source)
-    if parts.scheme != SCHEME or not parts.hostname or parts.port is None:
-        raise ValueError(f"'{source}' is not a remote component address (expected remote://HOST:PORT)")
-    return parts.hostname, parts.port
+    try:
+        port = parts.port
+    except ValueError:  # not a number, or beyond 65535
+        port = None
+    if parts.scheme != SCHEME or not parts.hostname or port is None or not 1 <= port <= 65535:
+        raise ValueError(f"'{source}' is not a remote component address (expected remote://HOST:PORT, "
+                         "PORT in 1-65535)")
+    return parts.hostname, port
 
 
 def format_address(host: str, port: int) -> str:
@@ -95,12 +107,18 @@ def is_loopback(host: str) -> bool:
     return bool(infos) and all(ipaddress.ip_address(info[4][0]).is_loopback for info in infos)
 
 
-def check_bind_host(host: str, allow_remote: bool) -> None:
-    """Refuse to listen beyond this machine unless asked to explicitly."""
-    if not allow_remote and not is_loopback(host):
+def check_bind_host(host: str, allow_remote: bool, authenticated: bool = False) -> None:
+    """Refuse to listen beyond this machine unless asked to explicitly, and then only with CURVE keys."""
+    if is_loopback(host):
+        return
+    if not allow_remote:
         raise ValueError(
             f"refusing to listen on '{host}': it is not a loopback address; "
-            "anyone who reaches it could drive the component (pass --allow-remote to do it anyway)")
+            "anyone who reaches it could drive the component (--allow-remote with CURVE keys opens it "
+            "to the masters you allow)")
+    if not authenticated:
+        raise ValueError("--allow-remote needs CURVE keys: --secret-key SERVER.key_secret and "
+                         "--allow-client MASTER.key (or a directory of them); make them with flexlambda keygen DIR")
 
 
 # -- messages --------------------------------------------------------------
@@ -125,14 +143,19 @@ def _encode_blobs(items: list, blobs: list[bytes]) -> list:
     return out
 
 
-def _decode_blobs(value: Any, blobs: list[bytes]) -> Any:
+# Deepest nesting of lists in ``calls``/``results`` that can hold a binary frame reference
+# (calls > call > argument); a blob is never deeper.
+_BLOB_DEPTH = 3
+
+
+def _decode_blobs(value: Any, blobs: list[bytes], depth: int = 0) -> Any:
     if isinstance(value, dict) and "$blob" in value:
-        try:
-            return blobs[value["$blob"]]
-        except (IndexError, TypeError):
-            raise ProtocolError("a message references a missing binary frame") from None
-    if isinstance(value, list):
-        return [_decode_blobs(v, blobs) for v in value]
+        index = value["$blob"]
+        if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(blobs):
+            raise ProtocolError("a message references a missing binary frame")
+        return blobs[index]
+    if isinstance(value, list) and depth < _BLOB_DEPTH:
+        return [_decode_blobs(v, blobs, depth + 1) for v in value]
     return value
 
 
@@ -145,14 +168,26 @@ def encode(request_id: int, body: dict, has_blobs: bool = False) -> list[bytes]:
     return [_ID.pack(request_id), json.dumps(body, separators=(",", ":")).encode(), *blobs]
 
 
+def message_size(frames: list[bytes]) -> int:
+    return sum(len(frame) for frame in frames)
+
+
 def decode(frames: list[bytes]) -> tuple[int, dict]:
+    """(request id, body) of a message; ProtocolError, never anything else, for one that is not."""
     if len(frames) < 2 or len(frames[0]) != _ID.size:
         raise ProtocolError("a message needs a request id and a body")
+    if len(frames) > 2 + MAX_BLOBS:
+        raise ProtocolError(f"a message has {len(frames)} frames, more than {2 + MAX_BLOBS}")
+    size = message_size(frames)
+    if size > limit("message_bytes"):
+        raise ProtocolError(f"a message of {size} bytes is larger than the limit of {limit('message_bytes')}")
     (request_id,) = _ID.unpack(frames[0])
     try:
         body = json.loads(frames[1])
     except (ValueError, UnicodeDecodeError) as exc:
-        raise ProtocolError(f"the body is not JSON: {exc}") from None
+        raise ProtocolError(f"the body is not JSON: {str(exc)[:80]}") from None
+    except RecursionError:
+        raise ProtocolError("the body is nested too deeply") from None
     if not isinstance(body, dict):
         raise ProtocolError("the body is not a JSON object")
     if len(frames) > 2:  # only then can a value stand for a binary frame

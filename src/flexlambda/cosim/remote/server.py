@@ -6,9 +6,16 @@ hil-emulator``) and maps each protocol call onto the method of that name.
 It serves one master at a time; a master that goes silent for longer than
 ``session_timeout`` loses its session to the next one that asks, so a
 crashed master does not block the server forever.
+
+Nothing a peer sends can end it: every request is checked before it is acted
+on (``validation``), a frame above the size limit never gets past ZeroMQ, and
+whatever still goes wrong answering a request is answered as an error while
+the server goes on. With ``keys`` (CURVE) only the masters whose public keys
+are allowed get through the handshake, and the link is encrypted.
 """
 from __future__ import annotations
 
+import struct
 import sys
 import threading
 import time
@@ -17,12 +24,28 @@ from typing import Any, Callable, TextIO
 import zmq
 
 from ..master.component import Component, ComponentError
+from ..limits import limit
 from .protocol import (CALLS, Blob, ProtocolError, check_bind_host, decode, describe_payload, encode,
-                              tcp_endpoint)
+                       tcp_endpoint)
+from .keys import ServerKeys
+from .validation import CallRefused, RequestChecker
 
 
 class HardwareFault(ComponentError):
     """The served hardware (or its stand-in) reports a fault such as a drive limit."""
+
+
+class _AllowedMasters:
+    """The CURVE credentials check: a master's public key is one of the allowed ones."""
+
+    def __init__(self, allowed: frozenset[bytes], say: Callable[[str], None]):
+        self._allowed, self._say = allowed, say
+
+    def callback(self, domain: str, key: bytes) -> bool:
+        if key in self._allowed:
+            return True
+        self._say(f"refused a master whose public key is not allowed ({key.decode(errors='replace')[:8]}...)")
+        return False
 
 
 class ComponentServer:
@@ -30,10 +53,12 @@ class ComponentServer:
 
     def __init__(self, factory: Callable[[], Component], host: str = "127.0.0.1", port: int = 0, *,
                  allow_remote: bool = False, once: bool = False, session_timeout: float = 10.0,
-                 describe_extra: dict | None = None, log: TextIO | None = sys.stderr):
-        check_bind_host(host, allow_remote)
+                 describe_extra: dict | None = None, log: TextIO | None = sys.stderr,
+                 keys: ServerKeys | None = None):
+        check_bind_host(host, allow_remote, authenticated=keys is not None)
         self._factory = factory
         self._component = factory()
+        self._checker = RequestChecker(self._component.variables)
         self._once = once
         self._session_timeout = session_timeout
         self._describe_extra = describe_extra or {}
@@ -46,12 +71,36 @@ class ComponentServer:
         self._served_a_session = False
         self._stop = threading.Event()
         self._context = zmq.Context()
+        self._authenticator = None
+        self.public_key = keys.public if keys is not None else None
         self._socket = self._context.socket(zmq.ROUTER)
         self._socket.setsockopt(zmq.LINGER, 0)
-        self._socket.bind(tcp_endpoint(host, port))
+        if keys is not None:
+            self._authenticate(keys)
+        # A larger frame drops the connection inside ZeroMQ, before it is ever held here whole.
+        self._socket.setsockopt(zmq.MAXMSGSIZE, limit("message_bytes"))
+        try:
+            self._socket.bind(tcp_endpoint(host, port))
+        except BaseException:
+            self._socket.close()
+            if self._authenticator is not None:
+                self._authenticator.stop()
+            self._context.term()
+            raise
         endpoint = self._socket.getsockopt_string(zmq.LAST_ENDPOINT)
         self.host = host
         self.port = int(endpoint.rsplit(":", 1)[1])
+
+    def _authenticate(self, keys: ServerKeys) -> None:
+        """CURVE on the socket: only the allowed masters' keys get through the handshake, and it is encrypted."""
+        from zmq.auth.thread import ThreadAuthenticator
+
+        self._authenticator = ThreadAuthenticator(self._context)
+        self._authenticator.start()
+        self._authenticator.configure_curve_callback("*", credentials_provider=_AllowedMasters(keys.allowed, self._say))
+        self._socket.curve_secretkey = keys.secret
+        self._socket.curve_publickey = keys.public
+        self._socket.curve_server = True
 
     @property
     def component(self) -> Component:
@@ -68,29 +117,44 @@ class ComponentServer:
             while not self._stop.is_set():
                 if not poller.poll(100):
                     continue
-                frames = self._socket.recv_multipart()
+                frames = self._socket.recv_multipart(copy=True)
                 identity, message = frames[0], frames[1:]
-                reply = self._answer(identity, message)
+                try:
+                    reply = self._answer(identity, message)
+                except Exception as exc:  # a bug of ours or a component's: answer it and keep serving
+                    self._say(f"a request failed unexpectedly ({type(exc).__name__}: {str(exc)[:200]})")
+                    reply = self._error_reply(message, "protocol", f"the server could not answer: "
+                                                                   f"{type(exc).__name__}")
                 if reply is not None:
-                    self._socket.send_multipart([identity, *reply])
+                    try:
+                        self._socket.send_multipart([identity, *reply])
+                    except zmq.ZMQError as exc:  # the peer went away; the next request is another's
+                        self._say(f"could not send a reply: {exc}")
                 if self._once and self._owner is None and not self._live and self._served_a_session:
                     break
         finally:
             self._release()
             self._socket.close()
+            if self._authenticator is not None:
+                self._authenticator.stop()
             self._context.term()
 
     # -- one request ---------------------------------------------------------
+    @staticmethod
+    def _error_reply(message: list[bytes], kind: str, error: str) -> list[bytes] | None:
+        """An error answer to ``message`` if it carries a request id to answer to."""
+        if not message or len(message[0]) != 8:
+            return None
+        (request_id,) = struct.unpack("<Q", message[0])
+        return encode(request_id, {"ok": False, "index": 0, "kind": kind, "error": error})
+
     def _answer(self, identity: bytes, message: list[bytes]) -> list[bytes] | None:
         try:
             request_id, body = decode(message)
+            calls = self._checker.calls(body)
         except ProtocolError as exc:
-            self._say(f"dropped a malformed message: {exc}")
-            return None
-        calls = body.get("calls")
-        if not isinstance(calls, list) or not all(isinstance(c, list) and c for c in calls):
-            return encode(request_id, {"ok": False, "index": 0, "kind": "protocol",
-                                       "error": "the request holds no list of calls"})
+            self._say(f"refused a malformed message: {exc}")
+            return self._error_reply(message, "protocol", str(exc))
         only_describe = all(call[0] == "describe" for call in calls)
         if not only_describe and not self._claim(identity):
             return encode(request_id, {"ok": False, "index": 0, "kind": "busy",
@@ -99,11 +163,15 @@ class ComponentServer:
         has_blobs = False
         for index, (op, *args) in enumerate(calls):
             try:
+                self._checker.check(op, args, len(self._states))
                 results.append(self._call(op, args))
+                self._checker.done(op)
             except HardwareFault as exc:
                 return encode(request_id, {"ok": False, "index": index, "kind": "fault", "error": str(exc)})
             except ProtocolError as exc:
-                return encode(request_id, {"ok": False, "index": index, "kind": "protocol", "error": str(exc)})
+                return encode(request_id, {"ok": False, "index": index, "kind": "protocol", "error": f"{op}: {exc}"})
+            except CallRefused as exc:
+                return encode(request_id, {"ok": False, "index": index, "kind": "component", "error": str(exc)})
             except Exception as exc:  # the FMU's failure is the master's to handle, never the server's end
                 text = str(exc) or type(exc).__name__
                 return encode(request_id, {"ok": False, "index": index, "kind": "component",
@@ -121,6 +189,7 @@ class ComponentServer:
         if self._owner is None:
             self._owner = identity
             self._served_a_session = True
+            self._say("a master took the session")
         self._last_seen = now
         return True
 
@@ -177,6 +246,7 @@ class ComponentServer:
             except Exception:
                 pass
         self._states.clear()
+        self._checker.reset()
         if was_live:
             try:
                 self._component.free()
