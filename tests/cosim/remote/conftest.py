@@ -65,6 +65,6 @@ def write_oscillator(directory: Path, mass: str, spring: str, stop: float = 2.0)
 
 def run_cli(*args: str, timeout: float = 60.0) -> tuple[subprocess.CompletedProcess, float]:
     start = time.monotonic()
-    done = subprocess.run([sys.executable, "-m", "flexlambda.cli", *args], capture_output=True, text=True,
+    done = subprocess.run([sys.executable, "-m", "flexlambda.cosim", *args], capture_output=True, text=True,
                           timeout=timeout, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     return done, time.monotonic() - start
