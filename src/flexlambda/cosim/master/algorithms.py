@@ -175,11 +175,13 @@ class Run:
     pacer: Pacer | None
     stats: LoopStatistics
     at: list[int]  # the macro step being taken (after a failure: the one that failed)
-    interrupt: object = None
+    interrupt: object = None  # the deferred Ctrl-C, checked between steps
+    native: object = None  # the compiled loop's structs, when it runs this system
 
 
 class CouplingAlgorithm(ABC):
-    """How the components of a system are coupled over one macro step."""
+    """How the components of a system are coupled over one macro step. An algorithm keeps no
+    state of a run (that is in ``Run``), so one object may serve any number of runs."""
 
     name: str
     needs_state: bool = False  # rolls components back through get/set state
@@ -210,13 +212,13 @@ class _Exchange(CouplingAlgorithm):
 
     def prepare(self, run: Run) -> None:
         # The compiled loop's structs are its plan, made before the clock starts like the plan.
-        self.native = (native_loop.NativeLoop(run.system, run.plan, self.jacobi, run.step, run.start, run.observer)
-                       if _native_possible(run.plan, run.observer) else None)
+        if _native_possible(run.plan, run.observer):
+            run.native = native_loop.NativeLoop(run.system, run.plan, self.jacobi, run.step, run.start, run.observer)
 
     def advance(self, run: Run) -> None:
-        if self.native is not None:
+        if run.native is not None:
             run.stats.loop = "native"
-            _native_exchange_loop(self.native, run.step, run.start, run.steps, run.pacer, run.at, run.interrupt)
+            _native_exchange_loop(run.native, run.step, run.start, run.steps, run.pacer, run.at, run.interrupt)
         else:
             _exchange_loop(run.plan, run.system.y, self.jacobi, run.step, run.start, run.steps, run.observer,
                            run.pacer, run.at, run.interrupt)

@@ -119,11 +119,15 @@ def declared_values(spec: SystemStructure, overrides=()) -> tuple[dict[str, dict
                 raise UserError(f"--param {setting.name}: no such parameter in {spec.ssd_path}")
             ignored.append(setting.name)
             continue
-        kind = (connector.type if connector is not None else None) or kinds[(setting.component, setting.variable)]
+        kind = (connector.type if connector is not None else None) or kinds.get((setting.component, setting.variable))
         value, where = setting.value, f"{setting.origin}: {setting.name}"
         if isinstance(value, ParameterValue):
+            kind = kind or value.type
             value = value.value if not (setting.value.type == "Real" and kind == "Real") else \
                 convert(value.value, value.unit, connector.unit if connector else None, units, where)
+        if kind is None:  # a --param of a connector of no declared type: its text
+            values[setting.component][setting.variable] = value
+            continue
         try:
             values[setting.component][setting.variable] = typed(kind, value)
         except ValueError:

@@ -36,4 +36,7 @@ def component_parameters(scenario: str, controller: str | None = None, overrides
     with read_system((ssp_dir or project_ssp_dir()) / SYSTEM_FILE) as system:
         add_scenario(system, scenario)
         values, _ = declared_values(system, texts)
-    return {name: plain_values(component) for name, component in values.items()}
+    try:
+        return {name: plain_values(component) for name, component in values.items()}
+    except UserError as exc:  # the model takes finite numbers only
+        raise UserError(f"{ssp_dir or project_ssp_dir()}: {exc}") from None
