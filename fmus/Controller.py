@@ -1,8 +1,11 @@
 """Controller: feedforward + position controller + disturbance observer as an FMI 2.0 co-simulation FMU.
 
 The control laws are flexlambda's (control/controllers.py); this adapter only
-samples. The controller runs at its own ``sample_time`` Ts on the measured
-coordinates s1..dqeN. doStep(t, h) samples the inputs (their values at t)
+samples. The controller runs at its own ``sample_time`` Ts on what its
+``measurement`` parameter names: ``sensors``, the sensor channels enc_s1,
+enc_s2, enc_v1, enc_v2, gauge1, gauge2 through the state estimator
+(control/estimators.py); ``ideal``, the plant's exact coordinates s1..dqeN
+(inputs that a real robot does not have). The command is limited to u_max. doStep(t, h) samples the inputs (their values at t)
 and computes u for every sample instant k*Ts in [t, t + h) (h may span
 several samples; the later ones see the same held measurements); the
 outputs after the step are the u, d_hat of the last of them, the value the
@@ -29,11 +32,11 @@ from pythonfmu import Fmi2Causality, Real
 from flexlambda.robot.control.controllers import build_controller
 from flexlambda.cosim.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
                                                 register_parameter_set, resource)
-from flexlambda.robot.fmus.interface import CONTROLLER_OUTPUTS, coordinates
+from flexlambda.robot.fmus.interface import CONTROLLER_OUTPUTS, controller_inputs
 from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.robot.model.robot import RobotModel
 
-PARAMETER_FILES = ("robot.ssv", "controller.ssv", "gains.ssv")
+PARAMETER_FILES = ("robot.ssv", "sensors.ssv", "controller.ssv", "gains.ssv")
 FEEDFORWARD_CACHE = "feedforward"  # folder in the resources
 
 _FILES = [adapter_resource(__file__, name) for name in PARAMETER_FILES]
@@ -41,7 +44,7 @@ BUILD_MODES = int(next(p.start for p in declared_parameters(_FILES[0]) if p.name
 
 
 class Controller(StatefulSlave):
-    units = {**dict(coordinates(BUILD_MODES)), **dict(CONTROLLER_OUTPUTS), **parameter_units(*_FILES)}
+    units = {**dict(controller_inputs(BUILD_MODES)), **dict(CONTROLLER_OUTPUTS), **parameter_units(*_FILES)}
     output_dependencies = {name: [] for name, _ in CONTROLLER_OUTPUTS}
     state_attributes = ("controller_state", "held")
 
@@ -62,11 +65,13 @@ class Controller(StatefulSlave):
             if name == "robot.ssv":
                 self._robot_names = [item.name for item in declared]
         self.n_modes = BUILD_MODES
-        names = [name for name, _ in coordinates(BUILD_MODES)]
-        # q then q', in flat lists (one slice per batched get/set, see StatefulSlave)
+        names = [name for name, _ in controller_inputs(BUILD_MODES)]
+        # q, q', then the sensor channels, in flat lists (one slice per batched get/set, see StatefulSlave)
         self.measured = [0.0] * len(names)
         self._sampled = np.zeros(len(names))  # the inputs as do_step samples them
-        self._sampled_q, self._sampled_qd = self._sampled[:self.n_modes + 4], self._sampled[self.n_modes + 4:]
+        nq = self.n_modes + 4
+        self._sampled_q, self._sampled_qd = self._sampled[:nq], self._sampled[nq:2 * nq]
+        self._sampled_y = self._sampled[2 * nq:]
         self.register_real_slots("measured", [Real(name, causality=Fmi2Causality.input, start=0.0)
                                               for name in names], writable=True)
         # u1, u2, d_hat1, d_hat2 (held over the last step); x_ee_d, y_ee_d, strain_d (at its end)
@@ -126,9 +131,9 @@ class Controller(StatefulSlave):
             # a copy of the inputs at t: they may change before the next step (the
             # controllers copy what they keep of q and qd, so one buffer will do)
             self._sampled[:] = self.measured
-            q, qd = self._sampled_q, self._sampled_qd
+            q, qd, y = self._sampled_q, self._sampled_qd, self._sampled_y
             for k in range(first, end):
-                u = ctrl.update(k * Ts, q, qd)
+                u = ctrl.sample(k * Ts, y, q, qd)
             self.held = u.tolist() + ctrl.d_hat.tolist()
         self.desired = list(ctrl.desired(current_time + step_size))
         self.output_values = self.held + self.desired

@@ -5,8 +5,13 @@ with the inputs held (cart force = drive force u + friction), in fixed
 Runge-Kutta substeps of at most ``internal_step``. Outputs are the state at
 the end of the step: no output depends directly on an input.
 
-Parameters: every entry of the bundled robot.ssv (the project's defaults),
-plus ``internal_step``. The number of elastic modes fixes the number of
+Outputs after the true state (q, q', r_ee, the strain at gauge 1): the sensor
+channels enc_s1, enc_s2, enc_v1, enc_v2, gauge1, gauge2, what the robot's
+encoders and strain gauges report (model/sensors.py: quantized, noisy,
+optionally delayed; read at the end of every step).
+
+Parameters: every entry of the bundled robot.ssv and sensors.ssv (the
+project's defaults), plus ``internal_step``. The number of elastic modes fixes the number of
 outputs (qe1..qeN, dqe1..dqeN), so it is structural: the FMU is built for
 the ``n_modes`` of its robot.ssv, and initialization fails with a reason
 when a master sets another value. The model is built once, when
@@ -20,12 +25,14 @@ from flexlambda.robot.fmus.interface import PLANT_INPUTS as INPUTS, plant_output
 from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.robot.model.plant import Plant, equilibrium_state
 from flexlambda.robot.model.robot import RobotModel
+from flexlambda.robot.model.sensors import SensorModel
 
 DEFAULT_INTERNAL_STEP = 5e-4  # [s]; bench/bench_model.py shows its error against an adaptive reference
 
 # The builder reads the declarations from the class, before an instance exists: the
 # modelDescription is written for the mode count of the bundled parameter set.
 _ROBOT_SSV = adapter_resource(__file__, "robot.ssv")
+_SENSORS_SSV = adapter_resource(__file__, "sensors.ssv")
 BUILD_MODES = int(next(p.start for p in declared_parameters(_ROBOT_SSV) if p.name == "n_modes"))
 # do_step unpacks the input list in this order
 if tuple(name for name, _ in INPUTS) != ("u1", "u2", "F_fric1", "F_fric2", "f_ee_x", "f_ee_y"):
@@ -33,9 +40,10 @@ if tuple(name for name, _ in INPUTS) != ("u1", "u2", "F_fric1", "F_fric2", "f_ee
 
 
 class LambdaRobot(StatefulSlave):
-    units = {**dict(INPUTS), **parameter_units(_ROBOT_SSV), "internal_step": "s", **dict(output_names(BUILD_MODES))}
+    units = {**dict(INPUTS), **parameter_units(_ROBOT_SSV, _SENSORS_SSV), "internal_step": "s",
+             **dict(output_names(BUILD_MODES))}
     output_dependencies = {name: [] for name, _ in output_names(BUILD_MODES)}
-    state_attributes = ("plant_state",)
+    state_attributes = ("plant_state", "sensor_state")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -43,7 +51,9 @@ class LambdaRobot(StatefulSlave):
         self.description = "Flexible parallel lambda robot (one elastic long link), inputs held over a step"
         self.parameters = {}
         self._plant = None  # built when first needed, again after a parameter changed
-        register_parameter_set(self, resource(self, "robot.ssv"), self.parameters, on_change=self._invalidate)
+        self._sensors = None  # built with the plant
+        for name in ("robot.ssv", "sensors.ssv"):
+            register_parameter_set(self, resource(self, name), self.parameters, on_change=self._invalidate)
         self.n_modes = BUILD_MODES
         self.parameters["internal_step"] = DEFAULT_INTERNAL_STEP
         self.register_variable(Real("internal_step", causality=Fmi2Causality.parameter,
@@ -76,17 +86,21 @@ class LambdaRobot(StatefulSlave):
             model = RobotModel(self.parameters)
             x0 = equilibrium_state(model, self.parameters["x_ee_start"], self.parameters["y_ee_start"])
             self._plant = Plant(model, x0, self.parameters["internal_step"])
+            self._sensors = SensorModel(self.parameters, self.n_modes)
             self._refresh()
         return self._plant
 
     def _refresh(self) -> None:
         # A new list each time: the hosted get of all outputs hands out this very list (StatefulSlave).
-        self.output_values = self._plant.outputs.tolist()  # q, q', r_ee, strain: the order of plant_outputs
+        # q, q', r_ee, strain, then the sensor channels: the order of plant_outputs
+        plant = self._plant
+        self.output_values = plant.outputs.tolist() + self._sensors.read(plant.time, plant.q, plant.qd)
 
     @computed_until_assigned
     def output_values(self) -> list[float]:
         """The outputs, asked for before the plant exists (initialization mode); building it assigns them."""
-        return self._ensure_plant().outputs.tolist()
+        plant = self._ensure_plant()
+        return plant.outputs.tolist() + self._sensors.read(plant.time, plant.q, plant.qd)
 
     @property
     def plant_state(self):
@@ -97,6 +111,17 @@ class LambdaRobot(StatefulSlave):
         self._ensure_plant().set_state(state)
         self._refresh()
 
+    @property
+    def sensor_state(self):
+        self._ensure_plant()
+        return self._sensors.get_state()
+
+    @sensor_state.setter
+    def sensor_state(self, state) -> None:
+        self._ensure_plant()
+        self._sensors.set_state(state)
+        self._refresh()
+
     # -- FMI ------------------------------------------------------------------
     def exit_initialization_mode(self):
         self._ensure_plant()
@@ -105,5 +130,6 @@ class LambdaRobot(StatefulSlave):
         u1, u2, F_fric1, F_fric2, f_ee_x, f_ee_y = self.input_values  # the order of PLANT_INPUTS
         plant = self._plant if self._plant is not None else self._ensure_plant()
         plant.advance(step_size, (u1 + F_fric1, u2 + F_fric2), (f_ee_x, f_ee_y))
-        self.output_values = plant.outputs.tolist()  # _refresh, inlined: it runs at every step
+        # _refresh, inlined: it runs at every step
+        self.output_values = plant.outputs.tolist() + self._sensors.read(plant.time, plant.q, plant.qd)
         return True

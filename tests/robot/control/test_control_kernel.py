@@ -25,8 +25,9 @@ def model():
 
 @pytest.fixture(scope="module")
 def make(model):
+    # the laws as stated, without the drive limit (the random states ask for far more than 150 N)
     params = {**load_parameter_set("robot"), **load_parameter_set("gains"), **load_parameter_set("controller"),
-              "sample_time": H}
+              "sample_time": H, "u_max": 1e12}
 
     def make(kind):
         return build_controller({**params, "controller": kind}, model=model)

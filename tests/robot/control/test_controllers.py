@@ -43,9 +43,12 @@ def model(robot):
 
 @pytest.fixture(scope="module")
 def controller_params(robot, gains):
-    """What the controller component gets: its model, its gains, its own set (ssp/controller.ssv)."""
+    """What the controller component gets: its model, its gains, its own set (ssp/controller.ssv).
+
+    Without the drive limit: these tests state the laws, at states that ask for more than it
+    (test_drive_limit.py tests the limit)."""
     own = load_parameter_set("controller")
-    return {**robot, **gains, **own, "sample_time": H}
+    return {**robot, **gains, **own, "sample_time": H, "u_max": 1e12}
 
 
 @pytest.fixture(scope="module")

@@ -311,8 +311,9 @@ def test_plant_interface_and_structural_mode_count(built):
     root = _model_description(built["plant"])
     by_name = {v.get("name"): v for v in root.iter("ScalarVariable")}
     outputs = [v.get("name") for v in root.iter("ScalarVariable") if v.get("causality") == "output"]
-    assert outputs == "s1 s2 alpha1 alpha2 qe1 v1 v2 dalpha1 dalpha2 dqe1 x_ee y_ee strain".split()
-    assert set(ssv("robot.ssv")) | {"internal_step"} == {
+    assert outputs == ("s1 s2 alpha1 alpha2 qe1 v1 v2 dalpha1 dalpha2 dqe1 x_ee y_ee strain "
+                       "enc_s1 enc_s2 enc_v1 enc_v2 gauge1 gauge2").split()
+    assert set(ssv("robot.ssv")) | set(ssv("sensors.ssv")) | {"internal_step"} == {
         v.get("name") for v in root.iter("ScalarVariable") if v.get("causality") == "parameter"}
     assert by_name["n_modes"].get("variability") == "fixed"
     assert by_name["u1"].find("Real").get("unit") == "N"

@@ -20,6 +20,15 @@ The feedforward of every model-based controller is hold-aware: the law adds
 the difference between the mean of u_ff over the coming sample and u_ff at
 the sample instant, so along q_d it applies exactly what the open-loop
 feedforward would.
+
+What every controller reads is set by ``measurement`` (controller.ssv):
+``ideal`` hands the laws the plant's exact q, q' (the paper's simulation);
+``sensors`` hands them what the state estimator (control/estimators.py)
+reconstructs from the encoders and the strain gauges alone. Either way
+:meth:`SampledController.sample` is the entry point. Every law's command is
+saturated at the drive limit ``u_max`` per drive before it is applied, and
+every integrating observer sees the applied (saturated) command or stops
+integrating into the limit (anti-windup).
 """
 from __future__ import annotations
 
@@ -28,11 +37,14 @@ import numpy as np
 from ...cosim.errors import UserError
 from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
+from .estimators import StateEstimator
 from .feedforward import FeedforwardTable, feedforward
+from .gains import DESIGN
 from .observers import MomentumObserver, PaperObserver
 from .trajectory import Trajectory, TrajectoryParameters
 
 KINDS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob")
+MEASUREMENTS = ("ideal", "sensors")
 
 
 def matrix_parameter(params: dict, name: str, rows: int, cols: int) -> np.ndarray:
@@ -61,6 +73,15 @@ class SampledController:
         self._buffers = DynamicsBuffers(model)
         self.d_hat = np.zeros(2)
         self.u = np.zeros(2)
+        self.u_max = float(params["u_max"])
+        if not self.u_max > 0:
+            raise UserError("controller: u_max must be positive")
+        self.measurement = str(params["measurement"])
+        if self.measurement not in MEASUREMENTS:
+            raise UserError(f"controller: unknown measurement '{self.measurement}' "
+                            f"(choose from {', '.join(MEASUREMENTS)})")
+        self.estimator = (StateEstimator(model, self.h, params, DESIGN["pose"])
+                          if self.measurement == "sensors" else None)
         # desired() at a grid point is one list look-up
         self._grid = (float(flexible.t[0]), flexible.dt, len(flexible.t))
         self._desired_rows = list(zip(flexible.r[:, 0].tolist(), flexible.r[:, 1].tolist(),
@@ -133,15 +154,45 @@ class SampledController:
         pos = self.traj.evaluate(t)[0]
         return float(pos[0]), float(pos[1]), self._desired_rows[self.flexible.index(t)][2]
 
+    def sample(self, t: float, y=None, q=None, qd=None) -> np.ndarray:
+        """The drive force [N] (2,) from this sample on: the law on what ``measurement`` reads.
+
+        ``y`` is the sensor reading (model/sensors.py CHANNELS, 6 values),
+        ``q``, ``qd`` the plant's exact coordinates (nq each); ``ideal`` needs
+        these, ``sensors`` only y.
+        """
+        estimator = self.estimator
+        if estimator is None:
+            if q is None or qd is None:
+                raise UserError("controller: measurement 'ideal' needs the plant's coordinates")
+            return self.update(t, q, qd)
+        if y is None:
+            raise UserError("controller: measurement 'sensors' needs the sensor reading")
+        q_hat, qd_hat = estimator.estimate(y)
+        u = self.update(t, q_hat, qd_hat)
+        estimator.commit(u)
+        return u
+
     def update(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The law at sample instant t on (q, qd) as the laws take them; the command, limited."""
         raise NotImplementedError
 
+    def limit(self, u1: float, u2: float) -> np.ndarray:
+        """The command saturated at the drive limit: each drive within [-u_max, u_max]."""
+        m = self.u_max
+        return np.array((min(max(u1, -m), m), min(max(u2, -m), m)))
+
     def get_state(self) -> dict:
-        return {"u": self.u.copy(), "d_hat": self.d_hat.copy()}
+        state = {"u": self.u.copy(), "d_hat": self.d_hat.copy()}
+        if self.estimator is not None:
+            state["estimator"] = self.estimator.get_state()
+        return state
 
     def set_state(self, state: dict) -> None:
         self.u = np.array(state["u"], float)
         self.d_hat = np.array(state["d_hat"], float)
+        if self.estimator is not None:
+            self.estimator.set_state(state["estimator"])
 
 
 class FeedforwardOnly(SampledController):
@@ -153,7 +204,7 @@ class FeedforwardOnly(SampledController):
 
     def update(self, t, q, qd):
         k = self.sample_index(t)
-        self.u = self._hold_means[min(k, len(self._hold_means) - 1)].copy()
+        self.u = self.limit(*self._hold_means[min(k, len(self._hold_means) - 1)])
         return self.u
 
 
@@ -183,7 +234,7 @@ class NonlinearController(SampledController):
         k = int(round(t / self.h))
         u1, u2 = self._buffers.nlc_law(q, qd, self._reference_address(t, k), self._gains_address)[:2]
         h1, h2 = self._hold(k)
-        self.u = np.array((u1 + h1, u2 + h2))
+        self.u = self.limit(u1 + h1, u2 + h2)
         return self.u
 
 
@@ -201,11 +252,20 @@ class NlcPaperObserver(NonlinearController):
     def update(self, t, q, qd):
         k = int(round(t / self.h))
         # u = law - d_hat, then the kernel advances d_hat (eq. 15) over the sample that starts now
+        d_hat = self.observer.block[8:]  # the kernel advances it in place
+        before = d_hat.tolist()
         u1, u2, d1, d2 = self._buffers.nlc_dob_law(q, qd, self._reference_address(t, k), self._gains_address,
                                                    self.observer.address)
         h1, h2 = self._hold(k)
-        self.u = np.array((u1 + h1, u2 + h2))
-        self.d_hat = np.array((d1, d2))
+        u1, u2 = u1 + h1, u2 + h2
+        self.u = self.limit(u1, u2)
+        # anti-windup (conditional integration): a drive at its limit keeps its estimate
+        # where it was if the advance would drive the command (law - d_hat) further into it
+        m = self.u_max
+        for i, ui in enumerate((u1, u2)):
+            if (ui > m and d_hat[i] < before[i]) or (ui < -m and d_hat[i] > before[i]):
+                d_hat[i] = before[i]
+        self.d_hat = np.array((d1, d2))  # the estimate this command used
         return self.u
 
     def get_state(self):
@@ -276,7 +336,10 @@ class NlcMomentumObserver(NonlinearController):
         # the estimate enters the law as a known applied force (the kernel adds its constraint force)
         u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=observer.force_address)[:2]
         h1, h2 = self._hold(k)
-        self.u = np.array((u1 + h1, u2 + h2))
+        # The observer commits the applied (limited) force: its momentum balance then
+        # holds with what the drives really gave, so a saturated drive does not wind
+        # the estimate up with the force it could not deliver.
+        self.u = self.limit(u1 + h1, u2 + h2)
         self.d_hat = observer.estimate[:2].copy()
         observer.commit(q, qd, self.u)
         return self.u
@@ -312,7 +375,7 @@ class RigidComputedTorque(SampledController):
         k = int(round(t / self.h))
         u1, u2 = self._buffers.fl_law(q, qd, self._reference_address(t, k), self.kp, self.kd)
         h1, h2 = self._hold(k)
-        self.u = np.array((u1 + h1, u2 + h2))
+        self.u = self.limit(u1 + h1, u2 + h2)
         return self.u
 
 

@@ -22,10 +22,10 @@ SYSTEM_FILE = "LambdaRobot.ssd"
 
 # component -> (adapter in fmus/, parameter files bundled in its resources)
 COMPONENTS = {
-    "controller": ("Controller", ("robot.ssv", "controller.ssv", "gains.ssv")),
+    "controller": ("Controller", ("robot.ssv", "sensors.ssv", "controller.ssv", "gains.ssv")),
     "load": ("EndEffectorLoad", ("load.ssv",)),
     "friction": ("LuGreFriction", ("friction.ssv",)),
-    "plant": ("LambdaRobot", ("robot.ssv",)),
+    "plant": ("LambdaRobot", ("robot.ssv", "sensors.ssv")),
 }
 
 

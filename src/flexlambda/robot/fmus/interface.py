@@ -1,9 +1,15 @@
 """The robot FMUs' variable names and units, as the interfaces spec fixes them.
 
 One place for the contract that the plant, the controller and the SSP system
-share: the plant's outputs are the controller's inputs, name for name.
+share: the plant's outputs are the controller's inputs, name for name. The
+plant gives its true coordinates and, through its sensor model
+(model/sensors.py), what the robot's sensors report (SENSOR_CHANNELS: the
+encoders and the two strain gauges); the controller reads the sensor
+channels, and the true coordinates only with ``measurement = ideal``.
 """
 from __future__ import annotations
+
+from ..model.sensors import CHANNELS as SENSOR_CHANNELS
 
 PLANT_INPUTS = (("u1", "N"), ("u2", "N"), ("F_fric1", "N"), ("F_fric2", "N"), ("f_ee_x", "N"), ("f_ee_y", "N"))
 CONTROLLER_OUTPUTS = (("u1", "N"), ("u2", "N"), ("d_hat1", "N"), ("d_hat2", "N"), ("x_ee_d", "m"),
@@ -19,5 +25,10 @@ def coordinates(n_modes: int) -> list[tuple[str, str]]:
 
 
 def plant_outputs(n_modes: int) -> list[tuple[str, str]]:
-    """The plant's outputs in the order of the interfaces spec."""
-    return coordinates(n_modes) + [("x_ee", "m"), ("y_ee", "m"), ("strain", "1")]
+    """The plant's outputs in the order of the interfaces spec, then its sensor channels."""
+    return coordinates(n_modes) + [("x_ee", "m"), ("y_ee", "m"), ("strain", "1")] + list(SENSOR_CHANNELS)
+
+
+def controller_inputs(n_modes: int) -> list[tuple[str, str]]:
+    """The controller's inputs: the true coordinates (read with measurement = ideal), then the sensors'."""
+    return coordinates(n_modes) + list(SENSOR_CHANNELS)

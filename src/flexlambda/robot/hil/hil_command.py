@@ -35,8 +35,11 @@ class RobotHardware:
     def __init__(self, parameters: Mapping[str, Any], friction):
         from ..model.plant import Plant, equilibrium_state
         from ..model.robot import RobotModel
+        from ..model.sensors import CHANNELS, SensorModel
 
         self.model = RobotModel(dict(parameters))
+        self.sensors = SensorModel(parameters)  # the encoders and strain gauges, as the plant FMU's
+        self.sensor_names = [name for name, _ in CHANNELS]
         x0 = equilibrium_state(self.model, float(parameters["x_ee_start"]), float(parameters["y_ee_start"]))
         # the Runge-Kutta substep inside each plant step, as the LambdaRobot FMU's parameter of that name
         self.plant = Plant(self.model, x0, internal_step=float(parameters["internal_step"]))
@@ -59,16 +62,18 @@ class RobotHardware:
         out.update(v1=qd[0], v2=qd[1], dalpha1=qd[2], dalpha2=qd[3])
         out.update((f"dqe{i + 1}", qd[4 + i]) for i in range(self.n))
         out.update(x_ee=p.r_ee[0], y_ee=p.r_ee[1], strain=p.strain)
+        out.update(zip(self.sensor_names, self.sensors.read(p.time, q, qd)))
         return {k: float(v) for k, v in out.items()}
 
 
 def robot_spec(friction: bool) -> PlantSpec:
-    """The LambdaRobot connectors and parameters (defaults from the project's robot.ssv)."""
+    """The LambdaRobot connectors and parameters (defaults from the project's robot.ssv and sensors.ssv)."""
     from ..model.friction import LuGre, LuGreParameters
+    from ..model.sensors import CHANNELS
     from ..parameters import load_parameter_set, project_ssp_dir
     from ...cosim.ssp import read_parameter_set
 
-    defaults = load_parameter_set("robot")
+    defaults = {**load_parameter_set("robot"), **load_parameter_set("sensors")}
     n = int(defaults["n_modes"])
     lugre = LuGreParameters.from_mapping(load_parameter_set("friction")) if friction else None
     outputs = {"s1": "m", "s2": "m", "alpha1": "rad", "alpha2": "rad"}
@@ -76,13 +81,15 @@ def robot_spec(friction: bool) -> PlantSpec:
     outputs.update(v1="m/s", v2="m/s", dalpha1="rad/s", dalpha2="rad/s")
     outputs.update((f"dqe{i + 1}", "1/s") for i in range(n))
     outputs.update(x_ee="m", y_ee="m", strain="1")
+    outputs.update(CHANNELS)
 
     def build(parameters: dict) -> RobotHardware:
         if int(parameters["n_modes"]) != n:  # the connectors are fixed when the emulator starts
             raise ValueError(f"this emulator was started with n_modes = {n}, not {parameters['n_modes']}")
         return RobotHardware(parameters, LuGre(lugre) if lugre is not None else None)
 
-    declared = read_parameter_set(project_ssp_dir() / "robot.ssv")
+    declared = {**read_parameter_set(project_ssp_dir() / "robot.ssv"),
+                **read_parameter_set(project_ssp_dir() / "sensors.ssv")}
     parameters = {name: (value, declared[name].unit if name in declared else None)
                   for name, value in defaults.items()}
     parameters["internal_step"] = (5e-4, "s")  # as the LambdaRobot FMU

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...cosim.master.run import register_profile
 from ..parameters import plain_values
-from .metrics import COLUMNS, e_abs, strain_residual
+from .metrics import COLUMNS, drive_metrics, e_abs, strain_residual
 
 # result column -> COMPONENT.VARIABLE
 SOURCES = {
@@ -28,8 +28,9 @@ SOURCES = {
 class RobotProfile:
     """Result columns of the interfaces spec from the recorded outputs."""
 
-    def __init__(self, motion_end: float):
+    def __init__(self, motion_end: float, u_max: float = float("inf")):
         self.motion_end = motion_end
+        self.u_max = u_max
 
     def columns(self, names, data):
         index = {name: i for i, name in enumerate(names)}
@@ -44,7 +45,8 @@ class RobotProfile:
         col = {name: data[:, i] for i, name in enumerate(names)}
         err = col["e_abs"]
         return {"e_abs_max": float(err.max()), "e_abs_rms": float(np.sqrt(np.mean(err**2))),
-                "strain_residual": strain_residual(col["time"], col["strain"], self.motion_end)}
+                "strain_residual": strain_residual(col["time"], col["strain"], self.motion_end),
+                **drive_metrics(col["time"], col["u1"], col["u2"], self.u_max)}
 
 
 def _controller_value(spec, params, name):
@@ -73,7 +75,11 @@ def robot_profile(spec, params):
         motion_end = _controller_value(spec, params, "t_m") + _controller_value(spec, params, "T")
     except (TypeError, ValueError):
         return None
-    return list(dict.fromkeys(SOURCES.values())), RobotProfile(motion_end)
+    try:
+        u_max = _controller_value(spec, params, "u_max")
+    except (TypeError, ValueError):  # a controller without a drive limit
+        u_max = float("inf")
+    return list(dict.fromkeys(SOURCES.values())), RobotProfile(motion_end, u_max)
 
 
 register_profile(robot_profile)

@@ -3,8 +3,10 @@
 Plant, friction, EE load and controller are the same library objects the
 FMUs wrap, stepped in one loop without any FMU in between:
 
-- the controller samples the measured q, q' every ``sample_time`` and holds
-  its output;
+- the controller samples every ``sample_time`` and holds its output; it
+  reads the plant's exact q, q' (``measurement = ideal``) or the sensor
+  model's channels (model/sensors.py, the plant's parameters; read at the
+  sample instants, as the plant FMU reads them at the end of each step);
 - plant and friction are coupled at a fine ``coupling_step`` (0.1 ms): the
   bristle state advances exactly with the cart velocity held over the
   substep, and its mean force acts on the plant over the same substep; the
@@ -28,6 +30,7 @@ from ..model.friction import LuGre, LuGreParameters
 from ..model.loads import EEForceParameters, ee_force_average
 from ..model.plant import Plant, equilibrium_state
 from ..model.robot import RobotModel
+from ..model.sensors import SensorModel
 from .metrics import COLUMNS, summarize
 
 _EPS = 1e-9
@@ -78,7 +81,7 @@ def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: floa
     wall = time.perf_counter() - wall0
     summary = summarize(rows, scenario=scenario, controller=loop.controller.kind, step=step, stop=stop,
                         algorithm="monolithic", wall_time=wall, steps=len(rows["time"]) - 1,
-                        motion_end=loop.controller.traj.t_end)
+                        motion_end=loop.controller.traj.t_end, u_max=loop.controller.u_max)
     summary["setup_time_s"] = setup
     return RunResult(rows, summary)
 
@@ -92,6 +95,8 @@ class ClosedLoop:
         self.plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
                            float(plant_p.get("internal_step", 5e-4)))
         self.controller = build_controller(ctrl_p, model=model if ctrl_p is plant_p else RobotModel(ctrl_p))
+        # the plant's sensors, read only when the controller reads them
+        self.sensors = SensorModel(plant_p) if self.controller.estimator is not None else None
         self.friction_p = LuGreParameters.from_mapping(parameters["friction"])
         self.load_p = EEForceParameters.from_mapping(parameters["load"])
         self.friction = LuGre(self.friction_p)
@@ -117,7 +122,8 @@ class ClosedLoop:
         for i in range(n_sub + 1):
             t = i * dt
             if i % self.per_sample == 0:
-                u = controller.update(t, plant.q, plant.qd)
+                y = self.sensors.read(t, plant.q, plant.qd) if self.sensors is not None else None
+                u = controller.sample(t, y, plant.q, plant.qd)
             if i % self.per_record == 0:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
                 if self.lyapunov is not None:

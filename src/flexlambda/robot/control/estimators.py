@@ -1,0 +1,180 @@
+"""The state estimator: the coordinates and rates the control laws need, from the sensors alone.
+
+The robot measures y = [s1, s2, s1', s2', eps1, eps2] (model/sensors.py: the
+encoders, quantized, and the two strain gauges, noisy, possibly one sample
+late); the laws need the full q, q' (the passive angles and the elastic
+coordinates and rates included). :class:`StateEstimator` is a Kalman filter
+on the plant's independent state x = [s1, s2, qe, s1', s2', qe'] augmented
+with a force d on each cart that the model does not know (friction, mostly;
+a random walk), with the nonlinear model as predictor and a constant gain:
+
+    z = [x, d],   z_k^- = [Phi(x_{k-1}, u_{k-1} + d_{k-1}), d_{k-1}]   one RK4 step of the plant model
+    z_k = z_k^- + K (y_k - C x_k^-)                                   C: y is linear in x
+
+Phi is the very plant stepper (model/plant.py) the simulation uses, fed the
+drive force actually applied (after the drive limit). K is the steady-state
+Kalman gain of the model linearized at the gain design's pose, sampled with
+h. Process noise: d's per-sample increments (RMS ``estimator_drift`` h) and
+white forces held over each sample, on each cart (RMS
+``estimator_force_noise``) and at the EE in x and y
+(``estimator_ee_force_noise``: the EE load and model error). Measurement
+noise: the sensors' own (the quantization's variance r^2/12, the gauges'
+RMS), known from sensors.ssv. q, q' follow from x in closed form (the loop
+closure, model/robot.py ``expand``). The laws see only q, q'; d stays inside
+the filter, where it keeps the prediction unbiased under friction.
+
+With a measurement delay of d = n_d samples, y_k is the state at t_k - d: the
+filter corrects the estimate at that instant and predicts it forward through
+the n_d drive forces applied since (a predictor); the laws get the
+prediction for t_k.
+
+The first reading initializes x: s and s' from the encoders, qe by least
+squares from the gauges, qe' = 0 and d = 0 (the robot starts at rest).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from ...cosim.errors import UserError
+from ..model.linearize import linearize
+from ..model.plant import Plant, equilibrium_state
+from ..model.robot import RobotModel
+from ..model.sensors import SensorParameters, gauge_coefficients
+
+# Variances below which a channel counts as exact: the filter's R stays well conditioned.
+_FLOOR = np.array([1e-14, 1e-14, 1e-10, 1e-10, 1e-18, 1e-18])
+
+
+def _discretize(A: np.ndarray, G: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """exp(A h) and int_0^h exp(A s) ds G (an input held over the sample)."""
+    nx, ni = A.shape[0], G.shape[1]
+    block = np.zeros((nx + ni, nx + ni))
+    block[:nx, :nx], block[:nx, nx:] = A, G
+    E = expm(block * h)
+    return E[:nx, :nx], E[:nx, nx:]
+
+
+def measurement_matrix(model: RobotModel, gauges: np.ndarray) -> np.ndarray:
+    """C (6 x 2(2 + n)) with y = C x for the independent state x."""
+    m = 2 + model.n
+    C = np.zeros((6, 2 * m))
+    C[0, 0] = C[1, 1] = 1.0
+    C[2, m] = C[3, m + 1] = 1.0
+    C[4:, 2:m] = gauges
+    return C
+
+
+def kalman_gain(model: RobotModel, h: float, pose, C: np.ndarray, R: np.ndarray, force_rms: float,
+                ee_force_rms: float, drift: float) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state gain K ((nx + 2) x 6) and prior covariance P of the filter on [x, d], at rest at ``pose``.
+
+    d, a force on each cart [N], is a random walk (per-sample increments of
+    RMS ``drift`` h); white forces of RMS ``force_rms`` on each cart and
+    ``ee_force_rms`` at the EE (x and y) act besides it, held over each sample.
+    """
+    x0 = equilibrium_state(model, *pose)
+    lin = linearize(model, x0)
+    eps = 1e-6
+    G_ee = np.column_stack([(model.state_derivative(x0, (0.0, 0.0), e) - model.state_derivative(x0, (0.0, 0.0), -e))
+                            / (2 * eps) for e in (np.array([eps, 0.0]), np.array([0.0, eps]))])
+    Ad, Gd = _discretize(lin.A, np.hstack([lin.B, G_ee]), h)
+    nx = Ad.shape[0]
+    # the augmented model: d is held over the sample like the drive force
+    Az = np.block([[Ad, Gd[:, :2]], [np.zeros((2, nx)), np.eye(2)]])
+    Cz = np.hstack([C, np.zeros((C.shape[0], 2))])
+    W = np.diag([force_rms**2, force_rms**2, ee_force_rms**2, ee_force_rms**2])
+    Q = np.zeros((nx + 2, nx + 2))
+    Q[:nx, :nx] = Gd @ W @ Gd.T
+    Q[nx:, nx:] = (drift * h) ** 2 * np.eye(2)
+    Q = 0.5 * (Q + Q.T)
+    P = solve_discrete_are(Az.T, Cz.T, Q, R)
+    K = P @ Cz.T @ np.linalg.inv(Cz @ P @ Cz.T + R)
+    return K, P
+
+
+class StateEstimator:
+    """q, q' from the sensor channels; see the module docstring.
+
+    Parameters
+    ----------
+    model : the controller's model
+    h : the sample time [s]
+    params : the controller's parameters: the robot's (robot.ssv), its
+        sensors' (sensors.ssv) and ``estimator_force_noise``,
+        ``estimator_ee_force_noise`` [N], ``estimator_drift`` [N/s]
+    pose : EE position [m] of the linearization the gain is designed at
+
+    ``z`` is the estimate [x (2(2 + n)), d (2) [N]] at the latest
+    measurement's instant, d the force on the carts the model does not know
+    (friction, mostly); :attr:`disturbance` is d.
+    """
+
+    def __init__(self, model: RobotModel, h: float, params: dict, pose):
+        self.model = model
+        self.h = h
+        sensors = SensorParameters.from_mapping(params)
+        self.gauges = gauge_coefficients({**model.params, "xi_gauge2": sensors.xi_gauge2}, model.n)
+        delay = sensors.measurement_delay / h
+        self.delay_samples = int(round(delay))
+        if abs(delay - self.delay_samples) > 1e-6:
+            raise UserError(f"estimator: measurement_delay ({sensors.measurement_delay:g} s) must be a whole "
+                            f"number of samples ({h:g} s)")
+        r, rv = sensors.encoder_resolution, sensors.velocity_resolution
+        R = np.diag(np.maximum([r * r / 12, r * r / 12, rv * rv / 12, rv * rv / 12,
+                                sensors.strain_noise**2, sensors.strain_noise**2], _FLOOR))
+        self.C = measurement_matrix(model, self.gauges)
+        force_rms, ee_rms = float(params["estimator_force_noise"]), float(params["estimator_ee_force_noise"])
+        drift = float(params["estimator_drift"])
+        if not (force_rms > 0 and ee_rms >= 0 and drift > 0 and math.isfinite(force_rms + ee_rms + drift)):
+            raise UserError("estimator: estimator_force_noise and estimator_drift must be positive, "
+                            "estimator_ee_force_noise >= 0")
+        self.K, self.P = kalman_gain(model, h, pose, self.C, R, force_rms, ee_rms, drift)
+        self._nx = 2 * (2 + model.n)
+        self._gauge_inverse = np.linalg.pinv(self.gauges)
+        self._plant = Plant(model, equilibrium_state(model, *pose), internal_step=h)
+        self.z = None
+        self._inputs = deque([np.zeros(2)] * (self.delay_samples + 1), maxlen=self.delay_samples + 1)
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """d [N] (2,): the estimated force on the carts (zeros before the first reading)."""
+        return np.zeros(2) if self.z is None else self.z[self._nx:].copy()
+
+    def _predict(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        plant, nx = self._plant, self._nx
+        plant.x[:] = z[:nx]
+        plant.advance(self.h, (u[0] + z[nx], u[1] + z[nx + 1]))
+        out = z.copy()
+        out[:nx] = plant.x
+        return out
+
+    def estimate(self, y) -> tuple[np.ndarray, np.ndarray]:
+        """q, q' (nq each) at this sample from its reading y (6 channels)."""
+        y = np.asarray(y, float)
+        m, nx = 2 + self.model.n, self._nx
+        if self.z is None:
+            z = np.zeros(nx + 2)
+            z[:2], z[m:m + 2] = y[:2], y[2:4]
+            z[2:m] = self._gauge_inverse @ y[4:]
+        else:
+            prior = self._predict(self.z, self._inputs[0])
+            z = prior + self.K @ (y - self.C @ prior[:nx])
+        self.z = z
+        for k in range(1, self.delay_samples + 1):  # through the forces applied since the measurement
+            z = self._predict(z, self._inputs[k])
+        return self.model.expand(z[:nx])
+
+    def commit(self, u) -> None:
+        """The drive force applied from this sample on (after the limit)."""
+        self._inputs.append(np.array(u, float))
+
+    def get_state(self) -> dict:
+        return {"z": None if self.z is None else self.z.copy(), "inputs": [u.copy() for u in self._inputs]}
+
+    def set_state(self, state: dict) -> None:
+        self.z = None if state["z"] is None else np.array(state["z"], float)
+        self._inputs = deque((np.array(u, float) for u in state["inputs"]), maxlen=self.delay_samples + 1)
