@@ -137,6 +137,7 @@ class StateEstimator:
         self._gauge_inverse = np.linalg.pinv(self.gauges)
         self._plant = Plant(model, equilibrium_state(model, *pose), internal_step=h)
         self.z = None
+        self.q_hat = self.qd_hat = None  # the last estimate handed to the laws
         self._inputs = deque([np.zeros(2)] * (self.delay_samples + 1), maxlen=self.delay_samples + 1)
 
     @property
@@ -166,7 +167,8 @@ class StateEstimator:
         self.z = z
         for k in range(1, self.delay_samples + 1):  # through the forces applied since the measurement
             z = self._predict(z, self._inputs[k])
-        return self.model.expand(z[:nx])
+        self.q_hat, self.qd_hat = self.model.expand(z[:nx])
+        return self.q_hat, self.qd_hat
 
     def commit(self, u) -> None:
         """The drive force applied from this sample on (after the limit)."""

@@ -3,8 +3,10 @@
 Per task: the absolute EE tracking error of every controller (Fig. 6, 8, 10,
 12) and the strain at the gauge with the desired strain, with a zoom on the
 end of the motion (Fig. 7, 9, 11, 13). Besides those: the co-simulation's
-deviation from the monolithic reference, and the Lyapunov function of the
-initial-error runs.
+deviation from the monolithic reference, the Lyapunov function of the
+initial-error runs, and the drive forces (peak per run, ideal measurement and
+on the sensors, against the drive limit; the forces along the combined task
+on the sensors).
 """
 from __future__ import annotations
 
@@ -254,6 +256,53 @@ def observer_figure(scenario: str, outcomes, path: Path) -> Path | None:
     return path
 
 
+def drive_force_figure(study, path: Path) -> Path | None:
+    """Peak drive force of every run (ideal and on the sensors) and u(t) of the combined task on the sensors."""
+    runs = {(o.task.kind, o.task.scenario, o.task.controller): o for o in (*study.grid, *study.sensor_runs)}
+    if not runs:
+        return None
+    scenarios = list(dict.fromkeys(o.task.scenario for o in study.grid))
+    controllers = list(dict.fromkeys(o.task.controller for o in study.grid))
+    combined = [runs[k] for k in runs if k[0] == "sensors" and k[1] == "combined"]
+    plt = _pyplot()
+    fig, axes = plt.subplots(2 if combined else 1, 1, figsize=(9, 7.5 if combined else 4), squeeze=False,
+                             constrained_layout=True)
+    bars = axes[0, 0]
+    width = 0.8 / max(1, len(controllers))
+    for j, c in enumerate(controllers):
+        for kind, hatch, alpha in (("grid", "", 0.9), ("sensors", "//", 0.45)):
+            peaks = [runs[(kind, s, c)].reference["u_peak"] if (kind, s, c) in runs else np.nan for s in scenarios]
+            x = np.arange(len(scenarios)) + (j - (len(controllers) - 1) / 2) * width
+            offset = -width / 4 if kind == "grid" else width / 4
+            bars.bar(x + offset, peaks, width / 2, color=COLORS[c], alpha=alpha, hatch=hatch,
+                     label=f"{c} ({'ideal' if kind == 'grid' else 'sensors'})")
+    limit = next(iter(runs.values())).reference["u_max"]
+    bars.axhline(limit, color="k", ls="--", lw=1, label=f"drive limit {limit:g} N")
+    bars.set_xticks(np.arange(len(scenarios)), scenarios)
+    bars.set_ylabel("peak drive force [N]")
+    bars.legend(fontsize=7, ncol=4, loc="upper left")
+    bars.grid(True, axis="y", alpha=0.3)
+    bars.set_title("Peak drive force per run (monolithic reference): ideal measurement, and on the sensors")
+    if combined:
+        ax = axes[1, 0]
+        for o in combined:
+            t = o.ref_columns["time"] - o.motion["t_m"]
+            c = o.task.controller
+            ax.plot(t, o.ref_columns["u1"], color=COLORS[c], lw=0.9, ls="-", label=f"{c}: u1")
+            ax.plot(t, o.ref_columns["u2"], color=COLORS[c], lw=0.9, ls=":", label=f"{c}: u2")
+        ax.axhline(limit, color="k", ls="--", lw=1)
+        ax.axhline(-limit, color="k", ls="--", lw=1)
+        _shade(ax, "combined")
+        ax.set_xlabel("t − t_m [s]")
+        ax.set_ylabel("drive force [N]")
+        ax.legend(fontsize=7, ncol=4, loc="lower left")
+        ax.grid(True, alpha=0.3)
+        ax.set_title("Drive forces, friction and EE force, on the sensors (monolithic reference)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def write_figures(study, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     by_scenario: dict[str, list] = {}
@@ -270,7 +319,8 @@ def write_figures(study, folder: Path) -> list[Path]:
     if "ee_force" in by_scenario:
         extras.append(observer_figure("ee_force", by_scenario["ee_force"], folder / "observers_ee_force.png"))
     for extra in (*extras,
-                  lyapunov_figure(study.lyapunov_runs, folder / "lyapunov_initial_error.png")):
+                  lyapunov_figure(study.lyapunov_runs, folder / "lyapunov_initial_error.png"),
+                  drive_force_figure(study, folder / "drive_forces.png")):
         if extra is not None:
             written.append(extra)
     return written

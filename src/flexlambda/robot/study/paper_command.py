@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .study import CONTROLLERS, run_study
+from .study import CONTROLLERS, MEASUREMENTS, run_study
 from .system import SCENARIOS
 
 
@@ -22,18 +22,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="limit the study to these scenarios (repeatable; default all)")
     parser.add_argument("--controller", action="append", choices=CONTROLLERS, default=None,
                         help="limit the study to these controllers (repeatable; default all)")
+    parser.add_argument("--measurement", choices=("both", "ideal"), default="both",
+                        help="both: the grid with the exact state (the paper's, the claims') and again on the "
+                             "sensors through the estimator (default); ideal: the first only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args) -> int:
     from .claims import evaluate
     from .figures import write_figures
-    from .table import claims_console, cosim_banner, markdown_table, summary_rows, write_tables
+    from .table import SENSOR_FIELDS, claims_console, cosim_banner, markdown_table, summary_rows, write_tables
 
     scenarios = tuple(args.scenario or SCENARIOS)
     controllers = tuple(args.controller or CONTROLLERS)
     study = run_study(args.out, scenarios, controllers, reference_only=args.reference_only,
-                      workers=args.workers, ssp=args.ssp, progress=not args.no_progress)
+                      workers=args.workers, ssp=args.ssp, progress=not args.no_progress,
+                      measurements=MEASUREMENTS if args.measurement == "both" else ("ideal",))
     claims = evaluate(study.outcomes, scenarios, "reference")
     cosim_claims = evaluate(study.outcomes, scenarios, "cosim") if study.cosimulated else None
     figures = write_figures(study, args.out / "figures")
@@ -41,6 +45,9 @@ def run(args) -> int:
 
     print(cosim_banner(study).replace("**", ""))
     print(markdown_table(summary_rows(study.grid)))
+    if study.sensor_runs:
+        print("on the sensors (measurement = sensors):")
+        print(markdown_table(summary_rows(study.sensor_runs, "sensors"), SENSOR_FIELDS))
     print(claims_console(claims))
     if cosim_claims:
         differ = [c.title for c, r in zip(cosim_claims, claims) if c.verdict != r.verdict]

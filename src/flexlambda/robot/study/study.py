@@ -3,7 +3,12 @@ reference and as a co-simulation of the FMUs, with the deviation between both.
 
 One run (``run_task``) is the unit of work: it writes its reference (and
 co-simulation) into ``OUT/runs/SCENARIO/CONTROLLER/{reference,cosim}`` and
-returns the columns the figures and the table need. Runs go to a pool of
+returns the columns the figures and the table need. The grid runs with
+``measurement = ideal`` (the controllers read the plant's exact state, as in
+the paper: the claims and figures are decided on these); with both
+measurement modes (the default) the same grid runs again on the sensors
+(``measurement = sensors``: encoders and strain gauges through the state
+estimator, docs/control.md), into ``OUT/runs/sensors/SCENARIO/CONTROLLER``. Runs go to a pool of
 worker processes; each worker does one run at a time because the Python FMUs
 of a process share its interpreter.
 """
@@ -34,6 +39,8 @@ PROJECT_ROOT = Path(__file__).resolve().parents[4]
 # desired start, with no disturbance, the case where eq. (6)/(16) promise a non-increasing V.
 LYAPUNOV_OFFSET = 1e-3
 LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
+MEASUREMENTS = ("ideal", "sensors")
+SENSORS = ("controller.measurement=sensors",)
 
 
 @dataclass(frozen=True)
@@ -45,7 +52,7 @@ class Task:
     step: float = 1e-3
     stop: float = 0.9
     overrides: tuple[str, ...] = ()
-    kind: str = "grid"             # "grid" or "lyapunov" (the initial-error check)
+    kind: str = "grid"             # "grid", "sensors" (the grid on the sensors) or "lyapunov" (the initial-error check)
 
 
 @dataclass
@@ -145,8 +152,11 @@ def cosim_system(out: Path, ssp: Path | None = None) -> tuple[Path | None, str]:
 # -- the grid -------------------------------------------------------------------------------
 
 def grid_tasks(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, ssp: Path | None = None,
-               lyapunov: bool = True) -> list[Task]:
+               lyapunov: bool = True, measurements=MEASUREMENTS) -> list[Task]:
     tasks = [Task(s, c, out / "runs" / s / c, ssp) for s in scenarios for c in controllers]
+    if "sensors" in measurements:
+        tasks += [Task(s, c, out / "runs" / "sensors" / s / c, ssp, overrides=SENSORS, kind="sensors")
+                  for s in scenarios for c in controllers]
     if lyapunov:
         for c in LYAPUNOV_CONTROLLERS:
             if c in controllers:
@@ -200,12 +210,18 @@ class Study:
         return [o for o in self.outcomes if o.task.kind == "grid"]
 
     @property
+    def sensor_runs(self) -> list[Outcome]:
+        """The grid again with measurement = sensors (empty when the study ran the ideal one only)."""
+        return [o for o in self.outcomes if o.task.kind == "sensors"]
+
+    @property
     def lyapunov_runs(self) -> list[Outcome]:
         return [o for o in self.outcomes if o.task.kind == "lyapunov"]
 
 
 def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference_only: bool = False,
-              workers: int = 2, ssp: Path | None = None, progress: bool = True) -> Study:
+              workers: int = 2, ssp: Path | None = None, progress: bool = True,
+              measurements=MEASUREMENTS) -> Study:
     start = time.perf_counter()
     if workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}")
@@ -219,6 +235,8 @@ def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference
         system, note = None, "not run (--reference-only)"
     else:
         system, note = cosim_system(out, ssp)
-    tasks = grid_tasks(out, scenarios, controllers, system)
+    if "ideal" not in measurements or not set(measurements) <= set(MEASUREMENTS):
+        raise UserError(f"the study runs the ideal measurement, and optionally the sensors (got {measurements})")
+    tasks = grid_tasks(out, scenarios, controllers, system, measurements=measurements)
     outcomes = run_grid(tasks, workers, progress)
     return Study(outcomes, note, system is not None, time.perf_counter() - start)

@@ -16,27 +16,46 @@ FIELDS = (
     ("cosim_e_abs_max_mm", "co-sim max e-abs [mm]"),
     ("wall_time_cosim_s", "wall co-sim [s]"),
     ("cosim_deviation_mm", "co-sim − ref. [mm]"),
+    ("u_peak_N", "peak drive force [N]"),
+    ("time_at_limit_ms", "at the limit [ms]"),
+)
+# the grid on the sensors: tracking and drive forces, reference and co-simulation
+SENSOR_FIELDS = (
+    ("scenario", "scenario"),
+    ("controller", "controller"),
+    ("e_abs_max_mm", "max e-abs [mm]"),
+    ("e_abs_rms_mm", "RMS e-abs [mm]"),
+    ("u_peak_N", "peak drive force [N]"),
+    ("time_at_limit_ms", "at the limit [ms]"),
+    ("cosim_e_abs_max_mm", "co-sim max e-abs [mm]"),
+    ("cosim_u_peak_N", "co-sim peak force [N]"),
+    ("cosim_time_at_limit_ms", "co-sim at the limit [ms]"),
+    ("cosim_deviation_mm", "co-sim − ref. [mm]"),
 )
 NOT_RUN = "not run"
 
 
-def summary_rows(outcomes) -> list[dict]:
-    """One row per grid run; the metrics are the reference's, the co-simulation's are beside them."""
+def summary_rows(outcomes, kind: str = "grid") -> list[dict]:
+    """One row per run of ``kind`` (grid or sensors); the metrics are the reference's, the
+    co-simulation's are beside them."""
     rows = []
     for o in outcomes:
-        if o.task.kind != "grid":
+        if o.task.kind != kind:
             continue
         ref = o.reference
         row = {"scenario": o.task.scenario, "controller": o.task.controller,
                "e_abs_max_mm": ref["e_abs_max"] * 1e3, "e_abs_rms_mm": ref["e_abs_rms"] * 1e3,
                "strain_residual_ustrain": ref["strain_residual"] * 1e6,
-               "wall_time_reference_s": ref["wall_time_s"]}
+               "wall_time_reference_s": ref["wall_time_s"], "u_peak_N": ref["u_peak"],
+               "time_at_limit_ms": ref["time_at_limit_s"] * 1e3}
         if o.cosim is not None:
             row.update(cosim_e_abs_max_mm=o.cosim["e_abs_max"] * 1e3, wall_time_cosim_s=o.cosim["wall_time_s"],
-                       cosim_deviation_mm=o.deviation * 1e3)
+                       cosim_deviation_mm=o.deviation * 1e3, cosim_u_peak_N=o.cosim["u_peak"],
+                       cosim_time_at_limit_ms=o.cosim["time_at_limit_s"] * 1e3)
         else:
             failed = "failed" if o.cosim_error else NOT_RUN
-            row.update(cosim_e_abs_max_mm=failed, wall_time_cosim_s=failed, cosim_deviation_mm=failed)
+            row.update(cosim_e_abs_max_mm=failed, wall_time_cosim_s=failed, cosim_deviation_mm=failed,
+                       cosim_u_peak_N=failed, cosim_time_at_limit_ms=failed)
         rows.append(row)
     return rows
 
@@ -47,21 +66,35 @@ def _cell(value) -> str:
     return str(value)
 
 
-def markdown_table(rows: list[dict]) -> str:
-    lines = ["| " + " | ".join(head for _, head in FIELDS) + " |",
-             "|" + "|".join("---" if i < 2 else "---:" for i in range(len(FIELDS))) + "|"]
+def markdown_table(rows: list[dict], fields=FIELDS) -> str:
+    lines = ["| " + " | ".join(head for _, head in fields) + " |",
+             "|" + "|".join("---" if i < 2 else "---:" for i in range(len(fields))) + "|"]
     for row in rows:
-        lines.append("| " + " | ".join(_cell(row[name]) for name, _ in FIELDS) + " |")
+        lines.append("| " + " | ".join(_cell(row[name]) for name, _ in fields) + " |")
     return "\n".join(lines) + "\n"
 
 
-def csv_table(rows: list[dict]) -> str:
+def csv_table(rows: list[dict], fields=FIELDS) -> str:
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=[name for name, _ in FIELDS], lineterminator="\n")
+    writer = csv.DictWriter(buffer, fieldnames=[name for name, _ in fields], lineterminator="\n",
+                            extrasaction="ignore")
     writer.writeheader()
     for row in rows:
         writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
     return buffer.getvalue()
+
+
+def sensors_markdown(study) -> str:
+    """The section of the grid on the sensors, or nothing when the study did not run it."""
+    runs = study.sensor_runs
+    if not runs:
+        return ""
+    limits = sorted({f"{o.reference['u_max']:g} N" for o in runs})
+    return ("\n## On the sensors (measurement = sensors)\n\n"
+            "The same grid with the controllers reading the encoders and the two strain gauges through the "
+            "state estimator (docs/control.md), the drive limit " + ", ".join(limits) + " per drive. "
+            "Peak drive force over both drives; at the limit = time either drive is saturated.\n\n"
+            + markdown_table(summary_rows(runs, "sensors"), SENSOR_FIELDS))
 
 
 def cosim_banner(study) -> str:
@@ -89,6 +122,7 @@ def summary_markdown(study) -> str:
             + "); max/RMS e-abs over the whole run, residual strain = half the peak-to-peak strain after the "
               "motion end (t − t_m > T); co-sim − ref. = max ‖x_ee,cosim − x_ee,ref‖ over the run.\n\n"
             + markdown_table(summary_rows(grid))
+            + sensors_markdown(study)
             + f"\nWall time of the whole study: {study.wall_time_s:.1f} s.\n")
 
 
@@ -124,5 +158,8 @@ def write_tables(study, claims, cosim_claims, out: Path) -> dict[str, Path]:
     paths = {"summary.md": out / "summary.md", "summary.csv": out / "summary.csv", "claims.md": out / "claims.md"}
     paths["summary.md"].write_text(summary_markdown(study))
     paths["summary.csv"].write_text(csv_table(summary_rows(study.grid)))
+    if study.sensor_runs:
+        paths["summary_sensors.csv"] = out / "summary_sensors.csv"
+        paths["summary_sensors.csv"].write_text(csv_table(summary_rows(study.sensor_runs, "sensors"), SENSOR_FIELDS))
     paths["claims.md"].write_text(claims_markdown(claims, cosim_claims, study))
     return paths

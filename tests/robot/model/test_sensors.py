@@ -1,0 +1,121 @@
+"""The sensor model (model/sensors.py): what the encoders and the strain gauges report.
+
+- the encoders round to their resolution (position) and to resolution / window
+  (velocity);
+- the gauges report (h/2) phi''(xi_g) qe; gauge 1 is the plant's strain output;
+  the noise has the RMS asked for, is reproducible from the seed and differs
+  between seeds and channels;
+- a delay reports the reading one delay old; a rollback re-reads the same values;
+- zero resolution and noise give the exact channels.
+"""
+import numpy as np
+import pytest
+
+from flexlambda.cosim.errors import UserError
+from flexlambda.robot.model.plant import Plant, equilibrium_state
+from flexlambda.robot.model.robot import RobotModel
+from flexlambda.robot.model.sensors import SensorModel, gaussian, gauge_coefficients
+from flexlambda.robot.parameters import load_parameter_set
+
+
+@pytest.fixture(scope="module")
+def params():
+    return {**load_parameter_set("robot"), **load_parameter_set("sensors")}
+
+
+@pytest.fixture(scope="module")
+def plant(params):
+    model = RobotModel(params)
+    return Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), 5e-4)
+
+
+def state(rng, qe=1e-3):
+    q = np.array([0.0345, -0.59, -2.47, -0.675, 0.0]) + rng.normal(0, 1e-3, 5)
+    q[4] = rng.normal(0, qe)
+    return q, rng.normal(0, 0.1, 5)
+
+
+def test_gauge_one_is_the_plants_strain_output(params, plant):
+    plant.advance(0.05, (20.0, -10.0))  # bend the strip
+    coefficients = gauge_coefficients(params)
+    assert coefficients.shape == (2, 1)
+    assert coefficients[0] @ plant.q[4:] == pytest.approx(plant.strain, rel=1e-12)
+    # the second gauge, inboard of the mid joint, sees mode 1 with the same sign and 99 % of the sensitivity
+    assert coefficients[1, 0] / coefficients[0, 0] == pytest.approx(0.994, abs=0.01)
+
+
+def test_the_second_gauge_resolves_two_modes_best_where_it_is(params):
+    """xi_gauge2 maximizes the smallest singular value of the 2 x 2 strain-per-mode matrix."""
+    def sigma_min(xi):
+        return np.linalg.svd(gauge_coefficients({**params, "xi_gauge2": xi}, n_modes=2), compute_uv=False)[-1]
+
+    here = sigma_min(params["xi_gauge2"])
+    for xi in np.arange(0.05, 0.79, 0.01):
+        assert sigma_min(xi) <= here * 1.01, xi
+
+
+def test_encoders_round_to_their_resolution(params):
+    sensors = SensorModel({**params, "strain_noise": 0.0})
+    rng = np.random.default_rng(3)
+    for k in range(50):
+        q, qd = state(rng)
+        y = sensors.read(k * 1e-3, q, qd)
+        r, rv = params["encoder_resolution"], params["encoder_resolution"] / params["encoder_velocity_window"]
+        for value, exact, step in ((y[0], q[0], r), (y[1], q[1], r), (y[2], qd[0], rv), (y[3], qd[1], rv)):
+            assert abs(value - exact) <= step / 2 * (1 + 1e-9)
+            assert value / step == pytest.approx(round(value / step), abs=1e-6)
+
+
+def test_gauge_noise_has_its_rms_and_is_reproducible(params):
+    q, qd = np.array([0.0345, -0.59, -2.47, -0.675, 1e-3]), np.zeros(5)
+    exact = SensorModel({**params, "strain_noise": 0.0}).read(0.0, q, qd)[4:]
+
+    def noise(seed):
+        sensors = SensorModel({**params, "noise_seed": seed})
+        return np.array([np.subtract(sensors.read(k * 1e-3, q, qd)[4:], exact) for k in range(4000)])
+
+    a, b = noise(1), noise(2)
+    assert np.std(a, axis=0) == pytest.approx([5e-7, 5e-7], rel=0.05)
+    assert abs(np.mean(a)) < 3 * 5e-7 / np.sqrt(a.size)
+    assert abs(np.corrcoef(a[:, 0], a[:, 1])[0, 1]) < 0.06  # the two gauges independent
+    assert abs(np.corrcoef(a[:-1, 0], a[1:, 0])[0, 1]) < 0.06  # white between readings
+    assert np.array_equal(a, noise(1))
+    assert not np.allclose(a, b)
+    assert gaussian(7, 1, 123) == gaussian(7, 1, 123) != gaussian(7, 2, 123)
+
+
+def test_a_delay_reports_the_reading_one_delay_old(params):
+    now = SensorModel(params)
+    late = SensorModel({**params, "measurement_delay": 2e-3})
+    rng = np.random.default_rng(5)
+    readings = []
+    for k in range(10):
+        q, qd = state(rng)
+        readings.append(now.read(k * 1e-3, q, qd))
+        got = late.read(k * 1e-3, q, qd)
+        assert got == readings[max(k - 2, 0)]
+
+
+def test_a_rollback_reads_the_same_again(params):
+    sensors = SensorModel({**params, "measurement_delay": 1e-3})
+    rng = np.random.default_rng(9)
+    states = [state(rng) for _ in range(6)]
+    for k in range(3):
+        sensors.read(k * 1e-3, *states[k])
+    saved = sensors.get_state()
+    first = [sensors.read(k * 1e-3, *states[k]) for k in range(3, 6)]
+    sensors.set_state(saved)
+    assert [sensors.read(k * 1e-3, *states[k]) for k in range(3, 6)] == first
+
+
+def test_ideal_channels(params):
+    sensors = SensorModel({**params, "encoder_resolution": 0.0, "strain_noise": 0.0})
+    q, qd = state(np.random.default_rng(1))
+    assert sensors.read(0.0, q, qd) == sensors.ideal(q, qd)
+
+
+@pytest.mark.parametrize("bad", [{"encoder_resolution": -1e-6}, {"strain_noise": float("nan")},
+                                 {"encoder_velocity_window": 0.0}, {"xi_gauge2": 0.9}])
+def test_bad_parameters_are_one_line_errors(params, bad):
+    with pytest.raises(UserError):
+        SensorModel({**params, **bad})
