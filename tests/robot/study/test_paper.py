@@ -50,6 +50,9 @@ def test_reference_only_writes_every_file(reference_study):
             header = (run / "result.csv").read_text().splitlines()[0].split(",")
             assert {"time", "x_ee", "e_abs", "strain", "strain_d", "lyapunov"} <= set(header)
             assert not (out / "runs" / scenario / controller / "cosim").exists()
+            sensors = json.loads((out / "runs" / "sensors" / scenario / controller / "reference" / "summary.json")
+                                 .read_text())
+            assert summary["u_max"] == sensors["u_max"] == 150.0 and sensors["u_peak"] <= 150.0
     figures = {p.name for p in (out / "figures").glob("*.png")}
     assert {"fig06_e_abs_undisturbed.png", "fig07_strain_undisturbed.png", "fig10_e_abs_ee_force.png",
             "fig11_strain_ee_force.png", "lyapunov_initial_error.png"} <= figures
@@ -107,7 +110,21 @@ def test_cosimulation_next_to_the_reference(tmp_path, built_system):
         assert float(row["cosim_e_abs_max_mm"]) == pytest.approx(cosim["e_abs_max"] * 1e3)
         # the co-simulation runs the same experiment: within 0.05 mm of the reference (issue 6)
         assert float(row["cosim_deviation_mm"]) < 0.05
+        assert 0 < float(row["u_peak_N"]) <= 150 and float(row["time_at_limit_ms"]) == 0
+    # the same runs on the sensors (measurement = sensors), reference and co-simulation
+    with open(out / "summary_sensors.csv", newline="") as handle:
+        sensors = list(csv.DictReader(handle))
+    assert [(r["scenario"], r["controller"]) for r in sensors] == [("ee_force", "nlc-dob"), ("ee_force", "nlc-mdob")]
+    for row in sensors:
+        cosim = json.loads((out / "runs" / "sensors" / "ee_force" / row["controller"] / "cosim" / "summary.json")
+                           .read_text())
+        assert float(row["cosim_u_peak_N"]) == pytest.approx(cosim["u_peak"])
+        assert float(row["u_peak_N"]) <= 150 and float(row["cosim_u_peak_N"]) <= 150
+        assert float(row["cosim_deviation_mm"]) < 0.05
+        assert float(row["e_abs_max_mm"]) > 1.0  # the EE force is there
+    assert "On the sensors" in (out / "summary.md").read_text()
     assert (out / "figures" / "cosim_deviation.png").is_file()
+    assert (out / "figures" / "drive_forces.png").is_file()
     claims = _claims(out)
     mine = next(t for t in claims if t.startswith("nlc-mdob has a smaller"))
     assert claims[mine] in ("HOLDS", "FAILS")

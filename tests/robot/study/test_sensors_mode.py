@@ -1,0 +1,64 @@
+"""The closed loop on the sensors (measurement = sensors), as the reference and as the co-simulation.
+
+- the co-simulation of the FMUs (the plant's sensor channels wired to the
+  controller's inputs) runs the experiment of the monolithic reference: bit
+  for bit when no coupling error exists (undisturbed), within 0.05 mm under
+  the disturbances (nlc, nlc-dob; issue 6's tolerance);
+- every model-based controller stays in the millimetre range on the sensors,
+  within the 150 N drive limit, and summary.json says how long it spent there;
+- the ideal measurement is today's simulation.
+"""
+import numpy as np
+import pytest
+
+from flexlambda.cosim.master.run import cosimulate
+from flexlambda.robot.study.reference import run_reference
+from flexlambda.robot.study.system import component_parameters
+
+SENSORS = ["controller.measurement=sensors"]
+
+
+def both(ssp, scenario, controller, extra=()):
+    import flexlambda.robot.study.cosim_profile  # noqa: F401
+
+    params = [*SENSORS, *extra]
+    ref = run_reference(component_parameters(scenario, controller, overrides=params), scenario=scenario,
+                        lyapunov=False)
+    cos = cosimulate(ssp, scenario=scenario, controller=controller, params=params)
+    dev = np.hypot(cos.column("x_ee") - ref.columns["x_ee"], cos.column("y_ee") - ref.columns["y_ee"]).max()
+    return ref, cos, dev
+
+
+def test_undisturbed_the_cosimulation_is_the_reference(robot_build):
+    ref, cos, dev = both(robot_build / "LambdaRobot.ssp", "undisturbed", "nlc-mdob")
+    assert dev == 0.0
+    # (the co-simulation records a command in the row after its sample: the controller's output after the step)
+    assert np.array_equal(cos.column("u1")[1:], ref.columns["u1"][:-1])
+    assert cos.summary["u_peak"] == ref.summary["u_peak"]
+    assert ref.summary["e_abs_max"] < 0.5e-3  # the noise costs 0.1 mm (ideal: 2e-7 mm)
+
+
+@pytest.mark.parametrize("scenario, controller", [("combined", "nlc-dob"), ("friction", "nlc")])
+def test_disturbed_the_cosimulation_agrees_with_the_reference(robot_build, scenario, controller):
+    ref, cos, dev = both(robot_build / "LambdaRobot.ssp", scenario, controller)
+    print(f"{scenario}/{controller}: ref {ref.summary['e_abs_max'] * 1e3:.4g} mm, {ref.summary['u_peak']:.1f} N; "
+          f"cosim {cos.summary['e_abs_max'] * 1e3:.4g} mm, {cos.summary['u_peak']:.1f} N; deviation {dev * 1e3:.3g} mm")
+    assert dev < 0.05e-3
+    assert cos.summary["u_peak"] <= 150.0 and "time_at_limit_s" in cos.summary
+    assert abs(cos.summary["e_abs_max"] - ref.summary["e_abs_max"]) < 0.05e-3
+
+
+def test_a_delayed_measurement_runs_in_both(robot_build):
+    delay = ["plant.measurement_delay=0.001", "controller.measurement_delay=0.001"]
+    ref, cos, dev = both(robot_build / "LambdaRobot.ssp", "ee_force", "nlc-dob", delay)
+    assert dev < 0.05e-3
+    assert ref.summary["e_abs_max"] < 10e-3
+
+
+@pytest.mark.parametrize("controller, bound_mm", [("nlc", 10.0), ("nlc-dob", 10.0), ("nlc-mdob", 5.0)])
+def test_on_the_sensors_the_laws_stay_in_the_millimetre_range(controller, bound_mm):
+    summary = run_reference(component_parameters("combined", controller, overrides=SENSORS),
+                            lyapunov=False).summary
+    assert summary["e_abs_max"] < bound_mm * 1e-3
+    assert summary["u_peak"] <= 150.0
+    assert summary["time_at_limit_s"] < 0.05
