@@ -5,8 +5,8 @@ samples. The controller runs at its own ``sample_time`` Ts on what its
 ``measurement`` parameter names: ``sensors``, the sensor channels enc_s1,
 enc_s2, enc_v1, enc_v2, gauge1, gauge2 through the state estimator
 (control/estimators.py); ``ideal``, the plant's exact coordinates s1..dqeN
-(inputs that a real robot does not have). The command is limited to u_max. doStep(t, h) samples the inputs (their values at t)
-and computes u for every sample instant k*Ts in [t, t + h) (h may span
+(inputs that a real robot does not have). The command is limited to u_max.
+doStep(t, h) samples the inputs (their values at t) and computes u for every sample instant k*Ts in [t, t + h) (h may span
 several samples; the later ones see the same held measurements); the
 outputs after the step are the u, d_hat of the last of them, the value the
 drives hold during the step. So no output depends directly on an input: a
@@ -16,9 +16,10 @@ without a sample instant leaves u unchanged. x_ee_d, y_ee_d, strain_d are
 the desired values at the end of the step (t + h), to compare with the
 plant's outputs at that time. Before the first step u = d_hat = 0.
 
-Parameters: the bundled robot.ssv (the controller's model), controller.ssv
-(which controller, sample time, trajectory, feedforward horizon) and
-gains.ssv. The controller and its feedforward are built once, when
+Parameters: the bundled robot.ssv (the controller's model), sensors.ssv
+(what its estimator assumes of the sensors), controller.ssv (which
+controller, sample time, trajectory, feedforward horizon, drive limit,
+measurement, the estimator's noise model) and gains.ssv. The controller and its feedforward are built once, when
 initialization ends. The feedforward of the default parameters ships in
 resources/feedforward (pre-computed by ``flexlambda build``); other
 parameters compute theirs once and cache it there for the FMU's lifetime.

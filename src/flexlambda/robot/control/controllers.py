@@ -1,8 +1,8 @@
 """The sampled controllers: ff, fl, nlc, nlc-dob, nlc-mdob.
 
-Each runs at its sample time h on the measured full coordinates q, q' and
-holds its output until the next sample (zero-order hold). One sign
-convention throughout: e = q - q_d.
+Each runs at its sample time h on the full coordinates q, q' (exact or
+estimated, see below) and holds its output until the next sample (zero-order
+hold). One sign convention throughout: e = q - q_d.
 
 - ``ff``: the hold-aware flexible feedforward alone (open loop).
 - ``fl``: the earlier feedback-linearization controller, read here as
