@@ -1,28 +1,30 @@
 """Controller: feedforward + position controller + disturbance observer as an FMI 2.0 co-simulation FMU.
 
-The control laws are flexlambda's (control/controllers.py); this adapter only
-samples. The controller runs at its own ``sample_time`` Ts on what its
+The control laws are flexlambda's (control/controllers.py); this adapter
+only samples. The controller runs at its own ``sample_time`` Ts on what its
 ``measurement`` parameter names: ``sensors``, the sensor channels enc_s1,
 enc_s2, enc_v1, enc_v2, gauge1, gauge2 through the state estimator
 (control/estimators.py); ``ideal``, the plant's exact coordinates s1..dqeN
 (inputs that a real robot does not have). The command is limited to u_max.
-doStep(t, h) samples the inputs (their values at t) and computes u for every sample instant k*Ts in [t, t + h) (h may span
-several samples; the later ones see the same held measurements); the
-outputs after the step are the u, d_hat of the last of them, the value the
-drives hold during the step. So no output depends directly on an input: a
-Gauss-Seidel master that steps the controller before the plant reproduces
-the sampled loop exactly, a Jacobi master adds one sample of delay. A step
-without a sample instant leaves u unchanged. x_ee_d, y_ee_d, strain_d are
-the desired values at the end of the step (t + h), to compare with the
-plant's outputs at that time. Before the first step u = d_hat = 0.
+doStep(t, h) samples the inputs (their values at t) and computes u for every
+sample instant k*Ts in [t, t + h) (h may span several samples; the later
+ones see the same held measurements); the outputs after the step are the u,
+d_hat of the last of them, the value the drives hold during the step. So no
+output depends directly on an input: a Gauss-Seidel master that steps the
+controller before the plant reproduces the sampled loop exactly, a Jacobi
+master adds one sample of delay. A step without a sample instant leaves u
+unchanged. x_ee_d, y_ee_d, strain_d are the desired values at the end of the
+step (t + h), to compare with the plant's outputs at that time. Before the
+first step u = d_hat = 0.
 
 Parameters: the bundled robot.ssv (the controller's model), sensors.ssv
 (what its estimator assumes of the sensors), controller.ssv (which
 controller, sample time, trajectory, feedforward horizon, drive limit,
-measurement, the estimator's noise model) and gains.ssv. The controller and its feedforward are built once, when
-initialization ends. The feedforward of the default parameters ships in
-resources/feedforward (pre-computed by ``flexlambda build``); other
-parameters compute theirs once and cache it there for the FMU's lifetime.
+measurement, the estimator's noise model) and gains.ssv. The controller and
+its feedforward are built once, when initialization ends. The feedforward of
+the default parameters ships in resources/feedforward (pre-computed by
+``flexlambda build``); other parameters compute theirs once and cache it
+there for the FMU's lifetime.
 """
 import math
 from pathlib import Path
