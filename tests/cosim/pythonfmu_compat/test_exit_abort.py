@@ -10,7 +10,6 @@ the master freed a pythonfmu FMU, the copy of the binary that stays loaded
 until exit must hold no interpreter guard for its exit hooks to release.
 """
 import os
-import struct
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor

@@ -14,7 +14,7 @@ import time
 import pytest
 
 from flexlambda.cosim.master.component import ComponentError
-from flexlambda.cosim.remote.client import LinkError, RemoteComponent, RemoteFault
+from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.master.safe_stop import SafeState, read_safe_state, safe_stop
 
 from .conftest import HEADER, run_cli, write_oscillator

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import COLUMNS, e_abs, strain_residual
+from .metrics import COLUMNS, drive_metrics, e_abs, strain_residual
 from .system import controller_param
 
 # result column -> COMPONENT.VARIABLE
@@ -42,7 +42,7 @@ def is_robot_system(spec) -> bool:
 class RobotProfile:
     """The result columns of docs/interfaces.md §6 from the recorded outputs (any other system: as recorded)."""
 
-    metric_columns = ("time", "e_abs", "strain")  # what ``metrics`` reads of the written columns
+    metric_columns = ("time", "e_abs", "strain", "u1", "u2")  # what ``metrics`` reads of the written columns
 
     def __init__(self):
         self.robot = False
@@ -68,8 +68,10 @@ class RobotProfile:
         col = {name: data[:, i] for i, name in enumerate(names)}
         err = col["e_abs"]
         motion_end = sum(float(parameters["controller"][name]) for name in MOTION)
+        u_max = float(parameters["controller"].get("u_max", float("inf")))  # a controller without a drive limit
         return {"e_abs_max": float(err.max()), "e_abs_rms": float(np.sqrt(np.mean(err**2))),
-                "strain_residual": strain_residual(col["time"], col["strain"], motion_end)}
+                "strain_residual": strain_residual(col["time"], col["strain"], motion_end),
+                **drive_metrics(col["time"], col["u1"], col["u2"], u_max)}
 
 
 def robot_options(ssp=None, controller: str | None = None, params=(), summary_extra: dict | None = None) -> dict:
