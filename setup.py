@@ -4,7 +4,8 @@ FMUs' batched get/set.
 The kernel and the step loop are plain C libraries (no Python C-API), loaded
 with ctypes: the kernel travels inside the FMUs and works in any host Python;
 the step loop (cosim/master/kernel/exchange_loop.c) must reproduce the Python loop's
-arithmetic exactly, hence -ffp-contract=off. The batched get/set
+arithmetic exactly, hence -ffp-contract=off; its stop-request watchdog
+(kernel/stop_watchdog.c) is a POSIX thread. The batched get/set
 (cosim/pythonfmu_compat/kernel/batch_calls.c) is a Python extension on the limited API, so it
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
 the same path in Python.
@@ -20,8 +21,10 @@ setup(
         ),
         Extension(
             "flexlambda.cosim.master._exchange_loop",
-            sources=["src/flexlambda/cosim/master/kernel/exchange_loop.c"],
-            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
+            sources=["src/flexlambda/cosim/master/kernel/exchange_loop.c",
+                     "src/flexlambda/cosim/master/kernel/stop_watchdog.c"],
+            extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off", "-pthread"],
+            extra_link_args=["-pthread"],
         ),
         Extension(
             "flexlambda.cosim.pythonfmu_compat._batch_calls",

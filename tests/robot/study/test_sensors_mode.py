@@ -11,7 +11,7 @@
 import numpy as np
 import pytest
 
-from flexlambda.cosim.master.run import cosimulate
+from flexlambda.robot.study.cosim_profile import robot_cosimulate
 from flexlambda.robot.study.reference import run_reference
 from flexlambda.robot.study.system import component_parameters
 
@@ -19,12 +19,10 @@ SENSORS = ["controller.measurement=sensors"]
 
 
 def both(ssp, scenario, controller, extra=()):
-    import flexlambda.robot.study.cosim_profile  # noqa: F401
-
     params = [*SENSORS, *extra]
     ref = run_reference(component_parameters(scenario, controller, overrides=params), scenario=scenario,
                         lyapunov=False)
-    cos = cosimulate(ssp, scenario=scenario, controller=controller, params=params)
+    cos = robot_cosimulate(ssp, scenario=scenario, controller=controller, params=params)
     dev = np.hypot(cos.column("x_ee") - ref.columns["x_ee"], cos.column("y_ee") - ref.columns["y_ee"]).max()
     return ref, cos, dev
 

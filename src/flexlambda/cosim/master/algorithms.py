@@ -314,11 +314,13 @@ def make_plan(system: System, order: list[str], stats: LoopStatistics, multiples
 
 def run_steps(system: System, *, algorithm: CouplingAlgorithm, step: float, start: float, steps: int,
               multiples: dict[str, int], observer: StepObserver | None = None, pacer: Pacer | None = None,
-              stats: LoopStatistics | None = None, on_hang=None, hang_grace: float = 3.0) -> LoopStatistics:
+              stats: LoopStatistics | None = None, on_hang=None, hang_grace: float = 3.0,
+              last_words=None) -> LoopStatistics:
     """Step an initialized system ``steps`` times; the observer sees row 0 (start) and every step.
 
     ``on_hang(request)`` is what the interrupt watchdog calls before it ends the
-    process when a stop request is not taken within ``hang_grace`` seconds."""
+    process when a stop request is not taken within ``hang_grace`` seconds;
+    the compiled loop's watchdog writes ``last_words`` (interrupts.LastWords) instead."""
     stats = stats or LoopStatistics()
     perf = time.perf_counter
     run = Run(system, make_plan(system, algorithm.order(system), stats, multiples), step, start, steps,
@@ -330,7 +332,8 @@ def run_steps(system: System, *, algorithm: CouplingAlgorithm, step: float, star
         pacer.start(start)
     wall_start = perf()
     try:
-        with deferred_interrupt(hang_grace, on_hang) as interrupt:
+        native = native_loop.load() if run.native is not None else None
+        with deferred_interrupt(hang_grace, on_hang, native, last_words) as interrupt:
             run.interrupt = interrupt
             algorithm.advance(run)
         run.at[0] = steps

@@ -11,18 +11,23 @@ between steps (the compiled loop between chunks) and raises ``StopRequested``
 there, in the master, which then ends the run as after any other failure.
 
 A step that never returns (an FMU hanging in doStep) never reaches that
-check. For it, the request starts a watchdog: when the loop has not taken the
-request within ``grace`` seconds, the watchdog thread calls ``on_hang`` (the
-run's last words: rows on disk, safe state, one line) and ends the process
-with the request's exit status. A second request of the same kind during the
+check, and Python never even runs the handler: handlers run only between
+bytecodes of the main thread, which is stuck in C. So the requests are read
+from the interpreter's wakeup file descriptor (``signal.set_wakeup_fd``, which
+the C-level handler writes to at once) by a watchdog thread: when the loop
+has not taken a request within ``grace`` seconds, the watchdog calls
+``on_hang`` (the run's last words: rows on disk, safe state, one line) and
+ends the process with the request's exit status. A second request during the
 grace period escalates at once.
 """
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import threading
+from dataclasses import dataclass
 from typing import Callable
 
 SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None))
@@ -56,6 +61,7 @@ class DeferredInterrupt:
         self._taken = threading.Event()
         self._timer: threading.Timer | None = None
         self._lock = threading.Lock()
+        self.taken_hook: Callable[[], None] | None = None  # the compiled watchdog's, when it watches
 
     def note(self, signum: int) -> None:
         """A request arrived (called from the signal handler, in the main thread)."""
@@ -76,6 +82,8 @@ class DeferredInterrupt:
         """Raise the StopRequested that arrived since the loop started, if one did."""
         if self.requested is not None:
             self._taken.set()
+            if self.taken_hook is not None:
+                self.taken_hook()
             if self._timer is not None:
                 self._timer.cancel()
             raise StopRequested(self.requested)
@@ -98,14 +106,27 @@ class DeferredInterrupt:
             os._exit(request.exit_status)
 
 
+@dataclass
+class LastWords:
+    """What the compiled loop's watchdog (kernel/stop_watchdog.c) writes when a step hangs: one line and
+    the summary, each with ``%s`` where the signal's name goes (any other ``%`` doubled)."""
+
+    line: str
+    summary_path: str | None = None
+    summary: str | None = None
+
+
 @contextlib.contextmanager
-def deferred_interrupt(grace: float = DEFAULT_GRACE, on_hang: Callable[[StopRequested], None] | None = None):
+def deferred_interrupt(grace: float = DEFAULT_GRACE, on_hang: Callable[[StopRequested], None] | None = None,
+                       native=None, last_words: LastWords | None = None):
     """The stop signals become a flag for the duration (only in the main thread, where handlers can be set).
 
     A signal whose handler somebody else has set (not Python's default) is
-    left to them.
+    left to them. With ``native`` (the compiled loop's library, which holds
+    the GIL while it steps) the watchdog is its C thread, with ``last_words``;
+    otherwise a Python thread that calls ``on_hang``.
     """
-    deferred = DeferredInterrupt(grace, on_hang)
+    deferred = DeferredInterrupt(grace, on_hang if native is None else None)
     if threading.current_thread() is not threading.main_thread():
         yield deferred
         return
@@ -114,10 +135,55 @@ def deferred_interrupt(grace: float = DEFAULT_GRACE, on_hang: Callable[[StopRequ
     for signum in SIGNALS:
         current = signal.getsignal(signum)
         if current is defaults.get(signum, signal.SIG_DFL):
-            taken[signum] = signal.signal(signum, lambda number, frame: deferred.note(number))
+            # the watchdog thread notes the request (below); the Python-level handler only keeps
+            # the default action (KeyboardInterrupt, or death) from happening
+            # the Python thread notes the request (below); in the compiled loop the handler does, when the
+            # loop runs Python again, and the C thread watches the time
+            taken[signum] = signal.signal(signum, (lambda number, frame: None) if native is None else
+                                          (lambda number, frame: deferred.note(number)))
+    if not taken:
+        yield deferred
+        return
+    reader, writer = os.pipe()
+    os.set_blocking(writer, False)
+    previous_fd = signal.set_wakeup_fd(writer, warn_on_full_buffer=False)
+    watchdog = None
+    if native is not None and last_words is not None:
+        native.fx_watchdog_start(reader, ctypes.c_double(grace), _c(last_words.line),
+                                 _c(last_words.summary_path), _c(last_words.summary))
+        deferred.taken_hook = native.fx_watchdog_taken
+    else:
+        watchdog = threading.Thread(target=_read_requests, args=(reader, deferred, set(taken)), daemon=True,
+                                    name="flexlambda-stop-requests")
+        watchdog.start()
     try:
         yield deferred
     finally:
         deferred.close()
+        signal.set_wakeup_fd(previous_fd)
         for signum, previous in taken.items():
             signal.signal(signum, previous)
+        if watchdog is None:
+            native.fx_watchdog_stop()
+        os.close(writer)  # ends the Python watchdog's read
+        if watchdog is not None:
+            watchdog.join(timeout=1.0)
+        os.close(reader)
+
+
+def _c(text: str | None):
+    return None if text is None else text.encode()
+
+
+def _read_requests(reader: int, deferred: DeferredInterrupt, ours: set[int]) -> None:
+    """The watchdog thread: every byte on the wakeup pipe is a signal's number."""
+    while True:
+        try:
+            data = os.read(reader, 64)
+        except OSError:
+            return
+        if not data:
+            return
+        for signum in data:
+            if signum in ours:
+                deferred.note(signum)

@@ -75,6 +75,11 @@ def load():
         lib.fx_run.argtypes = [P, ctypes.c_int, P, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_long,
                                ctypes.c_long, P, ctypes.c_size_t, P, P]
         lib.fx_run.restype = ctypes.c_long
+        lib.fx_watchdog_start.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_char_p, ctypes.c_char_p,
+                                          ctypes.c_char_p]
+        lib.fx_watchdog_start.restype = ctypes.c_int
+        lib.fx_watchdog_taken.argtypes = lib.fx_watchdog_stop.argtypes = []
+        lib.fx_watchdog_taken.restype = lib.fx_watchdog_stop.restype = None
         _library = lib
     return _library
 

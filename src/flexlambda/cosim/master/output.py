@@ -16,6 +16,7 @@ that what is on disk always says how far the run got.
 from __future__ import annotations
 
 import errno
+import io
 import json
 import os
 import tempfile
@@ -98,15 +99,34 @@ class ResultFile:
             raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
 
     def append(self, data: np.ndarray) -> None:
-        """Write and flush ``data`` (rows x columns), formatted as ``np.savetxt(fmt='%.17g')`` does."""
+        """Write and flush ``data`` (rows x columns), formatted as ``np.savetxt(fmt='%.17g')`` does.
+
+        All or nothing: when the write fails (a full disk), the file is cut back
+        to its last whole chunk, so it never ends in half a row."""
         if not len(data):
             return
+        text = io.StringIO()
+        np.savetxt(text, data, delimiter=",", fmt="%.17g")
+        end = self._file.tell()
         try:
-            np.savetxt(self._file, data, delimiter=",", fmt="%.17g")
+            self._file.write(text.getvalue())
             self._file.flush()
         except OSError as exc:
+            self._cut_back(end)
             raise UserError(f"cannot write {self.path}: {exc.strerror or exc}") from None
         self.rows += len(data)
+
+    def _cut_back(self, size: int) -> None:
+        try:
+            self._file.close()  # what it still buffers fails to write again, and is dropped
+        except OSError:
+            pass
+        try:
+            self._file = open(self.path, "r+", encoding="ascii", newline="\n")
+            self._file.truncate(size)
+            self._file.seek(size)
+        except OSError:
+            pass
 
     def close(self) -> None:
         if not self._file.closed:

@@ -11,6 +11,7 @@ Whatever happens, every FMU instance is terminated and freed and an extracted
 """
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import time
@@ -28,7 +29,7 @@ from .algorithms import (CouplingAlgorithm, LoopStatistics, Pacer, coupling, gau
                          run_steps)
 from .compatibility import replacement_mismatches
 from .component import ComponentError
-from .output import RESULT_NAME, OutputDir, ResultFile, write_summary
+from .output import RESULT_NAME, SUMMARY_NAME, OutputDir, ResultFile, write_summary
 from .recording import ColumnProfile, KeepAll, Recorder
 from .safe_stop import SafeState, read_safe_state, safe_stop
 from .system import CosimulationError, Interrupted, System, build_system
@@ -218,7 +219,8 @@ def execute(prepared: Prepared) -> Execution:
         stats.init_iterations = system.initialize(prepared.start, prepared.stop, gauss_seidel_order(system))
         run_steps(system, algorithm=algorithm, step=prepared.step, start=prepared.start, steps=prepared.steps,
                   multiples=prepared.multiples, observer=prepared.recorder, pacer=prepared.pacer, stats=stats,
-                  on_hang=lambda request: _last_words(prepared, stats, request), hang_grace=HANG_GRACE)
+                  on_hang=lambda request: _last_words(prepared, stats, request), hang_grace=HANG_GRACE,
+                  last_words=_prepared_last_words(prepared))
     except CosimulationError as exc:
         error = exc
     except KeyboardInterrupt as exc:
@@ -226,13 +228,8 @@ def execute(prepared: Prepared) -> Execution:
         signum = getattr(exc, "signum", signal.SIGINT)
         error = Interrupted(f"interrupted ({getattr(exc, 'what', 'Ctrl-C')}) after {stats.steps} steps",
                             signum=signum)
-    except ComponentError as exc:  # during instantiation or initialization
-        error = CosimulationError(str(exc))
-    except UserError as exc:  # a value the set-up could not foresee (e.g. from a peer)
-        error = CosimulationError(str(exc))
-    except Exception as exc:  # a bug: one line here, the traceback in the log
-        error = InternalError(f"internal error after {stats.steps} steps: {_one_line(exc)}; "
-                              f"details in {_bug_log(prepared, exc)}")
+    except Exception as exc:
+        error = _failure(prepared, exc, f"after {stats.steps} steps")
     finally:
         if error is not None:
             # Before anything is freed: command the safe state to what is still reachable.
@@ -243,6 +240,15 @@ def execute(prepared: Prepared) -> Execution:
         prepared.spec.close()
     return Execution(stats=stats, wall_time_s=time.perf_counter() - prepared.started, error=error,
                      safe_stop=report)
+
+
+def _failure(prepared: Prepared, exc: Exception, when: str) -> CosimulationError:
+    """Any exception of a run as its failure: a component's (during instantiation or initialization)
+    or a value nobody foresaw (a UserError, e.g. from a peer) as it says; anything else is a bug of
+    ours: one line, the traceback in a log."""
+    if isinstance(exc, (ComponentError, UserError)):
+        return CosimulationError(str(exc))
+    return InternalError(f"internal error {when}: {_one_line(exc)}; details in {_bug_log(prepared, exc)}")
 
 
 def _one_line(exc: BaseException) -> str:
@@ -258,24 +264,44 @@ def _last_words(prepared: Prepared, stats: LoopStatistics, request) -> None:
     """A stop request the loop never took: a component hangs inside a step. Called by the watchdog
     thread just before it ends the process: the rows so far and the summary to disk, the safe state
     to components in other processes (one hanging here cannot be called safely), one line."""
-    line = (f"interrupted ({request.what}), but a component did not return from its step within "
-            f"{HANG_GRACE:g} s (it hangs)")
     remote = {name: c for name, c in prepared.system.components.items() if hasattr(c, "reachable")}
     if remote:
-        stopped = safe_stop(remote, prepared.safe)
-        line += f"; {stopped.line()}"
+        safe = safe_stop(remote, prepared.safe).line()
     else:
-        line += "; no safe state could be commanded to components in this process (run them with --isolate)"
+        safe = "no safe state could be commanded to components in this process (run them with --isolate)"
+    line = _hang_line(prepared, request.what, safe)
     try:
         prepared.recorder.flush()
         if prepared.output is not None:
-            summary = {**_summary_head(prepared), "completed": False, "rows": prepared.recorder.rows,
-                       "steps": max(prepared.recorder.rows - 1, 0), "error": line}
+            summary = {**_summary_head(prepared), "completed": False, "status": "hung",
+                       "rows": prepared.recorder.sink.rows, "error": line.split(": error: ", 1)[1]}
             write_summary(prepared.output.path, summary)
-            line += f"; rows so far in {prepared.output.path / RESULT_NAME}"
     except Exception:  # the line matters more than the files now
         pass
-    print(f"{Path(sys.argv[0]).name or 'run'}: error: {line}", file=sys.stderr, flush=True)
+    print(line, file=sys.stderr, flush=True)
+
+
+def _hang_line(prepared: Prepared, what: str, safe: str) -> str:
+    line = (f"interrupted ({what}), but a component did not return from its step within {HANG_GRACE:g} s "
+            f"(it hangs); {safe}")
+    if prepared.output is not None:
+        line += f"; rows so far in {prepared.output.path / RESULT_NAME}"
+    return f"{Path(sys.argv[0]).name or 'run'}: error: {line}"
+
+
+def _prepared_last_words(prepared: Prepared):
+    """The compiled loop's watchdog cannot run Python: its line and summary are written now, ``%s`` for the
+    signal's name. Its components are all in this process, so no safe state can be sent."""
+    from .interrupts import LastWords
+
+    safe = "no safe state could be commanded to components in this process (run them with --isolate)"
+    line = _hang_line(prepared, "%s", safe.replace("%", "%%"))
+    if prepared.output is None:
+        return LastWords(line=line)
+    summary = {**_summary_head(prepared), "completed": False, "status": "hung",
+               "error": _hang_line(prepared, "@SIGNAL@", safe).split(": error: ", 1)[1]}
+    text = json.dumps(summary, indent=2, default=str).replace("%", "%%").replace("@SIGNAL@", "%s") + "\n"
+    return LastWords(line=line, summary_path=str(prepared.output.path / SUMMARY_NAME), summary=text)
 
 
 def _summary_head(prepared: Prepared) -> dict:
@@ -295,8 +321,8 @@ def report(prepared: Prepared, execution: Execution) -> Result:
     stats, error, profile, recorder = execution.stats, execution.error, prepared.profile, prepared.recorder
     try:
         recorder.flush()
-    except UserError as exc:  # the disk filled up, or the folder went away
-        error = error or CosimulationError(str(exc))
+    except Exception as exc:  # the disk filled up, the folder went away, the profile broke
+        error = error or _failure(prepared, exc, "writing the last rows")
     if recorder.sink is not None:
         recorder.sink.close()
     if prepared.keep:
@@ -304,7 +330,8 @@ def report(prepared: Prepared, execution: Execution) -> Result:
     else:
         names, data = recorder.written_names, _read_back(prepared, recorder.written_names)
     simulated = recorder.last_time - recorder.first_time if recorder.rows else 0.0
-    summary = {**_summary_head(prepared), "steps": stats.steps, "rows": recorder.rows,
+    summary = {**_summary_head(prepared), "steps": stats.steps,
+               "rows": recorder.sink.rows if recorder.sink is not None else recorder.rows,  # on disk
                "wall_time_s": execution.wall_time_s, "loop_wall_time_s": stats.wall_time_s,
                "real_time_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
                "init_iterations": stats.init_iterations, "loop": stats.loop,
