@@ -1,7 +1,8 @@
 """Build a good-citizen FMU from a pythonfmu slave source.
 
 :func:`build_fmu` runs pythonfmu's builder on the adapter, with the
-flexlambda package bundled under its private name (``bundle``), then
+modules of the flexlambda package it imports bundled under their private
+name (``bundle``), then
 rewrites the archive: a completed modelDescription.xml (``model_description``),
 byte-compiled modules, the slave module under a name of its own, and the
 work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``). The
@@ -19,14 +20,19 @@ from pathlib import Path
 from typing import Iterable
 
 from ..errors import UserError
-from .bundle import compile_package, copy_package, package_root, private_name, rewrite_imports
+from .bundle import (adapter_entries, bundled_files, compile_package, copy_package, package_root,
+                     private_name, rewrite_imports)
 from .model_description import Declarations, complete_model_description
+from ..pythonfmu_compat import wrapper_guard
 from ..pythonfmu_compat.wrapper_guard import FOLLOW_RESOURCES
+
+# The module the builder's epilogue imports in every adapter, as a path below the package.
+_GUARD_MODULE = tuple(wrapper_guard.__name__.split(".")[1:])
 
 
 def _guard_snippet(package: str) -> str:
     return (f"\n\n# Added by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why.\n"
-            f"from {package}.cosim.pythonfmu_compat.wrapper_guard import balance_module_dict as _flexlambda_balance\n"
+            f"from {'.'.join((package, *_GUARD_MODULE))} import balance_module_dict as _flexlambda_balance\n"
             f"_flexlambda_balance(globals(), locals())\n")
 
 
@@ -109,8 +115,11 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
         raise UserError("pythonfmu has no FMU binary for this platform")
 
     root = Path(package_dir).resolve() if package_dir is not None else package_root()
-    package = private_name(root)
-    adapter = rewrite_imports(source.read_text(encoding="utf-8"), package, str(source))
+    original = source.read_text(encoding="utf-8")
+    # Only what the adapter (and the guard below) imports, named after exactly those files.
+    files = bundled_files(root, [*adapter_entries(original, str(source)), _GUARD_MODULE])
+    package = private_name(root, files)
+    adapter = rewrite_imports(original, package, str(source))
     # Its own module name, too: the C wrapper imports the slave module by name, so two
     # FMUs whose adapters share a file name would otherwise share one module.
     module_name = f"{source.stem}_{hashlib.sha256((package + adapter).encode()).hexdigest()[:8]}"
@@ -119,7 +128,7 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
     with tempfile.TemporaryDirectory(prefix="flexlambda_fmu_") as tmp:
         stage = Path(tmp)
         (stage / "src").mkdir()
-        copy_package(root, stage / "src", package)
+        copy_package(root, stage / "src", package, files)
         script = stage / "src" / f"{module_name}.py"
         script.write_text(adapter, encoding="utf-8")
 
