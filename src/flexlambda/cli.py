@@ -1,8 +1,9 @@
 """The ``flexlambda`` command line.
 
 Each sub-command lives in its own module, which provides ``configure(parser)``
-and ``run(args) -> int``; the modules are imported only when their command
-runs, so ``flexlambda --help`` stays fast.
+and ``run(args) -> int``. The table below holds each command's one-line help,
+so ``flexlambda --help`` lists them without importing any; a command's module
+is imported only when that command runs (or shows its own ``--help``).
 """
 from __future__ import annotations
 
@@ -26,30 +27,32 @@ COMMANDS = {
 }
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict]:
+def build_parser(argv: list[str] | None = None) -> tuple[argparse.ArgumentParser, dict]:
+    """The parser, with the options of the command ``argv`` names (default: sys.argv's), and its module."""
+    argv = sys.argv[1:] if argv is None else argv
+    wanted = argv[0] if argv else None
     parser = argparse.ArgumentParser(prog="flexlambda", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules = {}
-    wanted = sys.argv[1] if len(sys.argv) > 1 else None
     for name, (module_name, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        # Import only the module of the command being run (and all for --help).
-        if wanted in (name, None, "-h", "--help"):
-            try:
-                module = importlib.import_module(module_name)
-            except ModuleNotFoundError as exc:
-                if exc.name and exc.name.startswith(module_name.rsplit(".", 1)[0]):
-                    continue  # command not available in this build
-                raise
-            module.configure(p)
-            modules[name] = module
+        if name != wanted:
+            continue  # listed by its help text alone: no import for a command that does not run
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith(module_name.rsplit(".", 1)[0]):
+                continue  # command not available in this build
+            raise
+        module.configure(p)
+        modules[name] = module
     return parser, modules
 
 
 def main(argv: list[str] | None = None) -> int:
     if argv is not None:
         sys.argv = [sys.argv[0], *argv]
-    parser, modules = build_parser()
+    parser, modules = build_parser(sys.argv[1:])
     args = parser.parse_args(sys.argv[1:])
     if args.command is None:
         parser.print_help()

@@ -96,14 +96,19 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
 
 def build_fmu(source_py: str | Path, out_dir: str | Path, *,
               project_files: Iterable[str | Path] = (), documentation: str | Path | None = None,
-              package_dir: str | Path | None = None) -> Path:
+              package_dir: str | Path | None = None, bundle_with: Iterable[str | Path] = ()) -> Path:
     """Build the FMU of the slave class in ``source_py`` into ``out_dir``; return its path.
 
     The slave declares its units, output dependencies and capabilities as
     class attributes (see ``flexlambda.cosim.fmu.slave.StatefulSlave``).
     ``project_files`` are copied into the resources next to the adapter;
     ``package_dir`` bundles another copy of the package than this one (tests
-    use it to build FMUs of two versions). Every failure is a one-line ``UserError``.
+    use it to build FMUs of two versions). The FMU bundles what its adapter
+    imports, and what the adapters ``bundle_with`` import: FMUs built with the
+    same set then bundle the same files, under one private name, so in one
+    process they share one import of it (and its caches: the robot's modal
+    reduction is computed once for the plant and the controller). Every
+    failure is a one-line ``UserError``.
     """
     import pythonfmu
     from pythonfmu.builder import FmuBuilder
@@ -116,8 +121,14 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
 
     root = Path(package_dir).resolve() if package_dir is not None else package_root()
     original = source.read_text(encoding="utf-8")
-    # Only what the adapter (and the guard below) imports, named after exactly those files.
-    files = bundled_files(root, [*adapter_entries(original, str(source)), _GUARD_MODULE])
+    # Only what the adapters (and the guard below) import, named after exactly those files.
+    entries = [_GUARD_MODULE, *adapter_entries(original, str(source))]
+    for other in map(Path, bundle_with):
+        try:
+            entries += adapter_entries(other.read_text(encoding="utf-8"), str(other))
+        except OSError as exc:
+            raise UserError(f"{other}: cannot read the adapter: {exc.strerror or exc}") from None
+    files = bundled_files(root, entries)
     package = private_name(root, files)
     adapter = rewrite_imports(original, package, str(source))
     # Its own module name, too: the C wrapper imports the slave module by name, so two

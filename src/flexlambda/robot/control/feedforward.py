@@ -30,8 +30,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_bvp
-from scipy.linalg import eig
 
 from ..model.robot import RobotModel
 from .trajectory import Trajectory
@@ -116,6 +114,8 @@ def internal_dynamics_matrix(model: RobotModel, point, eps: float = 1e-7) -> np.
 
 def _left_eigvecs(A: np.ndarray, stable: bool) -> np.ndarray:
     """Rows spanning the left eigenvectors of A's stable (or unstable) eigenvalues, made real."""
+    from scipy.linalg import eig  # here: only a cache miss computes a feedforward (see feedforward)
+
     w, vl = eig(A, left=True, right=False)
     pick = w.real < 0 if stable else w.real > 0
     rows = []
@@ -131,6 +131,10 @@ def _left_eigvecs(A: np.ndarray, stable: bool) -> np.ndarray:
 def flexible_feedforward(model: RobotModel, traj: Trajectory, t_stop: float, *, grid: float = 1e-4,
                          tol: float = 1e-9) -> FeedforwardTable:
     """Stable inversion of the flexible model along the path on [0, t_stop]."""
+    # Imported here, not with the module: only a cache miss runs this, and scipy.integrate
+    # (with the scipy.optimize and scipy.sparse it pulls in) is most of an FMU's load time.
+    from scipy.integrate import solve_bvp
+
     n = model.n
     start, end = traj.start, traj.end
     cond_start = _left_eigvecs(internal_dynamics_matrix(model, start), stable=True)

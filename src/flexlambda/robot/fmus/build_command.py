@@ -98,8 +98,9 @@ def prefill_feedforward(files, folder: Path) -> list[Path]:
     return written
 
 
-def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=()) -> Path:
-    """Build one FMU with ``parameter_files`` (and the folders ``extra``) in its resources."""
+def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=(), bundle_with=()) -> Path:
+    """Build one FMU with ``parameter_files`` (and the folders ``extra``) in its resources, bundling
+    what ``adapter`` and the adapters ``bundle_with`` import (cosim/fmu/builder.py)."""
     from ...cosim.fmu.builder import build_fmu
 
     if not adapter.is_file():
@@ -109,7 +110,7 @@ def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=())
         for path in parameter_files:
             shutil.copy2(path, staged / path.name)
         with _resources_env(staged):
-            return build_fmu(adapter, out_dir, project_files=[*parameter_files, *extra])
+            return build_fmu(adapter, out_dir, project_files=[*parameter_files, *extra], bundle_with=bundle_with)
 
 
 def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
@@ -124,6 +125,12 @@ def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
         raise UserError(f"{ssd}: no such system structure")
     out_dir.mkdir(parents=True, exist_ok=True)
     built: dict[str, Path] = {}
+    # Each FMU bundles what all four import: one private package for the system, imported once
+    # in a master's process, and the plant and the controller share its modal-reduction cache.
+    adapters = [fmus_dir / f"{adapter}.py" for adapter, _ in COMPONENTS.values()]
+    missing = [str(path) for path in adapters if not path.is_file()]
+    if missing:
+        raise UserError(f"{missing[0]}: no such FMU source")
     with tempfile.TemporaryDirectory(prefix="flexlambda_build_") as tmp:
         for component, (adapter, names) in COMPONENTS.items():
             files = _parameter_files(ssp_dir, names)
@@ -132,7 +139,7 @@ def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
                 cache = Path(tmp) / "feedforward"
                 prefill_feedforward(files, cache)
                 extra.append(cache)
-            built[component] = build_component_fmu(fmus_dir / f"{adapter}.py", files, out_dir, extra)
+            built[component] = build_component_fmu(fmus_dir / f"{adapter}.py", files, out_dir, extra, adapters)
     archive = pack_ssp(ssd, built, sorted(ssp_dir.glob("*.ssv")), out_dir / "LambdaRobot.ssp")
     findings = check_path(archive)
     if findings:

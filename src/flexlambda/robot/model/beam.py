@@ -16,7 +16,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh
 
 # Hermite cubic shape functions on a beam element, local coordinate z in [0, 1].
 
@@ -119,6 +118,8 @@ class StripFE:
         # The flexibility form M v = mu K v, mu = 1/omega^2: the lowest modes are
         # its largest, best-separated eigenvalues, so round-off does not grow
         # with the element count as it does for K v = omega^2 M v.
+        from scipy.linalg import eigh  # here, where the decomposition runs: the module stays light
+
         size = K.shape[0]
         mu, vec = eigh(M, K, subset_by_index=[size - n_modes, size - 1], driver="gvx")
         mu, vec = mu[::-1], vec[:, ::-1]

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import fsolve
 
 from . import native
 from .robot import RobotModel
@@ -34,6 +33,8 @@ def equilibrium_state(model: RobotModel, x_ee: float, y_ee: float) -> np.ndarray
 
     qe = zeros
     if model.params["g_y"] != 0.0:
+        from scipy.optimize import fsolve  # here: only a robot under in-plane gravity needs it
+
         qe = fsolve(elastic_residual, zeros, xtol=1e-14)
     q, qd, _, _ = model.servo(qe, zeros, [x_ee, y_ee], [0.0, 0.0], [0.0, 0.0])
     return model.state_from(q, np.zeros(model.nq))
