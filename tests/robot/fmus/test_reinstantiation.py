@@ -6,6 +6,7 @@ instantiation, after the first extraction was deleted, runs the new source in
 the old namespace and the host segfaults. Run in a child process: a segfault
 must fail the test, not kill the suite.
 """
+import os
 import subprocess
 import sys
 import textwrap
@@ -54,3 +55,27 @@ def test_second_copies_of_the_robot_fmus_instantiate_in_one_process(robot_build)
                          timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     assert run.stdout.strip().endswith("done")
+
+
+REUSED = textwrap.dedent("""
+    import sys
+    import fmpy
+    import flexlambda.robot.study.cosim_profile  # noqa: F401  (the robot's result columns)
+    from flexlambda.cosim.master.run import cosimulate
+
+    extracted = []
+    real = fmpy.extract
+    fmpy.extract = lambda *a, **k: extracted.append(a[0]) or real(*a, **k)
+    runs = [cosimulate(sys.argv[1], scenario="combined", controller="nlc-dob", stop=0.05) for _ in range(3)]
+    assert all((r.data == runs[0].data).all() and r.names == runs[0].names for r in runs), "runs differ"
+    print(len(extracted), "extractions")
+""")
+
+
+def test_later_runs_in_one_process_reuse_the_extracted_fmus(robot_build):
+    # A heap that reuses no freed block at once: a double release (wrapper_guard, points 2 and 4) aborts.
+    env = {**os.environ, "GLIBC_TUNABLES": "glibc.malloc.tcache_count=0:glibc.malloc.mxfast=0"}
+    run = subprocess.run([sys.executable, "-W", "ignore", "-c", REUSED, str(robot_build / "LambdaRobot.ssp")],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.strip().endswith("4 extractions")  # the first run's four FMUs, none after

@@ -5,12 +5,19 @@ to the ctypes function pointers with value-reference and value buffers built
 once, so a step costs a few C calls and no Python list building. Every other
 call goes through fmpy's wrappers. A status worse than warning becomes a
 ``ComponentError`` naming the FMU, the call and the FMU's last log message.
+
+Extracted FMUs are reused by later instances in this process (``EXTRACTIONS``):
+the second run of a session unzips nothing.
 """
 from __future__ import annotations
 
+import atexit
 import collections
 import ctypes
+import hashlib
+import os
 import shutil
+import threading
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -145,6 +152,94 @@ def release_loaded_pythonfmu_binaries() -> int:
     return count
 
 
+class ExtractionCache:
+    """Extracted FMUs by the hash of the archive's bytes, reused across the instances of this process.
+
+    A folder serves one instance at a time (a second instance of the same FMU
+    alive at once gets a folder of its own), goes back to the cache when its
+    instance is freed, and is removed when the interpreter exits. It is taken
+    back only as it was extracted: a folder whose files the FMU changed (a
+    file written, removed or rewritten in its resources; Python's own
+    ``__pycache__`` aside) is removed, and the next instance gets a fresh one.
+
+    Safe with pythonfmu 0.7.0's wrapper (cosim/pythonfmu_compat/wrapper_guard.py):
+    the slave module is dropped from ``sys.modules`` at every instantiation
+    (point 3), so the next one imports it afresh from the same folder, which
+    still exists; the binary is reset before every unload (point 4), so the
+    next load of the same file, which glibc may hand back without unloading
+    it, starts with an empty guard.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._free: dict[str, list[tuple[str, tuple]]] = {}  # digest -> [(folder, its snapshot)]
+        self._snapshots: dict[str, tuple] = {}  # folder -> the files as extracted
+        self._exit_registered = False
+
+    @staticmethod
+    def digest(filename: str) -> str:
+        sha = hashlib.sha256()
+        with open(filename, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                sha.update(block)
+        return sha.hexdigest()
+
+    @staticmethod
+    def _snapshot(folder: str) -> tuple:
+        found = []
+        for parent, dirs, files in os.walk(folder):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            for name in sorted(files):
+                stat = os.stat(os.path.join(parent, name))
+                found.append((os.path.relpath(os.path.join(parent, name), folder), stat.st_size, stat.st_mtime_ns))
+        return tuple(found)
+
+    def acquire(self, filename: str) -> tuple[str, str]:
+        """(folder, digest): a cached extraction of ``filename``, or a new one."""
+        import fmpy
+
+        digest = self.digest(filename)
+        with self._lock:
+            free = self._free.get(digest)
+            if free:
+                return free.pop()[0], digest
+        folder = fmpy.extract(filename)
+        snapshot = self._snapshot(folder)
+        with self._lock:
+            self._snapshots[folder] = snapshot
+            if not self._exit_registered:
+                atexit.register(self.clear)
+                self._exit_registered = True
+        return folder, digest
+
+    def release(self, folder: str, digest: str) -> None:
+        """Back to the cache once its instance is freed, or removed if the FMU changed it."""
+        with self._lock:
+            snapshot = self._snapshots.get(folder)
+        if snapshot is not None and os.path.isdir(folder) and self._snapshot(folder) == snapshot:
+            with self._lock:
+                self._free.setdefault(digest, []).append((folder, snapshot))
+            return
+        with self._lock:
+            self._snapshots.pop(folder, None)
+        shutil.rmtree(folder, ignore_errors=True)
+
+    def cached(self) -> list[str]:
+        """The folders waiting in the cache."""
+        with self._lock:
+            return [folder for entries in self._free.values() for folder, _ in entries]
+
+    def clear(self) -> None:
+        """Remove every folder this cache extracted (at exit; in use or not)."""
+        with self._lock:
+            folders, self._snapshots, self._free = list(self._snapshots), {}, {}
+        for folder in folders:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+EXTRACTIONS = ExtractionCache()
+
+
 class LocalFMU(Component):
     """One FMU instance in this process."""
 
@@ -158,7 +253,7 @@ class LocalFMU(Component):
         self._fmi3_int64_vrs = {v.value_reference for v in self.variables.values()
                                 if self._fmi3 and v.type == "Enumeration"}
         self._unzip_dir = unzip_dir
-        self._owns_unzip_dir = False
+        self._extraction: str | None = None  # the digest of a folder from EXTRACTIONS
         self._fmu = None
         self._instance = None
         self._native: NativeCalls | None = None  # set by instantiate
@@ -192,8 +287,7 @@ class LocalFMU(Component):
         from fmpy.fmi3 import FMU3Slave
 
         if self._unzip_dir is None:
-            self._unzip_dir = fmpy.extract(self.filename)
-            self._owns_unzip_dir = True
+            self._unzip_dir, self._extraction = EXTRACTIONS.acquire(self.filename)
         md = self.model_description
         kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
@@ -258,7 +352,7 @@ class LocalFMU(Component):
             self._call("terminate", self._fmu.terminate)
 
     def free(self) -> None:
-        """freeInstance, then unload the library, then remove the extracted files; safe to call twice."""
+        """freeInstance, then unload the library, then give the extracted files back; safe to call twice."""
         fmu, self._fmu, self._instance, self._native = self._fmu, None, None, None
         if _LOG_ROUTES.get(self.name) is self:
             del _LOG_ROUTES[self.name]
@@ -270,9 +364,9 @@ class LocalFMU(Component):
                 fmu.freeLibrary()
             finally:
                 self._keepalive.clear()
-        if self._owns_unzip_dir and self._unzip_dir is not None:
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
-            self._unzip_dir = None
+        if self._extraction is not None:
+            EXTRACTIONS.release(self._unzip_dir, self._extraction)
+            self._unzip_dir, self._extraction = None, None
 
     # -- batched real values (the step loop's path) -------------------------------
     def _raw(self, function) -> Callable:
