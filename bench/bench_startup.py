@@ -37,6 +37,7 @@ plain command. Plain and driven runs alternate.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import shutil
@@ -45,6 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 PHASES = ("start", "imports", "unpack", "instantiate", "init", "loop", "write", "other", "exit")
@@ -151,6 +153,17 @@ def command(ssp: Path, out: Path) -> list[str]:
     return ["run", "--scenario", "combined", "--controller", "nlc-dob", "--ssp", str(ssp), "--out", str(out)]
 
 
+def fmu_files(ssp: Path) -> dict[str, int]:
+    """FMU in the archive -> how many files it holds (what each run unpacks)."""
+    counts = {}
+    with zipfile.ZipFile(ssp) as archive:
+        for name in archive.namelist():
+            if name.endswith(".fmu"):
+                with archive.open(name) as member, zipfile.ZipFile(io.BytesIO(member.read())) as fmu:
+                    counts[Path(name).stem] = sum(1 for info in fmu.infolist() if not info.is_dir())
+    return counts
+
+
 def timed_process(argv: list[str]) -> tuple[float, float]:
     """(wall, CPU: user + system) of one child process, spawn to exit."""
     start = time.perf_counter()
@@ -200,6 +213,7 @@ def main() -> int:
         if args.keep:
             shutil.copytree(out, Path(args.keep) / "run", dirs_exist_ok=True)
     walls, cpus = [w for w, _ in wholes], [c for _, c in wholes]
+    print(f"{ssp}: " + ", ".join(f"{name} {count} files" for name, count in fmu_files(ssp).items()))
     whole = statistics.median(walls)
     print(f"flexlambda run --scenario combined --controller nlc-dob (0.9 s closed loop, 900 steps); "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")

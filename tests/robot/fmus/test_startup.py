@@ -53,3 +53,12 @@ def test_the_four_fmus_bundle_one_package_with_only_what_they_import(robot_build
     assert "robot/model/plant.py" in sources and "robot/control/controllers.py" in sources
     assert not {s for s in sources if s.startswith(("cli", "robot/study/", "robot/sweep/", "cosim/master/",
                                                     "cosim/remote/", "cosim/ssp/"))}
+
+
+def test_the_ssp_stores_its_fmus_as_they_are(robot_build):
+    import zipfile
+
+    with zipfile.ZipFile(robot_build / "LambdaRobot.ssp") as archive:
+        methods = {info.filename: info.compress_type for info in archive.infolist()}
+    assert {m for name, m in methods.items() if name.endswith(".fmu")} == {zipfile.ZIP_STORED}  # no second inflate
+    assert methods["SystemStructure.ssd"] == zipfile.ZIP_DEFLATED
