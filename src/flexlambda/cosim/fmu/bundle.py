@@ -76,10 +76,11 @@ def _parse(path: Path, source: str) -> ast.Module:
         raise UserError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from None
 
 
-def _imported(tree: ast.Module, package: tuple[str, ...]) -> list[tuple[str, ...]]:
+def _imported(tree: ast.Module, package: tuple[str, ...] | None) -> list[tuple[str, ...]]:
     """Modules of the package an AST may import, as paths below the package: every
     ``from``/``import`` anywhere in it, relative ones resolved against ``package``
-    (the importing module's own package), absolute ones of ``flexlambda``. A name
+    (the importing module's own package; None for a module outside it, an adapter),
+    absolute ones of ``flexlambda``. A name
     imported from a module may be a submodule: it is listed too, and dropped later
     when no file has it."""
     found = []
@@ -87,8 +88,8 @@ def _imported(tree: ast.Module, package: tuple[str, ...]) -> list[tuple[str, ...
         if isinstance(node, ast.ImportFrom):
             module = tuple(node.module.split(".")) if node.module else ()
             if node.level:
-                if node.level - 1 > len(package):
-                    continue  # beyond the top-level package: Python refuses it, nothing to bundle
+                if package is None or node.level - 1 > len(package):
+                    continue  # outside the package or beyond its top: nothing of ours to bundle
                 target = package[:len(package) - (node.level - 1)] + module
             elif module[:1] == (PACKAGE,):
                 target = module[1:]
@@ -164,7 +165,7 @@ def bundled_files(root: Path, entries: Iterable[tuple[str, ...]]) -> list[Path]:
 
 def adapter_entries(source: str, filename: str = "<adapter>") -> list[tuple[str, ...]]:
     """The modules of the package an adapter imports (paths below the package)."""
-    return [module for module in _imported(_parse(Path(filename), source), ()) if module]
+    return [module for module in _imported(_parse(Path(filename), source), None) if module]
 
 
 def _absolute_self_imports(path: Path, source: str) -> list[str]:
