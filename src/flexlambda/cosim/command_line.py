@@ -3,7 +3,7 @@ validate, serve) and an application's (``flexlambda``, flexlambda/cli.py) run on
 
 Each sub-command lives in its own module, which provides ``configure(parser)``
 and ``run(args) -> int``; the modules are imported only when their command
-runs, so ``--help`` stays fast. Every failure ends with one line on stderr and
+runs (or shows its own ``--help``), so ``--help`` imports none of them. Every failure ends with one line on stderr and
 a non-zero status.
 """
 from __future__ import annotations
@@ -32,8 +32,8 @@ def build_parser(commands: dict, prog: str, description: str, package: str | Non
     wanted = sys.argv[1] if len(sys.argv) > 1 else None
     for name, (module_name, help_text) in commands.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        # Import only the module of the command being run (and all for --help).
-        if wanted in (name, None, "-h", "--help"):
+        # Only the module of the command being run is imported: the table's help texts list the rest.
+        if name == wanted:
             absolute = importlib.util.resolve_name(module_name, package)
             try:
                 module = importlib.import_module(absolute)

@@ -1,7 +1,8 @@
 """Build a good-citizen FMU from a pythonfmu slave source.
 
 :func:`build_fmu` runs pythonfmu's builder on the adapter, with the
-flexlambda package bundled under its private name (``bundle``), then
+modules of the flexlambda package it imports bundled under their private
+name (``bundle``), then
 rewrites the archive: a completed modelDescription.xml (``model_description``),
 byte-compiled modules, the slave module under a name of its own, and the
 work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``). The
@@ -19,14 +20,19 @@ from pathlib import Path
 from typing import Iterable
 
 from ..errors import UserError
-from .bundle import compile_package, copy_package, package_root, private_name, rewrite_imports
+from .bundle import (adapter_entries, bundled_files, compile_package, copy_package, package_root,
+                     private_name, rewrite_imports)
 from .model_description import Declarations, complete_model_description
+from ..pythonfmu_compat import wrapper_guard
 from ..pythonfmu_compat.wrapper_guard import FOLLOW_RESOURCES
+
+# The module the builder's epilogue imports in every adapter, as a path below the package.
+_GUARD_MODULE = tuple(wrapper_guard.__name__.split(".")[1:])
 
 
 def _guard_snippet(package: str) -> str:
     return (f"\n\n# Added by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why.\n"
-            f"from {package}.cosim.pythonfmu_compat.wrapper_guard import balance_module_dict as _flexlambda_balance\n"
+            f"from {'.'.join((package, *_GUARD_MODULE))} import balance_module_dict as _flexlambda_balance\n"
             f"_flexlambda_balance(globals(), locals())\n")
 
 
@@ -112,14 +118,19 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
 
 def build_fmu(source_py: str | Path, out_dir: str | Path, *,
               project_files: Iterable[str | Path] = (), documentation: str | Path | None = None,
-              package_dir: str | Path | None = None) -> Path:
+              package_dir: str | Path | None = None, bundle_with: Iterable[str | Path] = ()) -> Path:
     """Build the FMU of the slave class in ``source_py`` into ``out_dir``; return its path.
 
     The slave declares its units, output dependencies and capabilities as
     class attributes (see ``flexlambda.cosim.fmu.slave.StatefulSlave``).
     ``project_files`` are copied into the resources next to the adapter;
     ``package_dir`` bundles another copy of the package than this one (tests
-    use it to build FMUs of two versions). Every failure is a one-line ``UserError``.
+    use it to build FMUs of two versions). The FMU bundles what its adapter
+    imports, and what the adapters ``bundle_with`` import: FMUs built with the
+    same set then bundle the same files, under one private name, so in one
+    process they share one import of it (and its caches: the robot's modal
+    reduction is computed once for the plant and the controller). Every
+    failure is a one-line ``UserError``.
     """
     from pythonfmu.builder import FmuBuilder
 
@@ -130,8 +141,17 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
         raise UserError("pythonfmu has no FMU binary for this platform")
 
     root = Path(package_dir).resolve() if package_dir is not None else package_root()
-    package = private_name(root)
-    adapter = rewrite_imports(source.read_text(encoding="utf-8"), package, str(source))
+    original = source.read_text(encoding="utf-8")
+    # Only what the adapters (and the guard below) import, named after exactly those files.
+    entries = [_GUARD_MODULE, *adapter_entries(original, str(source))]
+    for other in map(Path, bundle_with):
+        try:
+            entries += adapter_entries(other.read_text(encoding="utf-8"), str(other))
+        except OSError as exc:
+            raise UserError(f"{other}: cannot read the adapter: {exc.strerror or exc}") from None
+    files = bundled_files(root, entries)
+    package = private_name(root, files)
+    adapter = rewrite_imports(original, package, str(source))
     # Its own module name, too: the C wrapper imports the slave module by name, so two
     # FMUs whose adapters share a file name would otherwise share one module.
     module_name = f"{source.stem}_{hashlib.sha256((package + adapter).encode()).hexdigest()[:8]}"
@@ -140,7 +160,7 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
     with tempfile.TemporaryDirectory(prefix="flexlambda_fmu_") as tmp:
         stage = Path(tmp)
         (stage / "src").mkdir()
-        copy_package(root, stage / "src", package)
+        copy_package(root, stage / "src", package, files)
         script = stage / "src" / f"{module_name}.py"
         script.write_text(adapter, encoding="utf-8")
 
