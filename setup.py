@@ -7,7 +7,8 @@ the step loop (cosim/master/kernel/exchange_loop.c) must reproduce the Python lo
 arithmetic exactly, hence -ffp-contract=off. The batched get/set
 (cosim/pythonfmu_compat/kernel/batch_calls.c) is a Python extension on the limited API, so it
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
-the same path in Python.
+the same path in Python. The FMU launcher (cosim/pythonfmu_compat/kernel/fmu_launcher.c) is a plain C
+library with libc and libdl only, shipped as the binary of our pythonfmu FMUs on Linux.
 """
 from setuptools import Extension, setup
 
@@ -22,6 +23,12 @@ setup(
             "flexlambda.cosim.master._exchange_loop",
             sources=["src/flexlambda/cosim/master/kernel/exchange_loop.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off"],
+        ),
+        Extension(
+            "flexlambda.cosim.pythonfmu_compat._fmu_launcher",
+            sources=["src/flexlambda/cosim/pythonfmu_compat/kernel/fmu_launcher.c"],
+            extra_compile_args=["-O2", "-std=c99"],
+            libraries=["dl"],
         ),
         Extension(
             "flexlambda.cosim.pythonfmu_compat._batch_calls",

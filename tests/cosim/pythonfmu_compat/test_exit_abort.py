@@ -194,11 +194,33 @@ def _guards_left(fmu, how):
     return still_loaded, with_guard
 
 
-def test_fmpy_leaves_a_stale_guard_in_the_binary_that_outlives_dlclose(integrator_fmu):
+@pytest.fixture(scope="module")
+def without_launcher(integrator_fmu, tmp_path_factory):
+    """The Integrator FMU with pythonfmu's binary where the launcher was (as pythonfmu alone ships it)."""
+    import zipfile
+
+    out = tmp_path_factory.mktemp("without_launcher") / integrator_fmu.name
+    with zipfile.ZipFile(integrator_fmu) as zin, zipfile.ZipFile(out, "w") as zout:
+        names = zin.namelist()
+        for name in names:
+            if name.endswith((".needs", ".pythonfmu.so")):
+                continue
+            wrapped = name[:-len(".so")] + ".pythonfmu.so"
+            zout.writestr(name, zin.read(wrapped if wrapped in names else name))
+    return out
+
+
+def test_fmpy_leaves_a_stale_guard_in_the_binary_that_outlives_dlclose(without_launcher):
     """The hazard: the first pythonfmu binary of a process stays loaded (its STB_GNU_UNIQUE symbols make
     it undeletable) and keeps its interpreter guard until the exit hooks release it twice."""
-    still_loaded, with_guard = _guards_left(integrator_fmu, "fmpy")
+    still_loaded, with_guard = _guards_left(without_launcher, "fmpy")
     assert (still_loaded, with_guard) == (1, 1)
+
+
+def test_our_launcher_empties_the_guard_at_the_last_free_in_any_host(integrator_fmu):
+    """fmpy's own free, no exit hook run: the launcher in front of the wrapper (launcher.py) reset it."""
+    still_loaded, with_guard = _guards_left(integrator_fmu, "fmpy")
+    assert (still_loaded, with_guard) == (1, 0)
 
 
 def test_the_master_releases_the_guard_before_it_unloads_the_binary(integrator_fmu):
@@ -206,15 +228,16 @@ def test_the_master_releases_the_guard_before_it_unloads_the_binary(integrator_f
     assert (still_loaded, with_guard) == (1, 0)
 
 
-def test_in_any_python_host_our_fmu_releases_the_guard_when_the_interpreter_exits(integrator_fmu):
+def test_in_any_python_host_our_fmu_releases_the_guard_when_the_interpreter_exits(without_launcher):
     """fmpy (or libcosimpy) without our master: the slave registered the release at instantiation,
-    and the interpreter's exit functions run it before the C++ static destructors."""
-    still_loaded, with_guard = _guards_left(integrator_fmu, "fmpy-exit")
+    and the interpreter's exit functions run it before the C++ static destructors (shown without the
+    launcher, which would have reset it already)."""
+    still_loaded, with_guard = _guards_left(without_launcher, "fmpy-exit")
     assert (still_loaded, with_guard) == (1, 0)
 
 
-def test_the_exit_release_finds_the_binary_however_the_host_spelled_the_resources_path(integrator_fmu):
+def test_the_exit_release_finds_the_binary_however_the_host_spelled_the_resources_path(without_launcher):
     """Hosts that pass file:////tmp/... resource URIs (Ecos, fmu-manipulation-toolbox's container) tell the
     slave //tmp/...; the binary is loaded as /tmp/..., and the release must still find it."""
-    still_loaded, with_guard = _guards_left(integrator_fmu, "slashes-exit")
+    still_loaded, with_guard = _guards_left(without_launcher, "slashes-exit")
     assert (still_loaded, with_guard) == (1, 0)

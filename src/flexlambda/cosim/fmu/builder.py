@@ -4,7 +4,9 @@
 flexlambda package bundled under its private name (``bundle``), then
 rewrites the archive: a completed modelDescription.xml (``model_description``),
 byte-compiled modules, the slave module under a name of its own, and the
-work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``). The
+work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``), and on
+Linux a launcher in front of pythonfmu's binary that says what the FMU needs in
+a host that is not a Python process (``pythonfmu_compat.launcher``). The
 result must pass fmpy's validation, or the build fails.
 """
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Iterable
 from ..errors import UserError
 from .bundle import compile_package, copy_package, package_root, private_name, rewrite_imports
 from .model_description import Declarations, complete_model_description
+from ..pythonfmu_compat.launcher import with_launcher
 from ..pythonfmu_compat.wrapper_guard import FOLLOW_RESOURCES
 
 
@@ -83,6 +86,13 @@ def _only_runnable_binaries(entries: dict[str, bytes]) -> dict[str, bytes]:
             if not name.startswith("binaries/") or name.split("/")[1] == platform}
 
 
+def declared_identifier(model_description: bytes) -> str:
+    """The co-simulation modelIdentifier: the binary's file name."""
+    from lxml import etree
+
+    return etree.fromstring(model_description).find("CoSimulation").get("modelIdentifier")
+
+
 def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: Path) -> None:
     """Copy pythonfmu's archive to ``target`` with our modelDescription and byte-compiled resources."""
     try:
@@ -92,6 +102,7 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
         raise UserError(f"{built}: pythonfmu wrote a broken archive: {exc}") from None
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], declared)
     entries = _only_runnable_binaries(entries)
+    entries = with_launcher(entries, declared_identifier(entries["modelDescription.xml"]))
     # Byte-compile what pythonfmu put under resources/, from the archive's own copies.
     resources = stage / "compiled" / "resources"
     for name, data in entries.items():

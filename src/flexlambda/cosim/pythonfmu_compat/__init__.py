@@ -3,7 +3,8 @@
 Every work-around here was written against one pythonfmu version, named
 once: ``WRITTEN_FOR``. ``wrapper_guard`` balances the wrapper's reference
 bug and its exit-time release; ``_batch_calls`` (kernel/batch_calls.c) gives
-the wrapper a get/set in C for a repeated batch.
+the wrapper a get/set in C for a repeated batch; ``launcher`` puts a binary in
+front of the wrapper that says what the FMU needs in a host that is not Python.
 
 Nothing heavy is imported here: bundled FMUs import this package in hosts
 that may have only numpy and scipy.

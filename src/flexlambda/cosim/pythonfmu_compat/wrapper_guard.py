@@ -79,6 +79,10 @@ Python side and our master avoids 4:
    wrapper the guard owns the interpreter, whose finalization would then run
    this very hook.
 
+Our FMUs' launcher (``launcher.py``, the binary in front of the wrapper on
+Linux) also empties the guard after the last fmi2FreeInstance of its binary,
+in any host, Python or not.
+
 A host that loads third-party pythonfmu FMUs can avoid bug 2 by not calling
 fmi2FreeInstance on an instance that returned fmi2Error or fmi2Fatal, and bug 4
 by calling ``finalizePythonInterpreter`` before it unloads the binary.

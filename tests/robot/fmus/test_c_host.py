@@ -1,0 +1,55 @@
+"""The robot's four FMUs in a host that is not a Python process, started with an empty environment.
+
+tests/data/c_host/fmi2_host.c loads each FMU's binary, instantiates, steps,
+frees, unloads and exits (see tests/cosim/pythonfmu_compat/test_launcher.py
+for the messages when the FMU's Python is missing). pythonfmu's own binary,
+with libpython preloaded, starts the interpreter itself and finalizes it at
+exit, which segfaults in scipy's module teardown (Py_FinalizeEx, every run
+here); the launcher starts it and never finalizes it.
+"""
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "cosim"))
+
+from c_host import CHost, extract
+
+if not sys.platform.startswith("linux"):
+    pytest.skip("the launcher is built for Linux", allow_module_level=True)
+
+RUNS = 5
+LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "/") / (sysconfig.get_config_var("INSTSONAME") or "-")
+# file -> steps of 1 ms; the Controller alone, at its input start values, stops in a singular
+# configuration at its first step, so it is instantiated, initialized and freed only
+FMUS = {"LambdaRobot": 100, "LuGreFriction": 100, "EndEffectorLoad": 100, "Controller": 0}
+
+pytestmark = pytest.mark.skipif(not LIBPYTHON.is_file(), reason="this Python has no shared libpython")
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    return CHost.compile(tmp_path_factory.mktemp("c_host"))
+
+
+@pytest.fixture(scope="module")
+def unpacked(robot_build, tmp_path_factory):
+    out = tmp_path_factory.mktemp("robot_unpacked")
+    return {name: extract(robot_build / f"{name}.fmu", out / name) for name in FMUS}
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_each_robot_fmu_runs_and_exits_cleanly(host, unpacked, name):
+    runs = [host.run(unpacked[name], steps=FMUS[name], step=1e-3) for _ in range(RUNS)]
+    assert [r.returncode for r in runs] == [0] * RUNS, runs[0].stderr[-800:]
+    assert all("host: done" in r.stdout for r in runs)
+
+
+def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked):
+    """The finalization crash the launcher avoids (the Controller imports scipy)."""
+    run = host.run(unpacked["Controller"], steps=0, binary="Controller.pythonfmu.so",
+                   env={"LD_PRELOAD": str(LIBPYTHON)})
+    assert "host: done" in run.stdout  # every FMI call succeeded ...
+    assert run.returncode == -11  # ... and the exit segfaulted in Py_FinalizeEx
