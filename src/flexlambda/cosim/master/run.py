@@ -122,15 +122,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     wall_start = time.perf_counter()
     try:
         if scenario:
-            # Convention: scenario S is the system-level set scenario_S.ssv (or S.ssv) next to the SSD.
-            found = spec.find_resource(f"scenario_{scenario}.ssv") or spec.find_resource(f"{scenario}.ssv")
-            if found is None:
-                known = sorted(p.stem for p in spec.base_dir.rglob("*.ssv"))
-                raise UserError(f"no scenario {scenario!r} next to {spec.ssd_path} "
-                                f"(found: {', '.join(known) or 'none'})")
-            spec.parameter_bindings.append(ParameterBinding(source=found, values=read_parameter_set(found)))
-            for unit_name, unit in read_parameter_units(found).items():
-                spec.units.setdefault(unit_name, unit)
+            add_scenario(spec, scenario)
         if profile is None and record is None:
             record, profile = _recognized(spec, params)
         h = float(step) if step is not None else DEFAULT_STEP
@@ -218,6 +210,21 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     if error is not None:
         raise type(error)(str(error), partial=result)
     return result
+
+
+def add_scenario(spec, scenario: str) -> None:
+    """Put the scenario's parameter set last among the system-level bindings of ``spec``.
+
+    Convention: scenario S is the system-level set scenario_S.ssv (or S.ssv) next to the SSD.
+    """
+    found = spec.find_resource(f"scenario_{scenario}.ssv") or spec.find_resource(f"{scenario}.ssv")
+    if found is None:
+        known = sorted(p.stem for p in spec.base_dir.rglob("*.ssv"))
+        raise UserError(f"no scenario {scenario!r} next to {spec.ssd_path} "
+                        f"(found: {', '.join(known) or 'none'})")
+    spec.parameter_bindings.append(ParameterBinding(source=found, values=read_parameter_set(found)))
+    for unit_name, unit in read_parameter_units(found).items():
+        spec.units.setdefault(unit_name, unit)
 
 
 def _safe_state(spec) -> SafeState:

@@ -5,7 +5,11 @@ declares bundled in its resources (see cosim/fmu/parameter_variables.py); the
 Controller also ships the feedforward tables of the default parameters, so
 that loading it computes nothing. Then ssp/LambdaRobot.ssd, the FMUs and every
 .ssv in ssp/ are packed into ``OUT/LambdaRobot.ssp`` and the archive is
-checked like ``flexlambda validate`` does. Any failure is one line.
+checked like ``flexlambda validate`` does. For tools that apply one parameter
+binding per component or none (libcosim, Ecos, fmu-manipulation-toolbox's
+container), ``OUT/tools/LambdaRobot_SCENARIO_CONTROLLER.ssp`` holds each
+scenario x controller with every value of a component in its one binding
+(cosim/fmu/ssp_single_binding.py). Any failure is one line.
 """
 from __future__ import annotations
 
@@ -35,6 +39,9 @@ def configure(parser) -> None:
     parser.add_argument("--fmus", default=str(PROJECT_ROOT / "fmus"), help="folder of the FMU adapters")
     parser.add_argument("--ssp", default=str(PROJECT_ROOT / "ssp"),
                         help=f"folder of {SYSTEM_FILE} and the parameter files")
+    parser.add_argument("--no-tool-archives", action="store_true",
+                        help="skip OUT/tools/: one archive per scenario x controller for tools that apply "
+                             "one parameter binding per component, or none")
 
 
 @contextmanager
@@ -112,9 +119,34 @@ def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=())
             return build_fmu(adapter, out_dir, project_files=[*parameter_files, *extra])
 
 
+TOOLS_DIR = "tools"
+
+
+def tool_archive(out_dir: str | Path, scenario: str, controller: str) -> Path:
+    """Where ``flexlambda build`` puts the one-binding archive of a scenario x controller."""
+    return Path(out_dir) / TOOLS_DIR / f"LambdaRobot_{scenario}_{controller}.ssp"
+
+
+def pack_tool_archives(archive: Path, out_dir: str | Path, scenarios=None, controllers=None) -> list[Path]:
+    """One archive per scenario x controller from ``archive``, each component's values in its one
+    binding, the parameter set named SCENARIO_CONTROLLER (what Ecos is told at init)."""
+    from ...cosim.fmu.ssp_single_binding import pack_single_binding_ssp
+    from ..control.controllers import KINDS
+    from ..study.system import SCENARIOS
+
+    written = []
+    for scenario in scenarios or SCENARIOS:
+        for controller in controllers or KINDS:
+            written.append(pack_single_binding_ssp(
+                archive, tool_archive(out_dir, scenario, controller), scenario=scenario,
+                params=[f"controller.controller={controller}"], set_name=f"{scenario}_{controller}"))
+    return written
+
+
 def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
-              ssp_dir: str | Path = PROJECT_ROOT / "ssp") -> dict[str, Path]:
-    """Build the four FMUs into ``out_dir`` and pack ``out_dir/LambdaRobot.ssp``; component -> path."""
+              ssp_dir: str | Path = PROJECT_ROOT / "ssp", tool_archives: bool = False) -> dict[str, Path]:
+    """Build the four FMUs into ``out_dir`` and pack ``out_dir/LambdaRobot.ssp`` (and with
+    ``tool_archives`` the archives of ``pack_tool_archives``); component -> path."""
     from ...cosim.fmu.checks import check_path
     from ...cosim.fmu.ssp_pack import pack_ssp
 
@@ -139,11 +171,14 @@ def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
         raise UserError(f"{archive}: {findings[0]}" + (f" (and {len(findings) - 1} more problems)"
                                                        if len(findings) > 1 else ""))
     built["ssp"] = archive
+    if tool_archives:
+        pack_tool_archives(archive, out_dir)
+        built["tools"] = out_dir / TOOLS_DIR
     return built
 
 
 def run(args) -> int:
-    built = build_all(args.out, args.fmus, args.ssp)
+    built = build_all(args.out, args.fmus, args.ssp, tool_archives=not args.no_tool_archives)
     for name, path in built.items():
         print(f"{name}: {path}")
     return 0

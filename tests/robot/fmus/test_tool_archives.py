@@ -1,0 +1,131 @@
+"""Third-party masters choose a scenario and a controller through the one-binding archives.
+
+libcosim applies only the first ParameterBinding of a component and none at
+system level; Ecos none unless a parameter set is named at initialization.
+``pack_tool_archives`` (``flexlambda build`` writes them to build/tools/)
+puts every value of a component in its one binding, so both run
+``flexlambda run --scenario friction --controller C --algorithm jacobi``: the
+same FMUs fed the same values (both step every component on the values of the
+previous exchange), equal to round-off. Not the defaults: the default system
+(combined, nlc-dob) differs from these by millimetres to decimetres.
+"""
+import ctypes.util
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from ecos_child import run_ecos  # noqa: E402
+from libcosim_child import run_libcosim  # noqa: E402
+
+STEP, STOP = 1e-3, 0.9
+STEPS = round(STOP / STEP)
+AGREE = 1e-9  # [m]
+CONTROLLERS = ("ff", "nlc-dob")
+
+
+@pytest.fixture(scope="module")
+def archives(robot_build, tmp_path_factory):
+    from flexlambda.robot.fmus.build_command import pack_tool_archives
+
+    out = tmp_path_factory.mktemp("tool_archives")
+    written = pack_tool_archives(robot_build / "LambdaRobot.ssp", out, scenarios=["friction"],
+                                 controllers=list(CONTROLLERS))
+    return dict(zip(CONTROLLERS, written))
+
+
+@pytest.fixture(scope="module")
+def ours(robot_build):
+    import flexlambda.robot.study.cosim_profile  # noqa: F401  (the robot's result columns)
+    from flexlambda.cosim.master.run import cosimulate
+
+    runs = {}
+    for controller in (*CONTROLLERS, None):
+        result = cosimulate(robot_build / "LambdaRobot.ssp", scenario="friction" if controller else None,
+                            controller=controller, step=STEP, stop=STOP, algorithm="jacobi")
+        runs[controller] = result.column("x_ee"), result.column("y_ee")
+    return runs
+
+
+def _deviation(x, y, path) -> float:
+    n = len(x)
+    return float(np.max(np.hypot(np.asarray(x) - path[0][:n], np.asarray(y) - path[1][:n])))
+
+
+def test_each_component_has_one_binding_with_every_value(archives):
+    import zipfile
+
+    from lxml import etree
+
+    with zipfile.ZipFile(archives["ff"]) as archive:
+        ssd = etree.fromstring(archive.read("SystemStructure.ssd"))
+        ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+        for component in ssd.iterfind(".//ssd:Component", ns):
+            assert len(component.findall("ssd:ParameterBindings/ssd:ParameterBinding", ns)) == 1
+        assert ssd.find("ssd:System/ssd:ParameterBindings", ns) is None
+        controller = archive.read("resources/controller.parameters.ssv").decode()
+        friction = archive.read("resources/friction.parameters.ssv").decode()
+    assert 'name="friction_ff"' in controller and '<ssv:String value="ff"/>' in controller
+    assert '<ssv:Parameter name="KP_1_1">' in controller  # gains.ssv, the controller's third binding
+    assert '<ssv:Parameter name="enabled">\n      <ssv:Boolean value="true"/>' in friction  # the scenario
+
+
+def test_without_any_binding_the_fmus_start_values_are_the_defaults(robot_build):
+    """A tool that applies none (fmu-manipulation-toolbox's container) runs the default system."""
+    import fmpy
+
+    from flexlambda.cosim.fmu.ssp_single_binding import merged_parameters
+    from flexlambda.cosim.ssp import read_system
+
+    with read_system(robot_build / "LambdaRobot.ssp") as spec:
+        merged = merged_parameters(spec)
+        for name, component in spec.components.items():
+            starts = {v.name: v.start for v in fmpy.read_model_description(component.source).modelVariables}
+            for variable, value in merged[name].items():
+                start = starts[variable]
+                if isinstance(value, bool):
+                    assert start == ("true" if value else "false"), (name, variable)
+                elif isinstance(value, str):
+                    assert start == value, (name, variable)
+                else:
+                    assert float(start) == pytest.approx(value, rel=1e-15), (name, variable)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("libcosimpy") is None, reason="libcosimpy is not installed")
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_libcosim_reproduces_flexlambda_run(archives, ours, controller):
+    run = run_libcosim(archives[controller], step=STEP, stop=STOP, record=["plant.x_ee", "plant.y_ee"])
+    assert run.returncode == 0, run.stderr[-2000:]
+    found = _deviation(run.series["plant.x_ee"], run.series["plant.y_ee"], ours[controller])
+    default = _deviation(run.series["plant.x_ee"], run.series["plant.y_ee"], ours[None])
+    print(f"\nlibcosim, friction x {controller}: {found:.3g} m from flexlambda run (default system: {default:.3g} m)")
+    assert found <= AGREE < default
+
+
+def _ecos_available() -> str | None:
+    try:
+        import ecospy  # noqa: F401
+    except ImportError as exc:
+        return f"ecospy not installed ({exc})"
+    except OSError as exc:
+        return f"ecospy cannot load its library ({exc}); install libtbb12"
+    if ctypes.util.find_library("tbb") is None:
+        return "no libtbb (apt-get install -y libtbb12)"
+    return None
+
+
+@pytest.mark.skipif(_ecos_available() is not None, reason=str(_ecos_available()))
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_ecos_reproduces_flexlambda_run(archives, ours, controller):
+    status, stderr, series = run_ecos(archives[controller], step=STEP, steps=STEPS,
+                                      parameter_set=f"friction_{controller}", record=["plant::x_ee", "plant::y_ee"])
+    assert status == 0 and series is not None, stderr[-2000:]
+    assert len(series["plant::x_ee"]) == STEPS + 1
+    found = _deviation(series["plant::x_ee"], series["plant::y_ee"], ours[controller])
+    default = _deviation(series["plant::x_ee"], series["plant::y_ee"], ours[None])
+    print(f"\nEcos, friction x {controller}: {found:.3g} m from flexlambda run (default system: {default:.3g} m)")
+    assert found <= AGREE < default
