@@ -11,6 +11,7 @@ previous exchange), equal to round-off. Not the defaults: the default system
 """
 import ctypes.util
 import importlib.util
+import shutil
 import sys
 from pathlib import Path
 
@@ -128,4 +129,46 @@ def test_ecos_reproduces_flexlambda_run(archives, ours, controller):
     found = _deviation(series["plant::x_ee"], series["plant::y_ee"], ours[controller])
     default = _deviation(series["plant::x_ee"], series["plant::y_ee"], ours[None])
     print(f"\nEcos, friction x {controller}: {found:.3g} m from flexlambda run (default system: {default:.3g} m)")
+    assert found <= AGREE < default
+
+
+_CONTAINER_RUN = r'''
+import json, sys
+import fmpy
+result = fmpy.simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), step_size=float(sys.argv[3]),
+                           output_interval=float(sys.argv[3]), output=["plant.x_ee", "plant.y_ee"])
+print(json.dumps({"x": result["plant.x_ee"].tolist(), "y": result["plant.y_ee"].tolist()}))
+'''
+
+
+@pytest.mark.skipif(shutil.which("fmucontainer", path=str(Path(sys.executable).parent)) is None,
+                    reason="fmu-manipulation-toolbox (fmucontainer) is not installed")
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_the_fmu_container_reproduces_flexlambda_run(robot_build, archives, ours, tmp_path, controller):
+    """fmu-manipulation-toolbox's container, built from the .json beside each archive: the values as
+    start values (given the .ssp, it wires the FMUs but applies no binding and exposes no output)."""
+    import json
+    import subprocess
+
+    work = tmp_path / "fmus"
+    work.mkdir()
+    for fmu in robot_build.glob("*.fmu"):
+        (work / fmu.name).symlink_to(fmu)
+    source = json.loads(archives[controller].with_suffix(".json").read_text())
+    assert source["name"] == f"tools/{archives[controller].stem}.fmu"
+    (work / "tools").mkdir()
+    description = f"tools/{archives[controller].stem}.json"
+    (work / description).write_text(json.dumps(source))
+    built = work / source["name"]
+    fmucontainer = Path(sys.executable).parent / "fmucontainer"
+    made = subprocess.run([str(fmucontainer), "-container", description, "-fmu-directory", str(work)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert made.returncode == 0 and built.is_file(), made.stdout[-2000:] + made.stderr[-2000:]
+    run = subprocess.run([sys.executable, "-c", _CONTAINER_RUN, str(built), str(STOP), str(STEP)],
+                         capture_output=True, text=True, timeout=600, check=False)
+    assert run.returncode == 0, run.stderr[-2000:]
+    series = json.loads(run.stdout.strip().splitlines()[-1])
+    found = _deviation(series["x"], series["y"], ours[controller])
+    default = _deviation(series["x"], series["y"], ours[None])
+    print(f"\nFMU container, friction x {controller}: {found:.3g} m from flexlambda run (default: {default:.3g} m)")
     assert found <= AGREE < default

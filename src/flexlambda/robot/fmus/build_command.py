@@ -9,7 +9,9 @@ checked like ``flexlambda validate`` does. For tools that apply one parameter
 binding per component or none (libcosim, Ecos, fmu-manipulation-toolbox's
 container), ``OUT/tools/LambdaRobot_SCENARIO_CONTROLLER.ssp`` holds each
 scenario x controller with every value of a component in its one binding
-(cosim/fmu/ssp_single_binding.py). Any failure is one line.
+(cosim/fmu/ssp_single_binding.py), and LambdaRobot_SCENARIO_CONTROLLER.json the
+same for fmu-manipulation-toolbox's container (cosim/fmu/container_description.py).
+Any failure is one line.
 """
 from __future__ import annotations
 
@@ -120,6 +122,7 @@ def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=())
 
 
 TOOLS_DIR = "tools"
+CONTAINER_STEP = 1e-3  # [s] the container's communication step: the controller's sample time
 
 
 def tool_archive(out_dir: str | Path, scenario: str, controller: str) -> Path:
@@ -129,7 +132,9 @@ def tool_archive(out_dir: str | Path, scenario: str, controller: str) -> Path:
 
 def pack_tool_archives(archive: Path, out_dir: str | Path, scenarios=None, controllers=None) -> list[Path]:
     """One archive per scenario x controller from ``archive``, each component's values in its one
-    binding, the parameter set named SCENARIO_CONTROLLER (what Ecos is told at init)."""
+    binding, the parameter set named SCENARIO_CONTROLLER (what Ecos is told at init), and beside it
+    the same as an FMU container description (.json, the values as start values). The archives' paths."""
+    from ...cosim.fmu.container_description import write_container_description
     from ...cosim.fmu.ssp_single_binding import pack_single_binding_ssp
     from ..control.controllers import KINDS
     from ..study.system import SCENARIOS
@@ -137,9 +142,13 @@ def pack_tool_archives(archive: Path, out_dir: str | Path, scenarios=None, contr
     written = []
     for scenario in scenarios or SCENARIOS:
         for controller in controllers or KINDS:
-            written.append(pack_single_binding_ssp(
-                archive, tool_archive(out_dir, scenario, controller), scenario=scenario,
-                params=[f"controller.controller={controller}"], set_name=f"{scenario}_{controller}"))
+            target = tool_archive(out_dir, scenario, controller)
+            params = [f"controller.controller={controller}"]
+            written.append(pack_single_binding_ssp(archive, target, scenario=scenario, params=params,
+                                                   set_name=f"{scenario}_{controller}"))
+            # fmu-manipulation-toolbox's container: `fmucontainer -container tools/X.json -fmu-directory OUT`
+            write_container_description(archive, target.with_suffix(".json"), scenario=scenario, params=params,
+                                        name=f"{TOOLS_DIR}/{target.stem}.fmu", step=CONTAINER_STEP)
     return written
 
 
