@@ -28,7 +28,7 @@ setup(
             "flexlambda.cosim.pythonfmu_compat._fmu_launcher",
             sources=["src/flexlambda/cosim/pythonfmu_compat/kernel/fmu_launcher.c"],
             extra_compile_args=["-O2", "-std=c99"],
-            libraries=["dl"],
+            libraries=["dl", "pthread"],
         ),
         Extension(
             "flexlambda.cosim.pythonfmu_compat._batch_calls",

@@ -20,8 +20,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from ecos_child import run_ecos  # noqa: E402
-from libcosim_child import run_libcosim  # noqa: E402
+from ecos_child import run_ecos
+from libcosim_child import run_libcosim
 
 STEP, STOP = 1e-3, 0.9
 STEPS = round(STOP / STEP)

@@ -15,8 +15,9 @@ binding runs that experiment; one that applies none runs the FMUs' start values.
 from __future__ import annotations
 
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from lxml import etree
 

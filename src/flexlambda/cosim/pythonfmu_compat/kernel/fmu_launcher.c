@@ -21,9 +21,11 @@
  * When the last instance is freed it empties the wrapper's static interpreter guard
  * (finalizePythonInterpreter, see wrapper_guard.py, point 4), so nothing is released at exit.
  *
- * Plain C with libc and libdl; the few FMI and CPython types used are declared here. */
+ * Plain C with libc, libdl and libpthread (all in glibc); the few FMI and CPython types used are
+ * declared here. */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -304,6 +306,7 @@ static int version_fits(char *error, size_t size) {
 /* ---- forwarding ----------------------------------------------------------------------------- */
 static void *wrapped;
 static int live; /* instances not freed yet */
+static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER; /* hosts may instantiate from several threads */
 static void (*reset_guard)(void);
 
 #define FORWARDED(X)                                                                                           \
@@ -440,13 +443,19 @@ __attribute__((visibility("default"))) fmi2Component
 fmi2Instantiate(fmi2String instance, fmi2Type type, fmi2String guid, fmi2String resources,
                 const fmi2CallbackFunctions *callbacks, fmi2Boolean visible, fmi2Boolean logging) {
     char error[4 * TEXT];
-    if (!prepare(error, sizeof error)) {
+    pthread_mutex_lock(&lock);
+    int ready = prepare(error, sizeof error);
+    pthread_mutex_unlock(&lock);
+    if (!ready) {
         report(callbacks, instance, error);
         return NULL;
     }
     fmi2Component c = real_fmi2Instantiate(instance, type, guid, resources, callbacks, visible, logging);
-    if (c)
+    if (c) {
+        pthread_mutex_lock(&lock);
         live++;
+        pthread_mutex_unlock(&lock);
+    }
     return c;
 }
 
@@ -454,8 +463,10 @@ __attribute__((visibility("default"))) void fmi2FreeInstance(fmi2Component c) {
     if (!real_fmi2FreeInstance || !c)
         return;
     real_fmi2FreeInstance(c);
+    pthread_mutex_lock(&lock);
     if (--live == 0 && reset_guard)
         reset_guard(); /* the wrapper's static guard emptied while it is alive (wrapper_guard.py, 4) */
+    pthread_mutex_unlock(&lock);
 }
 
 __attribute__((visibility("default"))) const char *fmi2GetTypesPlatform(void) { return "default"; }
