@@ -8,7 +8,7 @@ arithmetic exactly, hence -ffp-contract=off. The batched get/set
 (cosim/pythonfmu_compat/kernel/batch_calls.c) is a Python extension on the limited API, so it
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
 the same path in Python. The FMU launcher (cosim/pythonfmu_compat/kernel/fmu_launcher.c) is a plain C
-library with libc and libdl only, shipped as the binary of our pythonfmu FMUs on Linux.
+library with libc, libdl and libpthread only, shipped as the binary of our pythonfmu FMUs on Linux.
 """
 from setuptools import Extension, setup
 

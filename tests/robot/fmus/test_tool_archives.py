@@ -62,6 +62,10 @@ def test_each_component_has_one_binding_with_every_value(archives):
 
     from lxml import etree
 
+    from flexlambda.cosim.fmu.checks import check_path
+
+    assert check_path(archives["ff"]) == []  # what `flexlambda validate` finds: nothing
+
     with zipfile.ZipFile(archives["ff"]) as archive:
         ssd = etree.fromstring(archive.read("SystemStructure.ssd"))
         ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}

@@ -24,6 +24,8 @@ from .safe_stop import SafeState, read_safe_state, safe_stop
 from .system import CosimulationError, Interrupted, build_system
 
 DEFAULT_STEP = 1e-3
+# What ``controller=C`` (``--controller C``) sets: a parameter applied before ``params``.
+CONTROLLER_PARAMETER = "controller.controller"
 
 
 def _project_system() -> Path:
@@ -112,7 +114,7 @@ def cosimulate(ssp: str | Path | None = None, *, scenario: str | None = None, co
     multiples = {k: _int(v, k) for k, v in _parse_pairs(multiples, "--multiple").items()}
     params = list(params)
     if controller:
-        params.insert(0, f"controller.controller={controller}")
+        params.insert(0, f"{CONTROLLER_PARAMETER}={controller}")
     spec = read_system(ssp if ssp is not None else default_system())
     system = None
     recorder = None

@@ -135,6 +135,7 @@ def pack_tool_archives(archive: Path, out_dir: str | Path, scenarios=None, contr
     binding, the parameter set named SCENARIO_CONTROLLER (what Ecos is told at init), and beside it
     the same as an FMU container description (.json, the values as start values). The archives' paths."""
     from ...cosim.fmu.container_description import write_container_description
+    from ...cosim.master.run import CONTROLLER_PARAMETER
     from ...cosim.fmu.ssp_single_binding import pack_single_binding_ssp
     from ..control.controllers import KINDS
     from ..study.system import SCENARIOS
@@ -143,7 +144,7 @@ def pack_tool_archives(archive: Path, out_dir: str | Path, scenarios=None, contr
     for scenario in scenarios or SCENARIOS:
         for controller in controllers or KINDS:
             target = tool_archive(out_dir, scenario, controller)
-            params = [f"controller.controller={controller}"]
+            params = [f"{CONTROLLER_PARAMETER}={controller}"]  # as `flexlambda run --controller` sets it
             written.append(pack_single_binding_ssp(archive, target, scenario=scenario, params=params,
                                                    set_name=f"{scenario}_{controller}"))
             # fmu-manipulation-toolbox's container: `fmucontainer -container tools/X.json -fmu-directory OUT`
