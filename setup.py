@@ -8,7 +8,8 @@ arithmetic exactly, hence -ffp-contract=off; its stop-request watchdog
 (kernel/stop_watchdog.c) is a POSIX thread. The batched get/set
 (cosim/pythonfmu_compat/kernel/batch_calls.c) is a Python extension on the limited API, so it
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
-the same path in Python.
+the same path in Python. The FMU launcher (cosim/pythonfmu_compat/kernel/fmu_launcher.c) is a plain C
+library with libc, libdl and libpthread only, shipped as the binary of our pythonfmu FMUs on Linux.
 """
 from setuptools import Extension, setup
 
@@ -25,6 +26,12 @@ setup(
                      "src/flexlambda/cosim/master/kernel/stop_watchdog.c"],
             extra_compile_args=["-O2", "-std=c99", "-ffp-contract=off", "-pthread"],
             extra_link_args=["-pthread"],
+        ),
+        Extension(
+            "flexlambda.cosim.pythonfmu_compat._fmu_launcher",
+            sources=["src/flexlambda/cosim/pythonfmu_compat/kernel/fmu_launcher.c"],
+            extra_compile_args=["-O2", "-std=c99"],
+            libraries=["dl", "pthread"],
         ),
         Extension(
             "flexlambda.cosim.pythonfmu_compat._batch_calls",

@@ -59,14 +59,13 @@ def test_second_copies_of_the_robot_fmus_instantiate_in_one_process(robot_build)
 
 REUSED = textwrap.dedent("""
     import sys
-    import fmpy
-    import flexlambda.robot.study.cosim_profile  # noqa: F401  (the robot's result columns)
-    from flexlambda.cosim.master.run import cosimulate
+    from flexlambda.cosim.master import fmu_component
+    from flexlambda.robot.study.cosim_profile import robot_cosimulate
 
     extracted = []
-    real = fmpy.extract
-    fmpy.extract = lambda *a, **k: extracted.append(a[0]) or real(*a, **k)
-    runs = [cosimulate(sys.argv[1], scenario="combined", controller="nlc-dob", stop=0.05) for _ in range(3)]
+    real = fmu_component.extract_to_temporary
+    fmu_component.extract_to_temporary = lambda *a, **k: extracted.append(a[0]) or real(*a, **k)
+    runs = [robot_cosimulate(sys.argv[1], scenario="combined", controller="nlc-dob", stop=0.05) for _ in range(3)]
     assert all((r.data == runs[0].data).all() and r.names == runs[0].names for r in runs), "runs differ"
     print(len(extracted), "extractions")
 """)

@@ -5,7 +5,9 @@ modules of the flexlambda package it imports bundled under their private
 name (``bundle``), then
 rewrites the archive: a completed modelDescription.xml (``model_description``),
 byte-compiled modules, the slave module under a name of its own, and the
-work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``). The
+work-around for pythonfmu 0.7.0's reference bug (``wrapper_guard``), and on
+Linux a launcher in front of pythonfmu's binary that says what the FMU needs in
+a host that is not a Python process (``pythonfmu_compat.launcher``). The
 result must pass fmpy's validation, or the build fails.
 """
 from __future__ import annotations
@@ -24,6 +26,7 @@ from .bundle import (adapter_entries, bundled_files, compile_package, copy_packa
                      private_name, rewrite_imports)
 from .model_description import Declarations, complete_model_description
 from ..pythonfmu_compat import wrapper_guard
+from ..pythonfmu_compat.launcher import with_launcher
 from ..pythonfmu_compat.wrapper_guard import FOLLOW_RESOURCES
 
 # The module the builder's epilogue imports in every adapter, as a path below the package.
@@ -89,6 +92,13 @@ def _only_runnable_binaries(entries: dict[str, bytes]) -> dict[str, bytes]:
             if not name.startswith("binaries/") or name.split("/")[1] == platform}
 
 
+def declared_identifier(model_description: bytes) -> str:
+    """The co-simulation modelIdentifier: the binary's file name."""
+    from lxml import etree
+
+    return etree.fromstring(model_description).find("CoSimulation").get("modelIdentifier")
+
+
 def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: Path) -> None:
     """Copy pythonfmu's archive to ``target`` with our modelDescription and byte-compiled resources."""
     try:
@@ -98,6 +108,7 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
         raise UserError(f"{built}: pythonfmu wrote a broken archive: {exc}") from None
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], declared)
     entries = _only_runnable_binaries(entries)
+    entries = with_launcher(entries, declared_identifier(entries["modelDescription.xml"]))
     # Byte-compile what pythonfmu put under resources/, from the archive's own copies.
     resources = stage / "compiled" / "resources"
     for name, data in entries.items():

@@ -236,7 +236,14 @@ class System:
 
 # -- building ----------------------------------------------------------------------
 
-def _unit_table(spec: SystemStructure, components: dict[str, Component]) -> dict[str, Unit]:
+def parameter_values(spec: SystemStructure, components: dict, params: list[str] = ()) -> dict[str, dict[str, Any]]:
+    """component -> {variable: value in the FMU's unit}: what the master applies to each of ``components``
+    (anything with ``variables`` and ``unit_definitions``), by the one layering rule (ssp.parameters)."""
+    return _collect_parameters(settings(spec, list(params)), components, unit_table(spec, components))[0]
+
+
+def unit_table(spec: SystemStructure, components: dict[str, Component]) -> dict[str, Unit]:
+    """Every unit the system's connections and values may name: the SSD's, then the FMUs' (units_of)."""
     return units_of(spec.units, [unit for component in components.values()
                                  for unit in getattr(component, "unit_definitions", {}).values()])
 
@@ -303,7 +310,7 @@ def build_system(spec: SystemStructure, params: list[str] = (), record: list[str
 def _resolve(spec: SystemStructure, components: dict[str, Component], params: list[str],
              record: list[str] | None) -> System:
     _check_connectors(spec, components)
-    units = _unit_table(spec, components)
+    units = unit_table(spec, components)
     values = settings(spec, params)
     parameters, ignored = _collect_parameters(values, components, units)
 
