@@ -4,23 +4,23 @@ import shutil
 import subprocess
 import sys
 
-import fmpy
 import pytest
 
+from flexlambda.cosim.master import fmu_component
 from flexlambda.cosim.master.fmu_component import EXTRACTIONS, LocalFMU
 
 
 @pytest.fixture
 def extractions(monkeypatch):
-    """Counts fmpy.extract calls; the cache starts empty and is emptied again afterwards."""
+    """Counts the extractions (our checked unpacking); the cache starts empty and is emptied again afterwards."""
     EXTRACTIONS.clear()
     calls = []
-    real = fmpy.extract
+    real = fmu_component.extract_to_temporary
 
     def counting(*args, **kwargs):
         calls.append(args[0])
         return real(*args, **kwargs)
-    monkeypatch.setattr(fmpy, "extract", counting)
+    monkeypatch.setattr(fmu_component, "extract_to_temporary", counting)
     yield calls
     EXTRACTIONS.clear()
 
