@@ -20,6 +20,7 @@ COMMANDS = {
     "run": (".master.run_command", "one co-simulation of an SSP system"),
     "validate": (".fmu.validate_command", "check FMUs and SSP files"),
     "serve": (".remote.serve_command", "host an FMU in this process for a remote master"),
+    "keygen": (".remote.keygen_command", "a CURVE key pair for an authenticated server or master"),
 }
 
 

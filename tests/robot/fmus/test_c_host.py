@@ -52,4 +52,4 @@ def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host,
     run = host.run(unpacked["Controller"], steps=0, binary="Controller.pythonfmu.so",
                    env={"LD_PRELOAD": str(LIBPYTHON)})
     assert "host: done" in run.stdout  # every FMI call succeeded ...
-    assert run.returncode == -11  # ... and the exit segfaulted in Py_FinalizeEx
+    assert run.returncode in (-11, -6)  # ... and the exit crashed in Py_FinalizeEx (a segfault, or glibc aborting on the heap it corrupted)

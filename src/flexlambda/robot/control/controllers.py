@@ -39,7 +39,7 @@ from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
 from .estimators import StateEstimator
 from .feedforward import FeedforwardTable, feedforward
-from .gains import DESIGN
+from .design import DESIGN
 from .observers import MomentumObserver, PaperObserver
 from .trajectory import Trajectory, TrajectoryParameters
 

@@ -37,7 +37,6 @@ import math
 from collections import deque
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are
 
 from ...cosim.errors import UserError
 from ..model.linearize import linearize
@@ -54,6 +53,8 @@ def _discretize(A: np.ndarray, G: np.ndarray, h: float) -> tuple[np.ndarray, np.
     nx, ni = A.shape[0], G.shape[1]
     block = np.zeros((nx + ni, nx + ni))
     block[:nx, :nx], block[:nx, nx:] = A, G
+    from scipy.linalg import expm  # here: only the sensors mode designs an estimator
+
     E = expm(block * h)
     return E[:nx, :nx], E[:nx, nx:]
 
@@ -91,6 +92,8 @@ def kalman_gain(model: RobotModel, h: float, pose, C: np.ndarray, R: np.ndarray,
     Q[:nx, :nx] = Gd @ W @ Gd.T
     Q[nx:, nx:] = (drift * h) ** 2 * np.eye(2)
     Q = 0.5 * (Q + Q.T)
+    from scipy.linalg import solve_discrete_are
+
     P = solve_discrete_are(Az.T, Cz.T, Q, R)
     K = P @ Cz.T @ np.linalg.inv(Cz @ P @ Cz.T + R)
     return K, P

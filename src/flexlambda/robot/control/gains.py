@@ -24,6 +24,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 
 from ..model.plant import equilibrium_state
+from .design import DESIGN
 from ..model.robot import RobotModel
 
 
@@ -118,20 +119,7 @@ def design_dob(model: RobotModel, pose, stiffness: float):
     return H, P
 
 
-# -- the design as it is shipped in ssp/gains.ssv -------------------------------
-
-DESIGN = {
-    "pose": (-0.7, -0.4),  # the middle of the paper's path
-    "ee_error": 3e-4,
-    "ee_speed": 0.05,
-    "elastic": 1e-3,
-    "force": 30.0,
-    "dob_stiffness": 5000.0,  # N/m added to the actuated joints by eq. (15)
-    "fl_omega": 40.0,  # rad/s, computed torque of the rigid model
-    "fl_zeta": 1.0,
-    "observer_tau": 0.008,  # s, time constant of the momentum observer
-    "load_tau": 0.015,  # s, low-pass of the estimate the desired configuration is re-solved for
-}
+# -- the design as it is shipped in ssp/gains.ssv (its targets: control/design.py) --------
 
 
 def shipped_gains(model: RobotModel) -> dict:

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.linalg import eig
 
 from .robot import RobotModel
 
@@ -143,6 +142,8 @@ def transmission_zeros(plant: LinearPlant) -> np.ndarray:
     P = np.block([[plant.A, plant.B], [plant.C, plant.D]])
     E = np.zeros_like(P)
     E[:nx, :nx] = np.eye(nx)
+    from scipy.linalg import eig  # here: only the transmission zeros need it
+
     w = eig(P, E, right=False)
     finite = w[np.isfinite(w)]
     # Round-off leaves the infinite ones as huge finite values: keep those of
