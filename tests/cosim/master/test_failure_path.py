@@ -12,6 +12,7 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -209,6 +210,7 @@ def test_a_bug_in_the_run_is_one_line_pointing_to_a_log(tmp_path, faulty):
     out = tmp_path / "out"
     script = f"""
 import sys
+import tempfile
 from flexlambda.cosim.master import recording, run_command
 
 class Broken(recording.KeepAll):
@@ -235,6 +237,7 @@ sys.exit(main(["run", "--ssp", {str(faulty)!r}, "--stop", "1", "--safe", "F=0", 
 def test_a_bug_outside_a_run_is_one_line_pointing_to_a_log(tmp_path):
     script = """
 import sys
+import tempfile
 from flexlambda.cosim.master import run_command
 def broken(args):
     raise KeyError("nobody foresaw this")
@@ -272,3 +275,37 @@ def test_a_run_longer_than_a_few_seconds_shows_progress_on_a_terminal(tmp_path, 
     os.close(leader)
     assert child.returncode == 0
     assert b"t = " in seen and b"of 3.5 s" in seen and b"%)" in seen
+
+
+@pytest.mark.parametrize("fault", [2, 3], ids=["segfault", "hang"])
+def test_an_isolated_fmu_that_crashes_or_hangs_is_a_component_failure(tmp_path, faulty, fault):
+    """--isolate: the FMU in a child process; its crash (at once) or hang (after the step timeout) ends the
+    run with one line, the safe state sent to the rest and every row kept; no child is left behind."""
+    out = tmp_path / "out"
+    started = time.monotonic()
+    code, _, err = _finish(_start("--ssp", str(faulty), "--step", str(H), "--stop", "2", "--param",
+                                  f"mass1.fault={fault}", "--param", "mass1.fault_at=0.3", "--isolate", "mass1",
+                                  "--safe", "F=0", "--out", str(out),
+                                  env={"FLEXLAMBDA_ISOLATE_STEP_TIMEOUT": "2"}), timeout=120)
+    assert code == 2, err[-2000:]
+    line = _one_line(err)
+    assert line.split("error: ", 1)[1].startswith("mass1: ")
+    assert ("lost" in line if fault == 2 else "no answer" in line), line
+    assert "safe state sent to mass2 (F=0)" in line and "unreachable: mass1" in line
+    summary, rows = _summary(out), _rows(out)
+    assert summary["completed"] is False and set(summary["safe_stop"]["commanded"]) == {"mass2"}
+    assert len(rows) == summary["steps"] + 1 and abs(rows[-1, 0] - 0.3) < 2 * H
+    if fault == 3:
+        assert time.monotonic() - started > 2.0  # it waited for the step timeout, no longer than the test's
+    assert not list(Path(tempfile.gettempdir()).glob(f"flexlambda-isolate-*{os.getpid()}*"))
+
+
+def test_isolation_leaves_the_results_of_a_healthy_run_unchanged(tmp_path, faulty):
+    ran = {}
+    for isolate in ([], ["--isolate", "all"]):
+        out = tmp_path / f"out{len(isolate)}"
+        code, _, err = _finish(_start("--ssp", str(faulty), "--step", str(H), "--stop", "0.5", *isolate,
+                                      "--out", str(out)))
+        assert code == 0, err
+        ran[bool(isolate)] = (out / "result.csv").read_bytes()
+    assert ran[True] == ran[False]

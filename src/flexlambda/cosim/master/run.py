@@ -110,13 +110,15 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
             multiples: dict | list = None, record: list[str] | None = None, profile: ColumnProfile | None = None,
             pacer: Pacer | None = None, safe: list[str] | None = None, out: str | Path | None = None,
             keep: bool = True, progress: Callable[[float, float], None] | None = None,
-            summary_extra: dict | None = None) -> Prepared:
+            summary_extra: dict | None = None, isolate=()) -> Prepared:
     """Everything before the first FMU call: UserError (one line) for what does not fit.
 
     With ``out`` the folder is claimed first (created, proven writable, locked
     against a second run), and ``result.csv`` is written while the run goes;
     ``keep=False`` keeps no rows in memory (the Result then has none).
-    ``progress(t, stop)`` is called whenever rows reach the disk.
+    ``progress(t, stop)`` is called whenever rows reach the disk. The components
+    named in ``isolate`` (``all``: every FMU of the system) run in child
+    processes of their own (remote/isolation.py).
     """
     started = time.perf_counter()
     output = OutputDir.claim(out) if out is not None else None
@@ -124,7 +126,7 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
         return _prepare(ssp, started, output, scenario=scenario, params=params, step=step, stop=stop,
                         start=start, algorithm=algorithm, replace=replace, multiples=multiples, record=record,
                         profile=profile, pacer=pacer, safe=safe, keep=keep, progress=progress,
-                        summary_extra=summary_extra)
+                        summary_extra=summary_extra, isolate=list(isolate or ()))
     except BaseException:
         if output is not None:
             output.release()
@@ -132,7 +134,7 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
 
 
 def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algorithm, replace, multiples, record,
-             profile, pacer, safe, keep, progress, summary_extra) -> Prepared:
+             profile, pacer, safe, keep, progress, summary_extra, isolate) -> Prepared:
     algorithm = coupling(algorithm) if isinstance(algorithm, str) else algorithm
     replace = _parse_pairs(replace, "--replace")
     try:
@@ -157,7 +159,7 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
         t_end = float(t_end)
         for name, path in replace.items():
             _replace(spec, name, path, step=h * multiples.get(name, 1), needs_state=algorithm.needs_state)
-        system = build_system(spec, params=params, record=record)
+        system = build_system(spec, params=params, record=record, factory=_factory(spec, isolate))
         steps = plan_steps(system, h, t0, t_end, multiples, algorithm)
         capacity = min(steps + 1, max(1, int(FLUSH_SIMULATED / h + 1e-9)))
         recorder = Recorder(system.output_names, record if record is not None else system.connected_outputs,
@@ -182,6 +184,31 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
     if output is not None:  # until the run ends, the folder says that it has not
         write_summary(output.path, {**_summary_head(prepared), "completed": False, "status": "running"})
     return prepared
+
+
+def _factory(spec: SystemStructure, isolate: list[str]):
+    """The components' factory: the isolated ones in child processes, the rest as the SSD says."""
+    from .system import make_component
+
+    if not isolate:
+        return make_component
+    names = [n for n in spec.components if not spec.components[n].is_remote] if "all" in isolate else isolate
+    for name in names:
+        if name not in spec.components:
+            raise UserError(f"--isolate {name}: no component {name!r} (components: {', '.join(spec.components)})")
+        if spec.components[name].is_remote:
+            raise UserError(f"--isolate {name}: the component is remote already (it runs in another process)")
+    chosen = set(names)
+
+    def factory(cspec):
+        if cspec.name not in chosen:
+            return make_component(cspec)
+        from ..remote.isolation import IsolatedFMU
+
+        if not Path(cspec.source).is_file():
+            raise UserError(f"component {cspec.name!r}: FMU not found: {cspec.source}")
+        return IsolatedFMU(cspec.name, cspec.source)
+    return factory
 
 
 def _replace(spec: SystemStructure, name: str, path: str, *, step: float, needs_state: bool) -> None:

@@ -50,6 +50,9 @@ def add_options(parser: argparse.ArgumentParser) -> None:
                         help="with --realtime: on a missed deadline count it and go on, or stop")
     parser.add_argument("--safe", action="append", default=[], metavar="[COMPONENT.]INPUT=VALUE",
                         help="safe state commanded after a failure, besides the SSD's (repeatable)")
+    parser.add_argument("--isolate", action="append", default=[], metavar="COMPONENT",
+                        help="run COMPONENT's FMU in a child process of its own (repeatable; 'all': every FMU), "
+                             "so that its crash or hang is a component failure, not the master's end")
     parser.add_argument("--out", default="out/run", help="output directory (default out/run)")
 
 
@@ -112,7 +115,7 @@ def run_with(args: argparse.Namespace, *, ssp=None, params=None, profile: Column
                             algorithm=algorithm, replace=args.replace,
                             multiples=args.multiple, out=args.out, record=args.record, profile=profile,
                             pacer=realtime_pacer(args.realtime_overrun) if args.realtime else None, safe=args.safe,
-                            summary_extra=summary_extra, keep=False, progress=progress)
+                            summary_extra=summary_extra, keep=False, progress=progress, isolate=args.isolate)
     finally:
         if progress is not None:
             progress.clear()
