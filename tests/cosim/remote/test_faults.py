@@ -16,6 +16,7 @@ import pytest
 from flexlambda.cosim.master.component import ComponentError
 from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.master.safe_stop import SafeState, read_safe_state, safe_stop
+from component_calls import initialize, vr
 
 from .conftest import HEADER, run_cli, write_oscillator
 
@@ -23,23 +24,12 @@ TIMEOUT = 1.0
 H = 1e-3
 
 
-def _vr(component, *names):
-    return [component.variables[n].value_reference for n in names]
-
-
-def _initialize(component, parameters=None):
-    component.instantiate()
-    if parameters:
-        component.set_real(_vr(component, *parameters), list(parameters.values()))
-    component.setup_experiment(0.0)
-    component.enter_initialization_mode()
-    component.exit_initialization_mode()
 
 
 def _oscillate(mass, spring, steps, inject=None, inject_at=100):
     """Lock-step Jacobi loop of the oscillator; returns (steps done, the error, wall time after the injection)."""
-    x_v, f1 = _vr(mass, "x", "v"), _vr(spring, "F1")
-    x1_v1, f = _vr(spring, "x1", "v1"), _vr(mass, "F")
+    x_v, f1 = vr(mass, "x", "v"), vr(spring, "F1")
+    x1_v1, f = vr(spring, "x1", "v1"), vr(mass, "F")
     y_mass, y_spring = mass.get_real(x_v), spring.get_real(f1)
     injected = None
     for n in range(steps):
@@ -69,8 +59,8 @@ def oscillator(c_fmu, servers, killed_servers_unpack_into_tmp_path):
     spring_server = servers.start("serve", str(c_fmu("SpringDamper")))
     mass = RemoteComponent("mass", mass_server.address, timeout=TIMEOUT)
     spring = RemoteComponent("spring", spring_server.address, timeout=TIMEOUT)
-    _initialize(mass, {"m": 2.0, "x0": 0.1})
-    _initialize(spring, {"k": 50.0, "d": 0.5})
+    initialize(mass, {"m": 2.0, "x0": 0.1})
+    initialize(spring, {"k": 50.0, "d": 0.5})
     yield mass, spring, spring_server
     for component in (mass, spring):
         try:
@@ -96,9 +86,9 @@ def test_a_dead_or_silent_server_stops_the_loop_and_the_rest_goes_safe(oscillato
     assert time.monotonic() - start < TIMEOUT + 2.0
     assert report.commanded == {"mass": {"F": 0.0}}
     assert report.unreachable == ["spring"]
-    assert mass.get_real(_vr(mass, "F")) == [0.0]  # the still-reachable component received it
+    assert mass.get_real(vr(mass, "F")) == [0.0]  # the still-reachable component received it
     with pytest.raises(LinkError, match="no longer reachable"):
-        spring.get_real(_vr(spring, "F1"))
+        spring.get_real(vr(spring, "F1"))
 
 
 def test_the_run_command_stops_with_partial_results_and_a_non_zero_exit(tmp_path, c_fmu, servers,

@@ -4,21 +4,11 @@ from flexlambda.cosim.master.safe_stop import SafeState, safe_stop
 from flexlambda.cosim.remote.client import RemoteComponent, RemoteFault
 from flexlambda.cosim.remote.emulator import HilEmulator
 from flexlambda.cosim.ssp import read_system
+from component_calls import initialize, vr
 
 TIMEOUT = 1.0
 
 
-def _vr(component, *names):
-    return [component.variables[n].value_reference for n in names]
-
-
-def _initialize(component, parameters=None):
-    component.instantiate()
-    if parameters:
-        component.set_real(_vr(component, *parameters), list(parameters.values()))
-    component.setup_experiment(0.0)
-    component.enter_initialization_mode()
-    component.exit_initialization_mode()
 
 
 def test_the_robot_emulator_offers_the_plant_connectors_of_the_system():
@@ -39,8 +29,8 @@ def test_the_robot_emulator_offers_the_plant_connectors_of_the_system():
 def test_the_emulator_reports_a_drive_limit_and_accepts_the_safe_command(servers):
     emulator = servers.start("hil-emulator", "--plant", "mass", "--limit", "u:-1:1", "--watchdog", "0")
     plant = RemoteComponent("plant", emulator.address, timeout=TIMEOUT)
-    _initialize(plant, {"mass": 1.0})
-    u, x = _vr(plant, "u"), _vr(plant, "x", "v")
+    initialize(plant, {"mass": 1.0})
+    u, x = vr(plant, "u"), vr(plant, "x", "v")
     error = None
     for n in range(1000):
         plant.set_real(u, [0.5 if n < 20 else 5.0])  # the command exceeds the drive's limit at step 20
@@ -57,7 +47,7 @@ def test_the_emulator_reports_a_drive_limit_and_accepts_the_safe_command(servers
     report = safe_stop({"plant": plant}, SafeState({"u": 0.0}))
     assert report.commanded == {"plant": {"u": 0.0}} and not report.unreachable and not report.failed
     assert plant.get_real(u) == [0.0]
-    assert plant.get_integer(_vr(plant, "hil_fault")) == [1]
+    assert plant.get_integer(vr(plant, "hil_fault")) == [1]
     plant.terminate()
     plant.free()
     assert "after the fault the master commands u=0" in emulator.log_text()

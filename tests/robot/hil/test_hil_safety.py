@@ -18,18 +18,15 @@ from flexlambda.cosim.master.component import ComponentError
 from flexlambda.cosim.remote.client import RemoteComponent, RemoteFault
 from flexlambda.cosim.remote.emulator import MASS_PLANT, HilEmulator, Limit
 from flexlambda.cosim.remote.server import HardwareFault
+from component_calls import vr
 
 WATCHDOG = 0.3
 H = 0.01
 
 
-def _vr(component, *names):
-    return [component.variables[n].value_reference for n in names]
-
-
 def _start(component, mass=1.0):
     component.instantiate()
-    component.set_real(_vr(component, "mass"), [mass])
+    component.set_real(vr(component, "mass"), [mass])
     component.setup_experiment(0.0)
     component.enter_initialization_mode()
     component.exit_initialization_mode()
@@ -47,7 +44,7 @@ def _step_until_fault(emulator, commands, steps=200):
     """Apply ``commands(n)`` (name -> value) before each step; the fault and the step it came at."""
     for n in range(steps):
         names = list(commands(n))
-        emulator.set_real(_vr(emulator, *names), [commands(n)[k] for k in names])
+        emulator.set_real(vr(emulator, *names), [commands(n)[k] for k in names])
         try:
             emulator.do_step(n * H, H)
         except HardwareFault as fault:
@@ -68,18 +65,18 @@ def test_a_force_beyond_its_limit_latches_a_fault_and_every_force_is_held_at_zer
     fault, n = _step_until_fault(emulator, lambda n: {"u": 0.5, "F_ext": 0.25} if n < 10 else {name: value})
     assert fault is not None and words in str(fault) and "\n" not in str(fault)
     assert 10 <= n <= 12
-    x, v = _vr(emulator, "x", "v")
+    x, v = vr(emulator, "x", "v")
     time.sleep(0.05)
-    (x1, v1), t1 = emulator.get_real([x, v]), emulator.get_real(_vr(emulator, "hil_time"))[0]
-    emulator.set_real(_vr(emulator, "u", "F_ext"), [0.9, 0.9])  # commanded, within the limits: still held at zero
+    (x1, v1), t1 = emulator.get_real([x, v]), emulator.get_real(vr(emulator, "hil_time"))[0]
+    emulator.set_real(vr(emulator, "u", "F_ext"), [0.9, 0.9])  # commanded, within the limits: still held at zero
     time.sleep(0.1)
     with pytest.raises(HardwareFault):
         emulator.do_step(1.0, H)  # latches the newest sample on the way
-    (x2, v2), t2 = emulator.get_real([x, v]), emulator.get_real(_vr(emulator, "hil_time"))[0]
+    (x2, v2), t2 = emulator.get_real([x, v]), emulator.get_real(vr(emulator, "hil_time"))[0]
     assert t2 > t1 + 0.05
     assert v2 == v1  # no force at all acts any more (the mass plant has no friction)
     assert x2 == pytest.approx(x1 + v1 * (t2 - t1), abs=1e-9)
-    assert emulator.get_integer(_vr(emulator, "hil_fault")) == [1]
+    assert emulator.get_integer(vr(emulator, "hil_fault")) == [1]
 
 
 def test_a_plant_state_that_is_not_finite_is_a_fault(mass_emulator):
@@ -130,7 +127,7 @@ def test_an_ee_force_beyond_its_limit_trips_the_robot_emulator(servers):
     plant.exit_initialization_mode()
     fault = None
     for n in range(300):
-        plant.set_real(_vr(plant, "f_ee_y"), [-1.0 if n < 5 else -3.0])
+        plant.set_real(vr(plant, "f_ee_y"), [-1.0 if n < 5 else -3.0])
         try:
             plant.do_step(n * 1e-3, 1e-3)
         except RemoteFault as exc:
