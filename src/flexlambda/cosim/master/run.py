@@ -354,8 +354,8 @@ def report(prepared: Prepared, execution: Execution) -> Result:
         recorder.sink.close()
     if prepared.keep:
         names, data = profile.columns(recorder.names, recorder.data)
-    else:
-        names, data = recorder.written_names, _read_back(prepared, recorder.written_names)
+    else:  # the metrics' columns only, from the file: the run's length costs no memory
+        names, data = _read_back(prepared, recorder.written_names)
     simulated = recorder.last_time - recorder.first_time if recorder.rows else 0.0
     summary = {**_summary_head(prepared), "steps": stats.steps,
                "rows": recorder.sink.rows if recorder.sink is not None else recorder.rows,  # on disk
@@ -376,7 +376,8 @@ def report(prepared: Prepared, execution: Execution) -> Result:
         summary["error"] = str(error)
         if execution.safe_stop is not None:
             summary["safe_stop"] = execution.safe_stop
-    result = Result(names=names, data=data if prepared.keep else data[:0], summary=summary)
+    result = (Result(names=names, data=data, summary=summary) if prepared.keep else
+              Result(names=recorder.written_names, data=np.zeros((0, len(recorder.written_names))), summary=summary))
     try:
         if prepared.output is not None:
             write_summary(prepared.output.path, summary)
@@ -390,16 +391,15 @@ def report(prepared: Prepared, execution: Execution) -> Result:
     return result
 
 
-def _read_back(prepared: Prepared, names: list[str]):
-    """The columns the profile's metrics read, from the streamed result.csv (a run that kept no rows)."""
-    wanted = getattr(prepared.profile, "metric_columns", None)
-    if not wanted or prepared.recorder.rows == 0:
-        return np.zeros((0, len(names)))
-    columns = [names.index(c) for c in wanted if c in names]
-    data = np.loadtxt(prepared.output.path / RESULT_NAME, delimiter=",", skiprows=1, usecols=columns, ndmin=2)
-    full = np.full((len(data), len(names)), np.nan)
-    full[:, columns] = data
-    return full
+def _read_back(prepared: Prepared, names: list[str]) -> tuple[list[str], np.ndarray]:
+    """(names, data) of the columns the profile's metrics read, from the streamed result.csv (a run that
+    kept no rows in memory)."""
+    wanted = [c for c in getattr(prepared.profile, "metric_columns", None) or () if c in names]
+    if not wanted or prepared.recorder.sink is None or prepared.recorder.sink.rows == 0:
+        return wanted, np.zeros((0, len(wanted)))
+    data = np.loadtxt(prepared.output.path / RESULT_NAME, delimiter=",", skiprows=1,
+                      usecols=[names.index(c) for c in wanted], ndmin=2)
+    return wanted, data
 
 
 def cosimulate(ssp: str | Path, **options) -> Result:
