@@ -1,7 +1,8 @@
-"""The ``flexlambda`` command line.
+"""flexlambda: co-simulation of a very flexible parallel lambda robot, and its study.
 
-The application's commands on the core's driver (cosim/command_line.py): each
-lives in its own module, imported only when its command runs.
+The command line ``flexlambda``: the application's commands on the core's
+driver (cosim/command_line.py); each lives in its own module, imported only
+when its command runs.
 """
 from __future__ import annotations
 
