@@ -8,10 +8,40 @@ arithmetic exactly, hence -ffp-contract=off. The batched get/set
 (cosim/pythonfmu_compat/kernel/batch_calls.c) is a Python extension on the limited API, so it
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
 the same path in Python.
+
+The project's own files, ssp/ (the system and its parameter sets) and fmus/
+(the FMU adapters and the C LuGre source FMU), stay at the top of the
+repository, where users edit them; a wheel carries a copy of them as the data
+folder ``flexlambda_project/`` beside the package, where
+flexlambda.robot.project finds them in an installed copy. Beside, not inside:
+the FMU builder bundles every file of the flexlambda package into each FMU.
 """
+import shutil
+from pathlib import Path
+
 from setuptools import Extension, setup
+from setuptools.command.build_py import build_py
+
+ROOT = Path(__file__).resolve().parent
+PROJECT_FOLDERS = ("ssp", "fmus")  # copied into the wheel's flexlambda_project/
+PROJECT_DATA = "flexlambda_project"  # flexlambda.robot.project.INSTALLED_DATA names it too
+
+
+class BuildWithProjectFiles(build_py):
+    """build_py that also copies ssp/ and fmus/ into the wheel (an editable install reads them in place)."""
+
+    def run(self):
+        super().run()
+        if self.editable_mode:
+            return
+        for folder in PROJECT_FOLDERS:
+            target = Path(self.build_lib) / PROJECT_DATA / folder
+            shutil.rmtree(target, ignore_errors=True)
+            shutil.copytree(ROOT / folder, target, ignore=shutil.ignore_patterns("__pycache__", "*.py[co]"))
+
 
 setup(
+    cmdclass={"build_py": BuildWithProjectFiles},
     ext_modules=[
         Extension(
             "flexlambda.robot.model._robot_kernel",

@@ -59,8 +59,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if args.command in ("run", "sweep", "paper"):
-            # Application wiring: the generic master learns how to present our own system.
+            # Application wiring: the generic master learns how to present our own system,
+            # and that without --ssp it runs the project's (built into the cache on first use).
             importlib.import_module("flexlambda.robot.study.cosim_profile")
+            from .cosim.master.run import set_default_system
+            from .robot.project import default_system
+
+            set_default_system(default_system)
         return int(modules[args.command].run(args) or 0)
     except UserError as exc:
         print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)

@@ -2,29 +2,15 @@
 
 The defaults are not in code: they are the SSP parameter files in ``ssp/``
 (the robot's parameters, the disturbances, the controller, the gains, one per
-scenario). This module finds them; the core's SSP reader parses them.
+scenario). project.py finds them; the core's SSP reader parses them.
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 from ..cosim.errors import UserError
 from ..cosim.ssp.values import plain_values, read_ssv
+from .project import ssp_dir as project_ssp_dir
 
 __all__ = ["load_parameter_set", "plain_values", "project_ssp_dir", "read_ssv"]
-
-
-def project_ssp_dir() -> Path:
-    """The project's ``ssp/`` folder (override with FLEXLAMBDA_SSP_DIR)."""
-    env = os.environ.get("FLEXLAMBDA_SSP_DIR")
-    if env:
-        return Path(env)
-    for parent in Path(__file__).resolve().parents:
-        candidate = parent / "ssp"
-        if (candidate / "robot.ssv").is_file():
-            return candidate
-    raise UserError("cannot find the project's ssp/ folder (set FLEXLAMBDA_SSP_DIR)")
 
 
 def load_parameter_set(name: str) -> dict:

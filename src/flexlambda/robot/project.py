@@ -2,30 +2,164 @@
 
 The robot application's defaults (the system ``flexlambda run`` runs without
 ``--ssp``, the parameter sets, the adapters ``flexlambda build`` builds) are
-found here and nowhere else.
+found here and nowhere else, in a checkout or in an installed copy:
+
+- in a checkout (also an editable install) they are the repository's ``ssp/``
+  and ``fmus/``, where users edit them;
+- a wheel carries a copy of both in the data folder ``flexlambda_project/``
+  beside the package (setup.py puts it there): beside, not inside, because the
+  FMU builder bundles every file of the package into each FMU.
+
+The built system lives in the user's cache (``$FLEXLAMBDA_CACHE``, else
+``~/.cache/flexlambda``), one folder per content hash of everything the build
+reads, so a changed source, library or tool version gets a fresh build and an
+unchanged one is built once.
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import platform
+import shutil
+import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
-from .parameters import project_ssp_dir
+from ..cosim.errors import UserError
 
-ROOT = Path(__file__).resolve().parents[3]
 SYSTEM_FILE = "LambdaRobot.ssd"
 ARCHIVE = "LambdaRobot.ssp"
+SSP_ENV = "FLEXLAMBDA_SSP_DIR"
+CACHE_ENV = "FLEXLAMBDA_CACHE"
+INSTALLED_DATA = "flexlambda_project"  # setup.py's PROJECT_DATA
+KEPT_BUILDS = 4  # the newest builds kept in the cache; older ones (older sources) are removed
+
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]  # .../flexlambda
+
+
+def _checkout() -> Path | None:
+    """The repository this package is imported from, if it is (src/flexlambda in a checkout)."""
+    root = _PACKAGE_DIR.parents[1]
+    if (root / "pyproject.toml").is_file() and (root / "ssp" / SYSTEM_FILE).is_file():
+        return root
+    return None
+
+
+def project_files() -> Path:
+    """The folder that holds ``ssp/`` and ``fmus/``: the checkout, or the installed data folder."""
+    root = _checkout()
+    if root is not None:
+        return root
+    installed = _PACKAGE_DIR.parent / INSTALLED_DATA
+    if (installed / "ssp" / SYSTEM_FILE).is_file():
+        return installed
+    raise UserError(f"cannot find the project's ssp/ and fmus/ (neither a checkout around {_PACKAGE_DIR} "
+                    f"nor {installed}; set {SSP_ENV} for the parameter sets)")
 
 
 def ssp_dir() -> Path:
-    """The folder of LambdaRobot.ssd and the parameter sets (*.ssv)."""
-    return project_ssp_dir()
+    """The folder of LambdaRobot.ssd and the parameter sets (*.ssv); ``$FLEXLAMBDA_SSP_DIR`` overrides it."""
+    env = os.environ.get(SSP_ENV)
+    if env:
+        return Path(env)
+    return project_files() / "ssp"
 
 
 def fmus_dir() -> Path:
     """The folder of the FMU adapters (Controller.py, ...) and the C sources (c/)."""
-    return ROOT / "fmus"
+    return project_files() / "fmus"
+
+
+def cache_dir() -> Path:
+    """The user's cache of built systems and feedforward tables."""
+    return Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "flexlambda"))
+
+
+def _build_inputs(ssp: Path, fmus: Path) -> list[tuple[str, Path]]:
+    """(label, file) of every source file ``flexlambda build`` reads, in a stable order."""
+    files = [(f"ssp/{p.name}", p) for p in sorted(ssp.glob("*.ss[dv]"))]
+    files += [(f"fmus/{p.name}", p) for p in sorted(fmus.glob("*.py"))]
+    return files
+
+
+def system_key(ssp: Path | None = None, fmus: Path | None = None) -> str:
+    """The content hash of a build: the SSP sources, the adapters, the bundled package, the tools."""
+    from importlib.metadata import version
+
+    from ..cosim.fmu.bundle import content_hash, package_root
+
+    ssp, fmus = ssp or ssp_dir(), fmus or fmus_dir()
+    digest = hashlib.sha256()
+    tools = (sys.version, platform.machine(), platform.system(), version("pythonfmu"), version("fmpy"))
+    digest.update(repr(tools).encode() + b"\0")
+    digest.update(content_hash(package_root()).encode() + b"\0")
+    for label, path in _build_inputs(ssp, fmus):
+        digest.update(label.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+@contextmanager
+def _exclusive(lock_file: Path):
+    """Hold an exclusive lock on ``lock_file`` (POSIX; elsewhere the atomic rename alone keeps a build whole)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(lock_file, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def default_system() -> Path:
-    """The project's own system: the built archive if there is one, else the SSP sources."""
-    built = ROOT / "build" / ARCHIVE
-    return built if built.is_file() else ssp_dir()
+    """The project's system as an .ssp archive, built from its sources on first use into the cache.
+
+    The build goes into a temporary folder beside its final place and is renamed
+    into place when complete, so a reader never sees half a build; a lock makes a
+    second process that wants the same build wait for the first instead of
+    building it again.
+    """
+    ssp, fmus = ssp_dir(), fmus_dir()
+    if not (ssp / SYSTEM_FILE).is_file():
+        raise UserError(f"{ssp / SYSTEM_FILE}: no such system structure")
+    key = system_key(ssp, fmus)[:20]
+    systems = cache_dir() / "systems"
+    folder = systems / key
+    archive = folder / ARCHIVE
+    if archive.is_file():
+        return archive
+    try:
+        systems.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create the cache {systems}: {exc.strerror} (set {CACHE_ENV})") from None
+    with _exclusive(systems / f".{key}.lock"):
+        if archive.is_file():  # built by another process while this one waited
+            return archive
+        from .fmus.build_command import build_all
+
+        print(f"flexlambda: building the project's system (first use of these sources) into {folder} ...",
+              file=sys.stderr, flush=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=systems))
+        try:
+            build_all(staging, fmus, ssp)
+            try:
+                os.rename(staging, folder)  # atomic; fails if another process put it there first
+            except OSError:
+                if not archive.is_file():
+                    raise
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+        _prune(systems, keep=folder)
+    return archive
+
+
+def _prune(systems: Path, keep: Path) -> None:
+    """Remove all but the newest KEPT_BUILDS builds (never ``keep``, never a build in progress)."""
+    builds = sorted((p for p in systems.iterdir() if p.is_dir() and not p.name.startswith(".") and p != keep),
+                    key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in builds[KEPT_BUILDS - 1:]:
+        shutil.rmtree(old, ignore_errors=True)

@@ -10,7 +10,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.model_description import read_build_description
 from fmpy.validation import validate_fmu
 
-from flexlambda.robot.fmus.c_lugre import SOURCE_DIR, build_c_lugre_fmu
+from flexlambda.robot.fmus.c_lugre import build_c_lugre_fmu, default_source_dir
 from flexlambda.robot.model.friction import LuGre, LuGreParameters
 from flexlambda.cosim.ssp.reader import read_parameter_set
 
@@ -69,7 +69,7 @@ def test_fmpy_validate_finds_no_problem(fmu):
 
 
 def test_source_fmu_describes_its_build(fmu):
-    configurations = read_build_description(str(SOURCE_DIR / "sources" / "buildDescription.xml"))
+    configurations = read_build_description(str(default_source_dir() / "sources" / "buildDescription.xml"))
     assert configurations[0].modelIdentifier == "LuGreFriction"
     md = read_model_description(str(fmu))
     files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles

@@ -34,6 +34,7 @@ from scipy.integrate import solve_bvp
 from scipy.linalg import eig
 
 from ..model.robot import RobotModel
+from ..project import cache_dir
 from .trajectory import Trajectory
 
 
@@ -200,10 +201,6 @@ def rigid_inverse_dynamics(model: RobotModel, q, qd, ee_acc):
 
 
 # -- caching --------------------------------------------------------------------
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("FLEXLAMBDA_CACHE", Path.home() / ".cache" / "flexlambda"))
-
 
 def cache_key(kind: str, model: RobotModel, traj: Trajectory, t_stop: float, grid: float) -> str:
     p = traj.parameters

@@ -16,9 +16,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ...cosim.errors import UserError
-
-PROJECT_ROOT = Path(__file__).resolve().parents[4]
-SYSTEM_FILE = "LambdaRobot.ssd"
+from .. import project
+from ..project import SYSTEM_FILE
 
 # component -> (adapter in fmus/, parameter files bundled in its resources)
 COMPONENTS = {
@@ -32,9 +31,8 @@ COMPONENTS = {
 def configure(parser) -> None:
     parser.add_argument("--out", default="build", help="output folder for the FMUs and LambdaRobot.ssp "
                                                       "(default: build)")
-    parser.add_argument("--fmus", default=str(PROJECT_ROOT / "fmus"), help="folder of the FMU adapters")
-    parser.add_argument("--ssp", default=str(PROJECT_ROOT / "ssp"),
-                        help=f"folder of {SYSTEM_FILE} and the parameter files")
+    parser.add_argument("--fmus", help="folder of the FMU adapters (default: the project's fmus/)")
+    parser.add_argument("--ssp", help=f"folder of {SYSTEM_FILE} and the parameter files (default: the project's ssp/)")
 
 
 @contextmanager
@@ -112,13 +110,18 @@ def build_component_fmu(adapter: Path, parameter_files, out_dir: Path, extra=())
             return build_fmu(adapter, out_dir, project_files=[*parameter_files, *extra])
 
 
-def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
-              ssp_dir: str | Path = PROJECT_ROOT / "ssp") -> dict[str, Path]:
-    """Build the four FMUs into ``out_dir`` and pack ``out_dir/LambdaRobot.ssp``; component -> path."""
+def build_all(out_dir: str | Path, fmus_dir: str | Path | None = None,
+              ssp_dir: str | Path | None = None) -> dict[str, Path]:
+    """Build the four FMUs into ``out_dir`` and pack ``out_dir/LambdaRobot.ssp``; component -> path.
+
+    ``fmus_dir`` and ``ssp_dir`` default to the project's (project.py).
+    """
     from ...cosim.fmu.checks import check_path
     from ...cosim.fmu.ssp_pack import pack_ssp
 
-    out_dir, fmus_dir, ssp_dir = Path(out_dir), Path(fmus_dir), Path(ssp_dir)
+    out_dir = Path(out_dir)
+    fmus_dir = Path(fmus_dir) if fmus_dir is not None else project.fmus_dir()
+    ssp_dir = Path(ssp_dir) if ssp_dir is not None else project.ssp_dir()
     ssd = ssp_dir / SYSTEM_FILE
     if not ssd.is_file():
         raise UserError(f"{ssd}: no such system structure")
@@ -133,7 +136,7 @@ def build_all(out_dir: str | Path, fmus_dir: str | Path = PROJECT_ROOT / "fmus",
                 prefill_feedforward(files, cache)
                 extra.append(cache)
             built[component] = build_component_fmu(fmus_dir / f"{adapter}.py", files, out_dir, extra)
-    archive = pack_ssp(ssd, built, sorted(ssp_dir.glob("*.ssv")), out_dir / "LambdaRobot.ssp")
+    archive = pack_ssp(ssd, built, sorted(ssp_dir.glob("*.ssv")), out_dir / project.ARCHIVE)
     findings = check_path(archive)
     if findings:
         raise UserError(f"{archive}: {findings[0]}" + (f" (and {len(findings) - 1} more problems)"

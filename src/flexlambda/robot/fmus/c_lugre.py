@@ -18,7 +18,13 @@ from ...cosim.errors import UserError
 from ...cosim.fmu.archive import zip_folder
 
 MODEL_IDENTIFIER = "LuGreFriction"
-SOURCE_DIR = Path(__file__).resolve().parents[4] / "fmus" / "c" / MODEL_IDENTIFIER
+
+
+def default_source_dir() -> Path:
+    """The source FMU in the project's fmus/c/ (project.py finds it, checked out or installed)."""
+    from ..project import fmus_dir
+
+    return fmus_dir() / "c" / MODEL_IDENTIFIER
 
 
 def _source_files(source_dir: Path) -> list[Path]:
@@ -30,9 +36,11 @@ def _source_files(source_dir: Path) -> list[Path]:
     return files
 
 
-def source_digest(source_dir: Path = SOURCE_DIR) -> str:
+def source_digest(source_dir: Path | None = None) -> str:
     """Hash of the FMU's files (names and contents) and of the platform it is built for."""
     import fmpy
+
+    source_dir = Path(source_dir) if source_dir is not None else default_source_dir()
 
     digest = hashlib.sha256(f"{fmpy.platform} {fmpy.__version__}\n".encode())
     for path in _source_files(source_dir):
@@ -63,10 +71,10 @@ def _compile(unzipdir: Path, build_dir: Path) -> None:
             raise UserError("C LuGre FMU: compilation failed: " + " | ".join(tail))
 
 
-def build_c_lugre_fmu(out_dir: str | Path, source_dir: str | Path = SOURCE_DIR) -> Path:
+def build_c_lugre_fmu(out_dir: str | Path, source_dir: str | Path | None = None) -> Path:
     """``out_dir/LuGreFriction.fmu`` with sources and a binary for this platform (cached by source hash)."""
     out_dir = Path(out_dir)
-    source_dir = Path(source_dir)
+    source_dir = Path(source_dir) if source_dir is not None else default_source_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu = out_dir / f"{MODEL_IDENTIFIER}.fmu"
     stamp = out_dir / f"{MODEL_IDENTIFIER}.fmu.sha256"

@@ -16,8 +16,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="run the monolithic references only (no FMUs, no co-simulation)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--ssp", type=Path, default=None,
-                        help="co-simulate this system (default: build/LambdaRobot.ssp if up to date, "
-                             "else a fresh build into OUT/build)")
+                        help="co-simulate this system (default: the project's, built from its sources into "
+                             "the cache on first use)")
     parser.add_argument("--scenario", action="append", choices=SCENARIOS, default=None,
                         help="limit the study to these scenarios (repeatable; default all)")
     parser.add_argument("--controller", action="append", choices=CONTROLLERS, default=None,

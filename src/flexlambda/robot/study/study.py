@@ -27,7 +27,6 @@ from .results import write_results
 from .system import SCENARIOS, component_parameters
 
 CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
-PROJECT_ROOT = Path(__file__).resolve().parents[4]
 
 # result.csv column -> the co-simulation's COMPONENT.VARIABLE (interfaces spec); e_abs is derived.
 # The initial-error runs of the Lyapunov check: the plant starts this far (in x) from the
@@ -109,37 +108,24 @@ def run_task(task: Task) -> Outcome:
 
 # -- the co-simulated system ----------------------------------------------------------------
 
-def _newest_source(root: Path) -> float:
-    """The newest modification time among the inputs of ``flexlambda build``."""
-    paths = [*(root / "ssp").glob("*.ss[dv]"), *(root / "fmus").rglob("*.py"),
-             *(root / "src" / "flexlambda").rglob("*.py")]
-    return max((p.stat().st_mtime for p in paths), default=0.0)
-
-
-def cosim_system(out: Path, ssp: Path | None = None) -> tuple[Path | None, str]:
+def cosim_system(ssp: Path | None = None) -> tuple[Path | None, str]:
     """The .ssp to co-simulate and how it was found, or (None, why not).
 
-    An explicit ``ssp`` is used as is. Otherwise the project's build/LambdaRobot.ssp
-    when it is newer than every source it is built from, else a fresh build into
-    OUT/build (a stale archive would compare old FMUs with the current reference).
+    An explicit ``ssp`` is used as is. Otherwise the project's system, built
+    from the current sources into the cache on first use (project.default_system:
+    an archive of older sources is never compared with the current reference).
     """
     if ssp is not None:
         if not Path(ssp).exists():
             raise UserError(f"--ssp {ssp}: no such file or folder")
         return Path(ssp), f"the given system {ssp}"
-    built = PROJECT_ROOT / "build" / "LambdaRobot.ssp"
-    if built.is_file() and built.stat().st_mtime >= _newest_source(PROJECT_ROOT):
-        return built, f"the project's build {built}"
+    from ..project import default_system
+
     try:
-        from ..fmus.build_command import build_all
-    except ImportError as exc:
-        return None, f"the FMU build is not available ({exc})"
-    try:
-        archive = build_all(out / "build")["ssp"]
+        archive = default_system()
     except UserError as exc:
         return None, f"building the FMUs failed: {exc}"
-    reason = "stale" if built.is_file() else "missing"
-    return archive, f"a fresh build, {archive} (build/LambdaRobot.ssp {reason})"
+    return archive, f"the project's system {archive}"
 
 
 # -- the grid -------------------------------------------------------------------------------
@@ -218,7 +204,7 @@ def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference
     if reference_only:
         system, note = None, "not run (--reference-only)"
     else:
-        system, note = cosim_system(out, ssp)
+        system, note = cosim_system(ssp)
     tasks = grid_tasks(out, scenarios, controllers, system)
     outcomes = run_grid(tasks, workers, progress)
     return Study(outcomes, note, system is not None, time.perf_counter() - start)

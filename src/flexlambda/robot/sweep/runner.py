@@ -47,22 +47,11 @@ class SweepOutcome:
     summary: Path | None = None
 
 
-def project_system(build: bool = True) -> Path:
-    """The project's own system; its FMUs are built first when they are missing (``flexlambda build``)."""
-    from ...cosim.master.run import default_system
+def project_system() -> Path:
+    """The project's own system, built from its sources on first use (project.default_system)."""
+    from ..project import default_system
 
-    path = default_system()
-    if path.suffix == ".ssp" or not build:
-        return path
-    info = inspect_system(path, None)
-    if info.missing_fmus:
-        from ..fmus.build_command import PROJECT_ROOT, build_all
-
-        print(f"flexlambda sweep: the FMUs are not built ({info.missing_fmus[0]}); building them "
-              "(flexlambda build) ...", flush=True)
-        build_all(PROJECT_ROOT / "build")
-        path = default_system()
-    return path
+    return default_system()
 
 
 def _known_controllers(info: SystemInfo) -> tuple[str, ...] | None:
