@@ -57,22 +57,35 @@ def main(argv: list[str] | None = None) -> int:
     if args.command not in modules:
         print(f"flexlambda: error: command '{args.command}' is not available yet", file=sys.stderr)
         return 2
-    try:
-        if args.command in ("run", "sweep", "paper"):
-            # Application wiring: the generic master learns how to present our own system,
-            # and that without --ssp it runs the project's (built into the cache on first use).
-            importlib.import_module("flexlambda.robot.study.cosim_profile")
-            from .cosim.master.run import set_default_system
-            from .robot.project import default_system
+    if args.command in ("run", "sweep", "paper"):
+        # Application wiring: the generic master learns how to present our own system,
+        # and that without --ssp it runs the project's (built into the cache on first use).
+        importlib.import_module("flexlambda.robot.study.cosim_profile")
+        from .cosim.master.run import set_default_system
+        from .robot.project import default_system
 
-            set_default_system(default_system)
-        return int(modules[args.command].run(args) or 0)
+        set_default_system(default_system)
+    return run_module(args.command, modules[args.command], args)
+
+
+def run_module(name: str, module, args: argparse.Namespace) -> int:
+    """A command module's ``run(args)``: a failure is one line on stderr and the error's exit status."""
+    try:
+        return int(module.run(args) or 0)
     except UserError as exc:
-        print(f"flexlambda {args.command}: error: {exc}", file=sys.stderr)
+        print(f"flexlambda {name}: error: {exc}", file=sys.stderr)
         return exc.exit_status
     except KeyboardInterrupt:
-        print(f"flexlambda {args.command}: interrupted", file=sys.stderr)
+        print(f"flexlambda {name}: interrupted", file=sys.stderr)
         return 130
+
+
+def run_command_module(name: str, module, argv: list[str]) -> int:
+    """One command module on ``argv`` as ``flexlambda NAME`` runs it, without the application's wiring
+    (what the core's tests run the core's own commands with)."""
+    parser = argparse.ArgumentParser(prog=f"flexlambda {name}")
+    module.configure(parser)
+    return run_module(name, module, parser.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -100,7 +100,7 @@ def system_key(ssp: Path | None = None, fmus: Path | None = None) -> str:
 
 
 @contextmanager
-def _exclusive(lock_file: Path):
+def file_lock(lock_file: Path):
     """Hold an exclusive lock on ``lock_file`` (POSIX; elsewhere the atomic rename alone keeps a build whole)."""
     try:
         import fcntl
@@ -136,7 +136,7 @@ def default_system() -> Path:
         systems.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot create the cache {systems}: {exc.strerror} (set {CACHE_ENV})") from None
-    with _exclusive(systems / f".{key}.lock"):
+    with file_lock(systems / f".{key}.lock"):
         if archive.is_file():  # built by another process while this one waited
             return archive
         from .fmus.build_command import build_all

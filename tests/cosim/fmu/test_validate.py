@@ -4,9 +4,10 @@ import zipfile
 
 import pytest
 
-from flexlambda.cli import main
 from flexlambda.cosim.fmu.checks import check_path
 from flexlambda.cosim.fmu.ssp_pack import pack_ssp
+
+from core_cli import main
 
 SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"

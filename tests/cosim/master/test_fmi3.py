@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexlambda.cli import main
 from flexlambda.cosim.master.algorithms import gauss_seidel_order
 from flexlambda.cosim.master.fmu_component import LocalFMU
 from flexlambda.cosim.master.run import cosimulate
@@ -21,6 +20,7 @@ from flexlambda.cosim.fmu.archive import zip_folder
 from flexlambda.cosim.ssp import read_system
 
 from cosim_ssd import MASS, SPRING, write_ssd
+from core_cli import main
 from test_master import analytic_x1
 
 C_FMUS3 = Path(__file__).resolve().parents[2] / "data" / "c_fmus3"

@@ -4,13 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from flexlambda.cli import main
 from flexlambda.cosim.master.algorithms import observed_order
 from flexlambda.cosim.master.run import cosimulate
 from flexlambda.cosim.master.system import CosimulationError
 from flexlambda.cosim.errors import UserError
 
 from cosim_ssd import MASS, SPRING, two_masses, write_ssd
+from core_cli import main
 
 GAIN = [("u", "input", None), ("y", "output", None)]
 

@@ -80,7 +80,8 @@ def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, nat
     marker = tmp_path / "started"
     script = textwrap.dedent(f"""
         import sys
-        from flexlambda.cli import main
+        from flexlambda.cli import run_command_module
+        from flexlambda.cosim.master import run_command
         from flexlambda.cosim.master import algorithms
         run_steps = algorithms.run_steps
 
@@ -90,8 +91,8 @@ def test_ctrl_c_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, nat
         algorithms.run_steps = announced
         import flexlambda.cosim.master.run as run
         run.run_steps = announced
-        sys.exit(main(["run", "--ssp", {str(oscillator)!r}, "--step", "1e-4", "--stop", "300",
-                       "--out", {str(out)!r}]))
+        sys.exit(run_command_module("run", run_command, ["--ssp", {str(oscillator)!r}, "--step", "1e-4",
+                                                         "--stop", "300", "--out", {str(out)!r}]))
     """)
     child = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
                              env={**os.environ, "FLEXLAMBDA_NATIVE_LOOP": native})

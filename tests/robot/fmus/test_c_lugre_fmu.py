@@ -12,14 +12,15 @@ from fmpy.validation import validate_fmu
 
 from flexlambda.robot.fmus.c_lugre import build_c_lugre_fmu, default_source_dir
 from flexlambda.robot.model.friction import LuGre, LuGreParameters
+from flexlambda.robot.parameters import project_ssp_dir
 from flexlambda.cosim.ssp.reader import read_parameter_set
 
 DEFAULTS = dict(sigma0=1e5, sigma1=300.0, sigma2=15.0, Fc=8.0, Fs=12.0, vs=0.01)  # the FMU's start values
 
 
 @pytest.fixture(scope="module")
-def fmu(request) -> Path:
-    return build_c_lugre_fmu(request.config.cache.mkdir("flexlambda_c_lugre"))
+def fmu(c_lugre_fmu) -> Path:
+    return c_lugre_fmu
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +80,7 @@ def test_source_fmu_describes_its_build(fmu):
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"}
     assert starts == DEFAULTS
     # ... which are the project's default parameter set
-    ssv = read_parameter_set(Path(__file__).resolve().parents[3] / "ssp" / "friction.ssv")
+    ssv = read_parameter_set(project_ssp_dir() / "friction.ssv")
     assert starts == {name: ssv[name].value for name in starts}
     units = {v.name: v.unit for v in md.modelVariables if v.type == "Real"}
     assert units["v1"] == "m/s" and units["F_fric2"] == "N" and units["sigma1"] == "N.s/m"

@@ -32,12 +32,8 @@ ROUND_OFF = 1e-12  # [m] the same FMUs on the same values
 
 
 @pytest.fixture(scope="session")
-def archive(tmp_path_factory):
-    from flexlambda.robot.fmus.build_command import build_all
-
-    out = tmp_path_factory.mktemp("libcosim_build")
-    build_all(out)
-    return out / "LambdaRobot.ssp"
+def archive(robot_fmus):
+    return robot_fmus["ssp"]
 
 
 # scenario -> libcosim's initial values; "combined" is what the FMUs' start values already are

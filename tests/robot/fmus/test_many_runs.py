@@ -19,12 +19,8 @@ STOP, STEP = 0.01, 1e-3
 
 
 @pytest.fixture(scope="session")
-def archive(tmp_path_factory):
-    from flexlambda.robot.fmus.build_command import build_all
-
-    out = tmp_path_factory.mktemp("many_runs_build")
-    build_all(out)
-    return out / "LambdaRobot.ssp"
+def archive(robot_fmus):
+    return robot_fmus["ssp"]
 
 
 def run_once(archive, out, index):

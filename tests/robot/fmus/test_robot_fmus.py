@@ -2,7 +2,7 @@
 
 Each FMU runs through fmpy in a fresh interpreter that can import neither
 flexlambda nor lxml (what a host with numpy and scipy has); the library side
-runs here with the same inputs. The FMUs are built once per session.
+runs here with the same inputs. The FMUs are built once per session (conftest.py).
 """
 import json
 import subprocess
@@ -16,9 +16,10 @@ import pytest
 from lxml import etree
 
 from flexlambda.cosim.errors import UserError
-from flexlambda.robot.fmus.build_command import PROJECT_ROOT, build_all, build_component_fmu
+from flexlambda.robot.fmus.build_command import build_all, build_component_fmu
+from flexlambda.robot.project import ssp_dir
 
-SSP = PROJECT_ROOT / "ssp"
+SSP = ssp_dir()
 
 _PRELUDE = f"""
 import sys, json
@@ -80,11 +81,6 @@ def run_child(code: str, *args) -> object:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-@pytest.fixture(scope="session")
-def built(tmp_path_factory):
-    return build_all(tmp_path_factory.mktemp("robot_fmus"))
-
-
 def ssv(name):
     from flexlambda.cosim.fmu.parameter_variables import declared_parameters
 
@@ -115,12 +111,12 @@ print(json.dumps(rows))
 """
 
 
-def test_plant_fmu_matches_plant(built):
+def test_plant_fmu_matches_plant(robot_fmus):
     from flexlambda.robot.model.plant import Plant, equilibrium_state
     from flexlambda.robot.model.robot import RobotModel
 
     inputs = [[float(v) for v in plant_inputs(k)] for k in range(60)]
-    rows = np.array(run_child(PLANT_RUN, built["plant"], json.dumps(inputs)))
+    rows = np.array(run_child(PLANT_RUN, robot_fmus["plant"], json.dumps(inputs)))
 
     params = ssv("robot.ssv")
     model = RobotModel(params)
@@ -147,11 +143,11 @@ print(json.dumps(rows))
 """
 
 
-def test_friction_fmu_matches_lugre(built):
+def test_friction_fmu_matches_lugre(robot_fmus):
     from flexlambda.robot.model.friction import LuGre, LuGreParameters
 
     velocities = [[0.02 * np.sin(0.2 * k), -0.001 * k + 0.01] for k in range(80)]
-    rows = np.array(run_child(FRICTION_RUN, built["friction"], json.dumps(velocities)))
+    rows = np.array(run_child(FRICTION_RUN, robot_fmus["friction"], json.dumps(velocities)))
 
     lugre = LuGre(LuGreParameters.from_mapping(ssv("friction.ssv")))
     # the output is held from the end of initialization (v = 0 then) to the first step
@@ -176,10 +172,10 @@ print(json.dumps(rows))
 """
 
 
-def test_load_fmu_matches_eq_19_20(built):
+def test_load_fmu_matches_eq_19_20(robot_fmus):
     from flexlambda.robot.model.loads import EEForceParameters, ee_force, ee_force_average
 
-    rows = np.array(run_child(LOAD_RUN, built["load"]))
+    rows = np.array(run_child(LOAD_RUN, robot_fmus["load"]))
     p = EEForceParameters.from_mapping(ssv("load.ssv"))
     expected, t = [ee_force(0.25, p)], 0.25
     for k in range(400):
@@ -206,7 +202,7 @@ print(json.dumps(rows))
 
 
 @pytest.mark.parametrize("kind", ["nlc-dob", "nlc-mdob"])
-def test_controller_fmu_matches_controllers(built, kind):
+def test_controller_fmu_matches_controllers(robot_fmus, kind):
     from flexlambda.robot.control.controllers import build_controller
     from flexlambda.robot.model.plant import equilibrium_state
     from flexlambda.robot.model.robot import RobotModel
@@ -218,7 +214,7 @@ def test_controller_fmu_matches_controllers(built, kind):
     # measurements a little off the rest state, so that the feedback and the observer act
     measured = [np.concatenate([q0 + 1e-4 * np.sin(k + np.arange(5)), qd0 + 1e-3 * np.cos(k + np.arange(5))])
                 for k in range(150)]
-    rows = np.array(run_child(CONTROLLER_RUN, built["controller"], json.dumps([m.tolist() for m in measured]),
+    rows = np.array(run_child(CONTROLLER_RUN, robot_fmus["controller"], json.dumps([m.tolist() for m in measured]),
                               kind))
 
     ctrl = build_controller(params, model=model)
@@ -276,8 +272,8 @@ print(json.dumps({"first": first, "replay": replay, "blob": replay_blob, "other"
 
 
 @pytest.mark.parametrize("component", ["plant", "friction", "load", "controller"])
-def test_rollback_replays_identically(built, component):
-    runs = run_child(ROLLBACK, built[component], component)
+def test_rollback_replays_identically(robot_fmus, component):
+    runs = run_child(ROLLBACK, robot_fmus[component], component)
     assert runs["replay"] == runs["first"]
     assert runs["blob"] == runs["first"]
     assert runs["other"] == runs["first"]
@@ -292,11 +288,11 @@ def _model_description(path):
 
 
 @pytest.mark.parametrize("component", ["plant", "friction", "load", "controller"])
-def test_model_description_has_units_dependencies_and_capabilities(built, component):
+def test_model_description_has_units_dependencies_and_capabilities(robot_fmus, component):
     from fmpy.validation import validate_fmu
 
-    assert validate_fmu(str(built[component])) == []
-    root = _model_description(built[component])
+    assert validate_fmu(str(robot_fmus[component])) == []
+    root = _model_description(robot_fmus[component])
     cosim = root.find("CoSimulation")
     for flag in ("canGetAndSetFMUstate", "canSerializeFMUstate", "canHandleVariableCommunicationStepSize"):
         assert cosim.get(flag) == "true"
@@ -307,8 +303,8 @@ def test_model_description_has_units_dependencies_and_capabilities(built, compon
     assert all(unknown.get("dependencies") == "" for unknown in outputs)  # no direct feedthrough
 
 
-def test_plant_interface_and_structural_mode_count(built):
-    root = _model_description(built["plant"])
+def test_plant_interface_and_structural_mode_count(robot_fmus):
+    root = _model_description(robot_fmus["plant"])
     by_name = {v.get("name"): v for v in root.iter("ScalarVariable")}
     outputs = [v.get("name") for v in root.iter("ScalarVariable") if v.get("causality") == "output"]
     assert outputs == "s1 s2 alpha1 alpha2 qe1 v1 v2 dalpha1 dalpha2 dqe1 x_ee y_ee strain".split()
@@ -337,25 +333,25 @@ print(json.dumps(ok))
 """
 
 
-def test_plant_refuses_another_mode_count(built):
-    assert run_child(NMODES_RUN, built["plant"]) is False
+def test_plant_refuses_another_mode_count(robot_fmus):
+    assert run_child(NMODES_RUN, robot_fmus["plant"]) is False
 
 
-def test_friction_initial_output_depends_on_velocity_only_at_initialization(built):
-    root = _model_description(built["friction"])
+def test_friction_initial_output_depends_on_velocity_only_at_initialization(robot_fmus):
+    root = _model_description(robot_fmus["friction"])
     index = {v.get("name"): str(i + 1) for i, v in enumerate(root.iter("ScalarVariable"))}
     initial = {u.get("index"): u.get("dependencies").split() for u in root.find("ModelStructure/InitialUnknowns")}
     assert index["v1"] in initial[index["F_fric1"]] and index["v2"] not in initial[index["F_fric1"]]
 
 
-def test_controller_ships_the_default_feedforward(built):
-    with zipfile.ZipFile(built["controller"]) as archive:
+def test_controller_ships_the_default_feedforward(robot_fmus):
+    with zipfile.ZipFile(robot_fmus["controller"]) as archive:
         tables = [n for n in archive.namelist() if n.startswith("resources/feedforward/") and n.endswith(".npz")]
     assert len(tables) == 2
 
 
-def test_packed_system_has_the_fmus_and_parameter_sets(built):
-    with zipfile.ZipFile(built["ssp"]) as archive:
+def test_packed_system_has_the_fmus_and_parameter_sets(robot_fmus):
+    with zipfile.ZipFile(robot_fmus["ssp"]) as archive:
         names = set(archive.namelist())
     assert {"SystemStructure.ssd", "resources/LambdaRobot.fmu", "resources/Controller.fmu",
             "resources/robot.ssv", "resources/scenario_undisturbed.ssv"} <= names
@@ -369,7 +365,7 @@ def test_missing_fmu_source_is_one_line(tmp_path):
     assert "no such FMU source" in str(info.value) and "\n" not in str(info.value)
 
 
-def test_broken_ssd_is_one_line(tmp_path, built):
+def test_broken_ssd_is_one_line(tmp_path, robot_fmus):
     ssp_dir = tmp_path / "ssp"
     ssp_dir.mkdir()
     for path in SSP.glob("*.ssv"):

@@ -84,13 +84,8 @@ def test_every_claim_is_decided_with_numbers(reference_study):
 # -- with the co-simulation -------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def built_system(tmp_path_factory) -> Path:
-    from flexlambda.robot.fmus.build_command import build_all
-
-    try:
-        return build_all(tmp_path_factory.mktemp("build"))["ssp"]
-    except Exception as exc:  # the robot FMUs cannot be built here
-        pytest.skip(f"no FMUs: {exc}")
+def built_system(robot_fmus) -> Path:
+    return robot_fmus["ssp"]
 
 
 def test_cosimulation_next_to_the_reference(tmp_path, built_system):

@@ -32,10 +32,8 @@ ENVIRONMENT_COLUMNS = ("wall_time_s", "worker")  # how long and where a run took
 
 
 @pytest.fixture(scope="module")
-def system(tmp_path_factory) -> Path:
-    from flexlambda.robot.fmus.build_command import build_all
-
-    return build_all(tmp_path_factory.mktemp("sweep_fmus"))["ssp"]
+def system(robot_fmus) -> Path:
+    return robot_fmus["ssp"]
 
 
 @pytest.fixture(scope="module")
