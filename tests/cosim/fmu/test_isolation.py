@@ -1,6 +1,8 @@
 """Two FMUs bundling different versions of the package live side by side in one process."""
 import shutil
 
+import pytest
+
 from flexlambda.cosim.fmu.builder import build_fmu
 from flexlambda.cosim.fmu.bundle import package_root, private_name, rewrite_imports
 from fmu_helpers import SLAVES, run_isolated
@@ -33,6 +35,7 @@ def _package_version(tmp_path, version):
     return copy
 
 
+@pytest.mark.slow
 def test_two_bundled_versions_keep_their_own_behaviour(tmp_path):
     fmus = [build_fmu(SLAVES / "Versioned.py", tmp_path / f"out{v}", package_dir=_package_version(tmp_path, v))
             for v in (1, 2)]

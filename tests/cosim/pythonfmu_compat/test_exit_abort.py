@@ -72,6 +72,7 @@ def thin_fmus(tmp_path_factory):
     return plain, ours
 
 
+@pytest.mark.slow
 def test_plain_pythonfmu_build_of_a_thin_adapter_crashes(thin_fmus):
     """The reproducer itself: findClass's extra Py_DECREF frees the module dict of a method-less adapter."""
     plain, _ = thin_fmus
@@ -79,6 +80,7 @@ def test_plain_pythonfmu_build_of_a_thin_adapter_crashes(thin_fmus):
     assert all(r.returncode != 0 for r in results), [r.stdout for r in results]
 
 
+@pytest.mark.slow
 def test_our_build_of_the_same_adapter_exits_cleanly(thin_fmus):
     _, ours = thin_fmus
     results = _runs(ours, RUNS)
@@ -87,6 +89,7 @@ def test_our_build_of_the_same_adapter_exits_cleanly(thin_fmus):
     assert {r.stdout.strip() for r in results} == {"ok"}
 
 
+@pytest.mark.slow
 def test_a_raising_slave_fails_cleanly_and_says_why(tmp_path):
     """An exception in do_step becomes fmi2Discard with a logged reason, not a double free."""
     fmu = build_fmu(SLAVES / "Failing.py", tmp_path)

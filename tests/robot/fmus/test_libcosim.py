@@ -26,6 +26,8 @@ from libcosim_child import run_libcosim  # noqa: E402
 
 pytest.importorskip("libcosimpy")
 
+pytestmark = pytest.mark.slow  # long end-to-end runs: not in the fast loop (-m 'not slow')
+
 STEP, STOP = 1e-3, 0.9
 TOLERANCE = 0.05e-3  # [m] the co-simulation's allowed deviation from the reference (issue 6)
 ROUND_OFF = 1e-12  # [m] the same FMUs on the same values

@@ -17,6 +17,8 @@ SCENARIOS = ("undisturbed", "friction", "ee_force", "combined")
 CONTROLLERS = ("nlc-dob", "fl", "nlc", "nlc-mdob")
 STOP, STEP = 0.01, 1e-3
 
+pytestmark = pytest.mark.slow  # long end-to-end runs: not in the fast loop (-m 'not slow')
+
 
 @pytest.fixture(scope="session")
 def archive(robot_fmus):

@@ -365,6 +365,7 @@ def test_missing_fmu_source_is_one_line(tmp_path):
     assert "no such FMU source" in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_broken_ssd_is_one_line(tmp_path, robot_fmus):
     ssp_dir = tmp_path / "ssp"
     ssp_dir.mkdir()

@@ -36,6 +36,7 @@ def deviations(robot_build, reference, algorithm):
     return np.array(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm, at_1ms", [("gauss-seidel", 5e-5), ("jacobi", 0.5e-3)])
 def test_deviation_from_the_reference_falls_at_first_order(robot_build, reference, algorithm, at_1ms):
     dev = deviations(robot_build, reference, algorithm)

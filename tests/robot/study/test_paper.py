@@ -38,6 +38,7 @@ def reference_study(tmp_path_factory) -> Path:
     return _paper(tmp, "--reference-only", "--scenario", "undisturbed", "--scenario", "ee_force")
 
 
+@pytest.mark.slow
 def test_reference_only_writes_every_file(reference_study):
     out = reference_study
     for name in ("summary.md", "summary.csv", "claims.md"):
@@ -56,6 +57,7 @@ def test_reference_only_writes_every_file(reference_study):
     assert "cosim_deviation.png" not in figures
 
 
+@pytest.mark.slow
 def test_reference_only_table_says_so_loudly(reference_study):
     rows = _rows(reference_study)
     assert [(r["scenario"], r["controller"]) for r in rows] == [
@@ -67,6 +69,7 @@ def test_reference_only_table_says_so_loudly(reference_study):
     assert "CO-SIMULATION NOT RUN" in (reference_study / "claims.md").read_text()
 
 
+@pytest.mark.slow
 def test_every_claim_is_decided_with_numbers(reference_study):
     text = (reference_study / "claims.md").read_text()
     claims = _claims(reference_study)
@@ -88,6 +91,7 @@ def built_system(robot_fmus) -> Path:
     return robot_fmus["ssp"]
 
 
+@pytest.mark.slow
 def test_cosimulation_next_to_the_reference(tmp_path, built_system):
     out = _paper(tmp_path, "--ssp", str(built_system), "--scenario", "ee_force",
                  "--controller", "nlc-dob", "--controller", "nlc-mdob")

@@ -193,6 +193,7 @@ def space_texts(space) -> list[str]:
     return [p.text for p in space.parameters]
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_recorded_with_its_reason_and_the_sweep_goes_on(system, client, tmp_path):
     # vs = 0 makes the Stribeck curve undefined: the friction FMU discards its first step.
     outcome = run_sweep(config_for(system, tmp_path / "faults", grid=["friction.vs=0:0.01:2"]), client=client,
