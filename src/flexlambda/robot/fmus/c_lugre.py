@@ -73,7 +73,7 @@ def _compile(unzipdir: Path, build_dir: Path) -> None:
 
 def build_c_lugre_fmu(out_dir: str | Path, source_dir: str | Path | None = None) -> Path:
     """``out_dir/LuGreFriction.fmu`` with sources and a binary for this platform (cached by source hash)."""
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()  # CMake runs elsewhere: a relative folder would not be found
     source_dir = Path(source_dir) if source_dir is not None else default_source_dir()
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu = out_dir / f"{MODEL_IDENTIFIER}.fmu"
