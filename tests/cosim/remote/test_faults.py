@@ -8,6 +8,7 @@ drive limit.
 """
 import csv
 import signal
+import sys
 import threading
 import time
 
@@ -95,15 +96,34 @@ def test_a_dead_or_silent_server_stops_the_loop_and_the_rest_goes_safe(oscillato
         spring.get_real(_vr(spring, "F1"))
 
 
+def _connected(port: int) -> bool:
+    """Whether a TCP connection to the local ``port`` is established (Linux: /proc/net/tcp)."""
+    with open("/proc/net/tcp") as table:
+        rows = [line.split() for line in table.readlines()[1:]]
+    return any(int(row[1].split(":")[1], 16) == port and row[3] == "01" for row in rows)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/net/tcp")
 def test_the_run_command_stops_with_partial_results_and_a_non_zero_exit(tmp_path, c_fmu, servers):
     spring_server = servers.start("serve", str(c_fmu("SpringDamper")))
     ssd = write_oscillator(tmp_path, str(c_fmu("Mass")), spring_server.address + f"?timeout={TIMEOUT}", stop=5.0)
-    killer = threading.Timer(1.0, spring_server.signal, (signal.SIGKILL,))
+    port = int(spring_server.address.rsplit(":", 1)[1])
+    stop = threading.Event()
+
+    def kill_one_second_into_the_run():  # after the master connected, however long its start-up took
+        deadline = time.monotonic() + 60
+        while not _connected(port) and time.monotonic() < deadline and not stop.is_set():
+            time.sleep(0.02)
+        if not stop.wait(1.0):
+            spring_server.signal(signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_one_second_into_the_run)
     killer.start()
     try:
         done, elapsed = run_cli("run", "--ssp", str(ssd), "--realtime", "--out", str(tmp_path / "out"))
     finally:
-        killer.cancel()
+        stop.set()
+        killer.join()
     assert done.returncode != 0
     assert len(done.stderr.strip().splitlines()) == 1 and "spring" in done.stderr and "lost" in done.stderr
     assert elapsed < 1.0 + TIMEOUT + 8.0  # far short of the 5 s the run would take (start-up included)
