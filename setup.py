@@ -10,10 +10,40 @@ arithmetic exactly, hence -ffp-contract=off; its stop-request watchdog
 loads in any CPython from 3.10 on; it is optional: without it the FMUs take
 the same path in Python. The FMU launcher (cosim/pythonfmu_compat/kernel/fmu_launcher.c) is a plain C
 library with libc, libdl and libpthread only, shipped as the binary of our pythonfmu FMUs on Linux.
+
+The project's own files, ssp/ (the system and its parameter sets) and fmus/
+(the FMU adapters and the C LuGre source FMU), stay at the top of the
+repository, where users edit them; a wheel carries a copy of them as the data
+folder ``flexlambda_project/`` beside the package, where
+flexlambda.robot.project finds them in an installed copy. Beside, not inside:
+none of it is part of what an FMU bundles.
 """
+import shutil
+from pathlib import Path
+
 from setuptools import Extension, setup
+from setuptools.command.build_py import build_py
+
+ROOT = Path(__file__).resolve().parent
+PROJECT_FOLDERS = ("ssp", "fmus")  # copied into the wheel's flexlambda_project/
+PROJECT_DATA = "flexlambda_project"  # flexlambda.robot.project.INSTALLED_DATA names it too
+
+
+class BuildWithProjectFiles(build_py):
+    """build_py that also copies ssp/ and fmus/ into the wheel (an editable install reads them in place)."""
+
+    def run(self):
+        super().run()
+        if self.editable_mode:
+            return
+        for folder in PROJECT_FOLDERS:
+            target = Path(self.build_lib) / PROJECT_DATA / folder
+            shutil.rmtree(target, ignore_errors=True)
+            shutil.copytree(ROOT / folder, target, ignore=shutil.ignore_patterns("__pycache__", "*.py[co]"))
+
 
 setup(
+    cmdclass={"build_py": BuildWithProjectFiles},
     ext_modules=[
         Extension(
             "flexlambda.robot.model._robot_kernel",

@@ -10,13 +10,13 @@ from __future__ import annotations
 import argparse
 
 from ..cosim.master.run_command import add_options, run_with
-from .project import default_system
+from .project import cache_dir
 from .study.cosim_profile import robot_options
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
-                                      f"(default: the project's system, now {default_system()})")
+                                      f"(default: the project's system, built into {cache_dir()} on first use)")
     parser.add_argument("--controller", help="shorthand for --param controller.controller=C")
     add_options(parser)
 

@@ -8,6 +8,7 @@ from flexlambda.cosim.command_line import main
 from flexlambda.cosim.fmu.checks import check_path
 from flexlambda.cosim.fmu.ssp_pack import pack_ssp
 
+
 SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
     xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="Toys">

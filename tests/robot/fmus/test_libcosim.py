@@ -26,18 +26,16 @@ from libcosim_child import run_libcosim  # noqa: E402
 
 pytest.importorskip("libcosimpy")
 
+pytestmark = pytest.mark.slow  # long end-to-end runs: not in the fast loop (-m 'not slow')
+
 STEP, STOP = 1e-3, 0.9
 TOLERANCE = 0.05e-3  # [m] the co-simulation's allowed deviation from the reference
 ROUND_OFF = 1e-12  # [m] the same FMUs on the same values
 
 
 @pytest.fixture(scope="session")
-def archive(tmp_path_factory):
-    from flexlambda.robot.fmus.build_command import build_all
-
-    out = tmp_path_factory.mktemp("libcosim_build")
-    build_all(out)
-    return out / "LambdaRobot.ssp"
+def archive(robot_fmus):
+    return robot_fmus["ssp"]
 
 
 # scenario -> libcosim's initial values; "combined" is what the FMUs' start values already are

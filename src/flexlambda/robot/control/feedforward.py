@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.robot import RobotModel
+from ..project import cache_dir
 from .trajectory import Trajectory
 
 
@@ -204,10 +205,6 @@ def rigid_inverse_dynamics(model: RobotModel, q, qd, ee_acc):
 
 
 # -- caching --------------------------------------------------------------------
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("FLEXLAMBDA_CACHE", Path.home() / ".cache" / "flexlambda"))
-
 
 def cache_key(kind: str, model: RobotModel, traj: Trajectory, t_stop: float, grid: float) -> str:
     p = traj.parameters
