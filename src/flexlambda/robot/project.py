@@ -27,11 +27,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..cosim.errors import UserError
+from .cache import CACHE_ENV, cache_dir  # noqa: F401  (part of where the project's files are)
 
 SYSTEM_FILE = "LambdaRobot.ssd"
 ARCHIVE = "LambdaRobot.ssp"
 SSP_ENV = "FLEXLAMBDA_SSP_DIR"
-CACHE_ENV = "FLEXLAMBDA_CACHE"
 INSTALLED_DATA = "flexlambda_project"  # setup.py's PROJECT_DATA
 KEPT_BUILDS = 4  # the newest builds kept in the cache; older ones (older sources) are removed
 
@@ -69,11 +69,6 @@ def ssp_dir() -> Path:
 def fmus_dir() -> Path:
     """The folder of the FMU adapters (Controller.py, ...) and the C sources (c/)."""
     return project_files() / "fmus"
-
-
-def cache_dir() -> Path:
-    """The user's cache of built systems and feedforward tables."""
-    return Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "flexlambda"))
 
 
 def _build_inputs(ssp: Path, fmus: Path) -> list[tuple[str, Path]]:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..cosim.master.run_command import add_options, run_with
-from .project import cache_dir
+from ..cosim.master.run_command import add_options, check_numbers, run_with
+from .cache import cache_dir
 from .study.cosim_profile import robot_options
 
 
@@ -22,4 +22,5 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_numbers(args)  # before the project's system may be built
     return run_with(args, **robot_options(args.ssp, args.controller, args.param))

@@ -48,8 +48,8 @@ def test_each_robot_fmu_runs_and_exits_cleanly(host, unpacked, name):
 
 
 def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked):
-    """The finalization crash the launcher avoids (the Controller imports scipy)."""
-    run = host.run(unpacked["Controller"], steps=0, binary="Controller.pythonfmu.so",
+    """The finalization crash the launcher avoids (the plant imports scipy for its modal reduction)."""
+    run = host.run(unpacked["LambdaRobot"], steps=1, binary="LambdaRobot.pythonfmu.so",
                    env={"LD_PRELOAD": str(LIBPYTHON)})
     assert "host: done" in run.stdout  # every FMI call succeeded ...
     assert run.returncode in (-11, -6)  # ... and the exit crashed in Py_FinalizeEx (a segfault, or glibc aborting on the heap it corrupted)

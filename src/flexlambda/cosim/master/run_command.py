@@ -100,13 +100,14 @@ def check_numbers(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_numbers(args)
     return run_with(args)
 
 
 def run_with(args: argparse.Namespace, *, ssp=None, params=None, profile: ColumnProfile | None = None,
              summary_extra: dict | None = None) -> int:
-    """The run the options ask for; ``ssp`` and ``params`` instead of --ssp and --param when given."""
-    check_numbers(args)
+    """The run the options ask for (checked by ``check_numbers`` first); ``ssp`` and ``params`` instead of
+    --ssp and --param when given."""
     algorithm = coupling(args.algorithm, tolerance=args.tolerance, max_iterations=args.max_iterations)
     progress = Progress() if sys.stderr.isatty() else None
     try:

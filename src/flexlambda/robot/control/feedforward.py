@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.robot import RobotModel
-from ..project import cache_dir
+from ..cache import cache_dir
 from .trajectory import Trajectory
 
 
