@@ -1,31 +1,40 @@
-"""A pytest plugin for a run of the core's tests alone (tests/test_layout.py runs it).
+"""The core's tests run without the robot application: every test under tests/cosim is guarded.
 
-From the start of the session any import of the robot application fails, and
-at its end the plugin writes which tests ran, which failed and which modules of
-the application are in ``sys.modules`` to the JSON file $CORE_GUARD_REPORT.
+While such a test runs, the application's modules are out of ``sys.modules``
+(a worker may have imported them for a robot test before) and any import of
+them fails, so a core test that needed the application fails, whatever ran
+before it in the same process; afterwards they are put back.
 """
 import importlib.abc
-import json
-import os
 import sys
 
 APPLICATION = "flexlambda.robot"
 
 
-class _RefuseApplication(importlib.abc.MetaPathFinder):
+def is_application(name: str) -> bool:
+    return name == APPLICATION or name.startswith(APPLICATION + ".")
+
+
+class RefuseApplication(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
-        if name == APPLICATION or name.startswith(APPLICATION + "."):
+        if is_application(name):
             raise ModuleNotFoundError(f"the core's tests imported the application ({name})", name=name)
         return None
 
 
-def pytest_configure(config):
-    sys.meta_path.insert(0, _RefuseApplication())
+class guarded:
+    """``with guarded():`` the application can neither be found in sys.modules nor imported."""
 
+    def __enter__(self):
+        self.hidden = {name: sys.modules.pop(name) for name in list(sys.modules) if is_application(name)}
+        self.finder = RefuseApplication()
+        sys.meta_path.insert(0, self.finder)
+        return self
 
-def pytest_sessionfinish(session, exitstatus):
-    loaded = sorted(name for name in sys.modules if name == APPLICATION or name.startswith(APPLICATION + "."))
-    report = {"collected": session.testscollected, "failed": session.testsfailed, "exitstatus": int(exitstatus),
-              "application_modules": loaded}
-    with open(os.environ["CORE_GUARD_REPORT"], "w") as handle:
-        json.dump(report, handle)
+    def __exit__(self, *exc):
+        sys.meta_path.remove(self.finder)
+        self.leaked = sorted(name for name in sys.modules if is_application(name))
+        for name in self.leaked:
+            del sys.modules[name]
+        sys.modules.update(self.hidden)
+        return False

@@ -1,25 +1,24 @@
-"""The test tree as the source tree: the core's tests pass with no module of the application."""
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
+"""The test tree as the source tree: the core's tests run with the robot application out of reach.
 
+tests/cosim/conftest.py guards every core test (tests/core_guard.py); this
+checks that the guard refuses what it must, in a process that has imported
+the application before, as an xdist worker that ran a robot test has.
+"""
 import pytest
 
-TESTS = Path(__file__).resolve().parent
+from core_guard import guarded
 
 
-@pytest.mark.slow
-def test_the_core_tests_pass_without_the_application(tmp_path):
-    report = tmp_path / "report.json"
-    env = {**os.environ, "CORE_GUARD_REPORT": str(report),
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH")]))}
-    # One process (no xdist): its sys.modules is the whole run's.
-    run = subprocess.run([sys.executable, "-m", "pytest", str(TESTS / "cosim"), "-q", "-p", "core_guard",
-                          "-p", "no:xdist"],
-                         cwd=TESTS.parent, env=env, capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
-    result = json.loads(report.read_text())
-    assert result["application_modules"] == []
-    assert result["failed"] == 0 and result["collected"] >= 100
+def test_the_guard_refuses_the_application_even_when_it_was_imported_before():
+    import flexlambda.robot.model.robot  # noqa: F401  (as a robot test in the same worker would)
+
+    with guarded() as guard:
+        with pytest.raises(ModuleNotFoundError, match="imported the application"):
+            import flexlambda.robot.model.robot  # noqa: F401, F811
+        with pytest.raises(ModuleNotFoundError):
+            from flexlambda.robot.study import cosim_profile  # noqa: F401
+        import flexlambda.cosim.master.run  # noqa: F401  (the core imports freely)
+    assert guard.leaked == []
+    import flexlambda.robot.model.robot as again  # put back afterwards
+
+    assert again.RobotModel

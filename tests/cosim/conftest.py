@@ -66,3 +66,13 @@ def integrator_fmu(tmp_path_factory) -> Path:
     from flexlambda.cosim.fmu.builder import build_fmu
 
     return build_fmu(SLAVES / "Integrator.py", tmp_path_factory.mktemp("integrator"))
+
+
+@pytest.fixture(autouse=True)
+def without_the_application():
+    """Every core test runs with the robot application out of reach (tests/core_guard.py)."""
+    from core_guard import guarded
+
+    with guarded() as guard:
+        yield
+    assert not guard.leaked, f"a core test imported the application: {', '.join(guard.leaked)}"

@@ -246,7 +246,7 @@ def execute(prepared: Prepared) -> Execution:
         stats.init_iterations = system.initialize(prepared.start, prepared.stop, gauss_seidel_order(system))
         run_steps(system, algorithm=algorithm, step=prepared.step, start=prepared.start, steps=prepared.steps,
                   multiples=prepared.multiples, observer=prepared.recorder, pacer=prepared.pacer, stats=stats,
-                  on_hang=lambda request: _last_words(prepared, stats, request), hang_grace=HANG_GRACE,
+                  on_hang=lambda request: _last_words(prepared, request), hang_grace=HANG_GRACE,
                   last_words=_prepared_last_words(prepared))
     except CosimulationError as exc:
         error = exc
@@ -287,7 +287,10 @@ def _bug_log(prepared: Prepared, exc: BaseException) -> str:
     return write_bug_log(exc, "run", str(prepared.output.path) if prepared.output is not None else None)
 
 
-def _last_words(prepared: Prepared, stats: LoopStatistics, request) -> None:
+NO_SAFE_STATE_HERE = "no safe state could be commanded to components in this process (run them with --isolate)"
+
+
+def _last_words(prepared: Prepared, request) -> None:
     """A stop request the loop never took: a component hangs inside a step. Called by the watchdog
     thread just before it ends the process: the rows so far and the summary to disk, the safe state
     to components in other processes (one hanging here cannot be called safely), one line."""
@@ -295,7 +298,7 @@ def _last_words(prepared: Prepared, stats: LoopStatistics, request) -> None:
     if remote:
         safe = safe_stop(remote, prepared.safe).line()
     else:
-        safe = "no safe state could be commanded to components in this process (run them with --isolate)"
+        safe = NO_SAFE_STATE_HERE
     line = _hang_line(prepared, request.what, safe)
     try:
         prepared.recorder.flush()
@@ -321,14 +324,17 @@ def _prepared_last_words(prepared: Prepared):
     signal's name. Its components are all in this process, so no safe state can be sent."""
     from .interrupts import LastWords
 
-    safe = "no safe state could be commanded to components in this process (run them with --isolate)"
-    line = _hang_line(prepared, "%s", safe.replace("%", "%%"))
+    def formatted(text: str) -> str:  # a C format with one %s, for the signal's name
+        return text.replace("%", "%%").replace("@SIGNAL@", "%s")
+
+    line = _hang_line(prepared, "@SIGNAL@", NO_SAFE_STATE_HERE)
     if prepared.output is None:
-        return LastWords(line=line)
+        return LastWords(line=formatted(line))
     summary = {**_summary_head(prepared), "completed": False, "status": "hung",
-               "error": _hang_line(prepared, "@SIGNAL@", safe).split(": error: ", 1)[1]}
-    text = json.dumps(summary, indent=2, default=str).replace("%", "%%").replace("@SIGNAL@", "%s") + "\n"
-    return LastWords(line=line, summary_path=str(prepared.output.path / SUMMARY_NAME), summary=text)
+               "error": line.split(": error: ", 1)[1]}
+    text = json.dumps(summary, indent=2, default=str) + "\n"
+    return LastWords(line=formatted(line), summary_path=str(prepared.output.path / SUMMARY_NAME),
+                     summary=formatted(text))
 
 
 def _summary_head(prepared: Prepared) -> dict:
