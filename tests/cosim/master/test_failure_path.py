@@ -103,6 +103,7 @@ def test_an_fmu_that_crashes_the_process_leaves_the_rows_up_to_the_last_tenth_of
     assert _summary(out)["completed"] is False  # the summary written at the start says so
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("native", ["1", "0"], ids=["compiled-loop", "python-loop"])
 def test_an_fmu_hanging_in_its_step_is_ended_by_the_watchdog_after_a_stop_request(tmp_path, faulty, native):
     """The compiled loop holds the GIL while it steps, so there its watchdog is a C thread; the Python
@@ -153,6 +154,7 @@ def test_a_second_run_on_the_same_output_folder_is_refused(tmp_path, faulty):
     assert _summary(out)["completed"] is True and len(_rows(out)) == 101
 
 
+@pytest.mark.slow
 def test_concurrent_runs_in_pairs_on_the_same_folders(tmp_path, c_fmu):
     """Twenty runs, two on each of ten folders: one of each pair is refused, every file is whole."""
     ssd = two_masses(tmp_path / "sys", c_fmu, stop=0.5)
@@ -253,6 +255,7 @@ sys.exit(main(["run", "--ssp", "x"]))
     assert any("nobody foresaw this" in log.read_text() for log in tmp_path.glob("error-*.log"))
 
 
+@pytest.mark.slow
 def test_a_run_longer_than_a_few_seconds_shows_progress_on_a_terminal(tmp_path, faulty):
     import pty
 
@@ -277,6 +280,7 @@ def test_a_run_longer_than_a_few_seconds_shows_progress_on_a_terminal(tmp_path, 
     assert b"t = " in seen and b"of 3.5 s" in seen and b"%)" in seen
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", [2, 3], ids=["segfault", "hang"])
 def test_an_isolated_fmu_that_crashes_or_hangs_is_a_component_failure(tmp_path, faulty, fault):
     """--isolate: the FMU in a child process; its crash (at once) or hang (after the step timeout) ends the
@@ -300,6 +304,7 @@ def test_an_isolated_fmu_that_crashes_or_hangs_is_a_component_failure(tmp_path, 
     assert not list(Path(tempfile.gettempdir()).glob(f"flexlambda-isolate-*{os.getpid()}*"))
 
 
+@pytest.mark.slow
 def test_isolation_leaves_the_results_of_a_healthy_run_unchanged(tmp_path, faulty):
     ran = {}
     for isolate in ([], ["--isolate", "all"]):

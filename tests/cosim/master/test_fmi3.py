@@ -119,6 +119,7 @@ def test_gauss_seidel_order_comes_from_the_fmi3_dependencies(tmp_path, fmi3_fmu,
         spec.close()
 
 
+@pytest.mark.slow
 def test_mixed_fmi2_fmi3_system_matches_the_analytic_solution(mixed, tmp_path, c_fmu):
     fmi2_only = mass_spring_mass(tmp_path / "fmi2", c_fmu("Mass"), c_fmu("SpringDamper"))
     for algorithm, (result, _) in against_the_analytic_solution(mixed).items():

@@ -72,6 +72,7 @@ def test_interpreter_exits_cleanly_after_runs(oscillator, tmp_path):
                                                    ("1", "SIGTERM", "SIGTERM"), ("0", "SIGHUP", "SIGHUP")],
                          ids=["compiled-loop-sigint", "python-loop-sigint", "compiled-loop-sigterm",
                               "python-loop-sighup"])
+@pytest.mark.slow
 def test_a_stop_signal_stops_between_steps_and_keeps_the_rows(oscillator, tmp_path, native, signame, text):
     """SIGINT, SIGTERM or SIGHUP mid-run: a one-line reason, the rows so far, the FMUs freed, the shell's
     exit status for the signal (128 + its number), a clean exit (no abort)."""

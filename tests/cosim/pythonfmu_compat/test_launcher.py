@@ -57,6 +57,7 @@ def test_pythonfmus_own_binary_fails_with_an_undefined_symbol(host, unpacked):
     assert "undefined symbol: _Py" in run.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not LIBPYTHON.is_file(), reason="this Python has no shared libpython")
 def test_an_empty_environment_runs_on_the_builds_python(host, unpacked):
     """The build's libpython is where it was: the launcher loads it and starts the interpreter."""
@@ -65,6 +66,7 @@ def test_an_empty_environment_runs_on_the_builds_python(host, unpacked):
     assert all(r.values()[2] == pytest.approx(Y_AFTER_10_STEPS, abs=1e-12) for r in runs)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not LIBPYTHON.is_file(), reason="this Python has no shared libpython")
 def test_libpython_preloaded_with_pythonhome_and_pythonpath(host, unpacked):
     env = {"LD_PRELOAD": str(LIBPYTHON), "PYTHONHOME": sys.base_prefix,

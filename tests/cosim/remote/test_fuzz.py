@@ -7,6 +7,7 @@ Mass FMU behind it) must answer every message that carries a request id
 within the timeout, drop the others, keep its memory bounded and afterwards
 give a co-simulation the same numbers as the FMU in this process.
 """
+import pytest
 import json
 import math
 import random
@@ -113,6 +114,7 @@ def _random(request_id, rng):
     return frames
 
 
+@pytest.mark.slow
 def test_the_server_survives_a_fuzz_and_then_serves_a_normal_run(tmp_path, c_fmu, servers):
     rng = random.Random(SEED)
     server = servers.start("serve", str(c_fmu("Mass")))

@@ -14,6 +14,7 @@ from flexlambda.cosim.master.run import cosimulate
 from .conftest import run_cli, write_oscillator
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel", "iterative"])
 def test_lockstep_remote_gives_the_in_process_result(tmp_path, c_fmu, servers, algorithm):
     mass, spring = c_fmu("Mass"), c_fmu("SpringDamper")

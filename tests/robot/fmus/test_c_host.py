@@ -40,6 +40,7 @@ def unpacked(robot_build, tmp_path_factory):
     return {name: extract(robot_build / f"{name}.fmu", out / name) for name in FMUS}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FMUS)
 def test_each_robot_fmu_runs_and_exits_cleanly(host, unpacked, name):
     runs = [host.run(unpacked[name], steps=FMUS[name], step=1e-3) for _ in range(RUNS)]

@@ -161,6 +161,7 @@ while True:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["master killed", "link silent"])
+@pytest.mark.slow
 def test_a_master_that_dies_mid_run_leaves_the_emulator_safe_within_its_watchdog(servers, sig):
     emulator = servers.start("hil-emulator", "--plant", "mass", "--watchdog", str(WATCHDOG),
                              "--session-timeout", "1")

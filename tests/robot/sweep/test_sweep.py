@@ -328,6 +328,7 @@ def _children_of(pid: int) -> list[int]:
     return found
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_run_stopped_by_ctrl_c_is_no_result(system):
     """SIGINT to a run's process: execute() raises RunInterrupted (nothing stored, the next sweep reruns it)."""
