@@ -138,6 +138,7 @@ def test_an_fmu_error_mid_run_ends_with_the_safe_state_and_the_rows(tmp_path, fa
     assert len(rows) == summary["steps"] + 1 and abs(rows[-1, 0] - 0.25) < 2 * H
 
 
+@pytest.mark.slow
 def test_a_second_run_on_the_same_output_folder_is_refused(tmp_path, faulty):
     out = tmp_path / "out"
     first = _start("--ssp", str(faulty), "--step", str(H), "--stop", "1000", "--out", str(out))

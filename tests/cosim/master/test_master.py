@@ -46,6 +46,7 @@ def observed_order(steps: list[float], errors: list[float]) -> float:
     return float(slope)
 
 
+@pytest.mark.slow
 def test_convergence_order_over_steps(tmp_path, c_fmu):
     ssd = two_masses(tmp_path / "sys", c_fmu, d=0.5)
     reference = cosimulate(ssd, step=1e-5, stop=1.0, algorithm="gauss-seidel").column("mass1.x")[-1]

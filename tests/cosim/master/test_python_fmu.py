@@ -60,6 +60,7 @@ def test_python_fmu_runs_in_the_master(oscillator):
     assert np.max(np.abs(result.column("mass.x") - np.cos(2 * t))) < 5e-3
 
 
+@pytest.mark.slow
 def test_interpreter_exits_cleanly_after_runs(oscillator, tmp_path):
     script = (f"from flexlambda.cosim.master.run import cosimulate\n"
               f"for _ in range(3): cosimulate({str(oscillator)!r}, step=1e-3, stop=0.2)\n")

@@ -149,6 +149,7 @@ def test_a_message_without_a_request_id_is_dropped_and_the_server_goes_on(mass_s
     assert "refused a malformed message" in mass_server.log_text()
 
 
+@pytest.mark.slow
 def test_a_message_above_the_size_limit_is_refused_and_the_server_goes_on(c_fmu, servers, monkeypatch):
     monkeypatch.setenv("FLEXLAMBDA_MAX_MESSAGE_BYTES", "100000")
     server = servers.start("serve", str(c_fmu("Mass")))

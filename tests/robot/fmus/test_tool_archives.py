@@ -146,6 +146,7 @@ print(json.dumps({"x": result["plant.x_ee"].tolist(), "y": result["plant.y_ee"].
 
 @pytest.mark.skipif(shutil.which("fmucontainer", path=str(Path(sys.executable).parent)) is None,
                     reason="fmu-manipulation-toolbox (fmucontainer) is not installed")
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_the_fmu_container_reproduces_flexlambda_run(robot_build, archives, ours, tmp_path, controller):
     """fmu-manipulation-toolbox's container, built from the .json beside each archive: the values as
