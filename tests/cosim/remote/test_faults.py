@@ -18,7 +18,9 @@ from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.master.safe_stop import SafeState, read_safe_state, safe_stop
 from component_calls import initialize, vr
 
-from .conftest import HEADER, run_cli, write_oscillator
+from cosim_ssd import HEADER
+
+from .conftest import run_cli, write_oscillator
 
 TIMEOUT = 1.0
 H = 1e-3
@@ -122,7 +124,7 @@ def test_the_run_command_stops_with_partial_results_and_a_non_zero_exit(tmp_path
 
 def test_the_safe_state_reads_from_an_ssd_annotation(tmp_path):
     ssd = tmp_path / "SystemStructure.ssd"
-    ssd.write_text(HEADER + """
+    ssd.write_text(HEADER.format(name="s") + """
   <ssd:System name="s">
     <ssd:Annotations>
       <ssc:Annotation type="org.flexlambda.safe-state">
