@@ -47,7 +47,8 @@ setup(
     ext_modules=[
         Extension(
             "flexlambda.robot.model._robot_kernel",
-            sources=["src/flexlambda/robot/model/kernel/robot_kernel.c"],
+            sources=["src/flexlambda/robot/model/kernel/" + name for name in (
+                "robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c")],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
         ),
         Extension(

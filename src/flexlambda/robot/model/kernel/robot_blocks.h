@@ -14,7 +14,8 @@
  * is a setting (lr_controller_settings, lr_sensor_settings, lr_load_settings).
  *
  * Memory: every block is a struct the caller allocates (sizeof, or
- * lr_*_size() from ctypes); nothing here allocates.  Each block's mutable
+ * lr_*_size() from ctypes) and does not move or copy after init; nothing here
+ * allocates.  Each block's mutable
  * state is one member `state` of plain doubles and integers without pointers:
  * FMI get/set/serialize state is memcpy of lr_*_state_bytes() bytes at
  * lr_*_state(block).  A controller keeps pointers into its blob: the blob
@@ -182,7 +183,8 @@ typedef struct lr_estimator {
     const double *gauge_inv; /* n x 2 */
     int n, nx, delay;
     double h;
-    lr_estimator_state state;
+    lr_estimator_state state;  /* a stand-alone estimator's state */
+    lr_estimator_state *live;  /* the state it works on: &state, or the controller's (do not copy the struct) */
 } lr_estimator;
 
 /* The arrays are kept by pointer (they must outlive the estimator). */
@@ -229,7 +231,7 @@ typedef struct lr_controller_state {
     double load[LR_LOAD_BLOCK];       /* nlc-mdob: the load filter */
     int32_t has_last;                 /* nlc-mdob: a sample was committed */
     int32_t pad;
-    lr_estimator_state estimator;     /* measurement = sensors */
+    lr_estimator_state estimator;     /* measurement = sensors: the estimator's state */
 } lr_controller_state;
 
 typedef struct lr_controller {

@@ -22,7 +22,9 @@
 #include <math.h>
 #include <string.h>
 
-#define NMAX 8
+#include "robot_blocks.h"
+
+#define NMAX LR_NMAX
 #define PI 3.14159265358979323846
 #define NQMAX (4 + NMAX)
 #define OFF_S1 16

@@ -1,0 +1,81 @@
+/*
+ * The state estimator's per-sample part: a Kalman filter with a constant gain
+ * on z = [x, d] (x the plant's independent state, d a force on each cart),
+ * the nonlinear plant stepper as its predictor, and a predictor through the
+ * measurement delay (control/estimators.py documents it and designs K).
+ */
+#include <string.h>
+
+#include "robot_blocks.h"
+
+int lr_estimator_init(lr_estimator *e, const double *p, const double *K, const double *C, const double *gauge_inv,
+                      int n, double h, int delay_samples) {
+    if (n < 1 || n > LR_NMAX || !(h > 0.0) || delay_samples < 0 || delay_samples > LR_DELAY_MAX)
+        return LR_E_SETTINGS;
+    memset(e, 0, sizeof *e);
+    e->p = p;
+    e->K = K;
+    e->C = C;
+    e->gauge_inv = gauge_inv;
+    e->n = n;
+    e->nx = 2 * (2 + n);
+    e->h = h;
+    e->delay = delay_samples;
+    e->live = &e->state;
+    return 0;
+}
+
+/* z advanced over one sample under the drive force u, d held: one RK4 step of the plant */
+static int predict(const lr_estimator *e, double *z, const double *u) {
+    const int nx = e->nx;
+    const double F[2] = {u[0] + z[nx], u[1] + z[nx + 1]}, fee[2] = {0.0, 0.0};
+    return lr_plant_step(e->p, z, F, fee, e->h, 1) ? LR_E_MODEL : 0;
+}
+
+int lr_estimator_estimate(lr_estimator *e, const double *y, double *q, double *qd) {
+    lr_estimator_state *s = e->live;
+    const int n = e->n, m = 2 + n, nx = e->nx, nz = nx + 2;
+    double z[LR_NZMAX];
+    if (!s->has_z) { /* the first reading: s, s' from the encoders, qe from the gauges, the rest 0 */
+        memset(z, 0, sizeof z);
+        z[0] = y[0]; z[1] = y[1];
+        z[m] = y[2]; z[m + 1] = y[3];
+        for (int i = 0; i < n; ++i) z[2 + i] = e->gauge_inv[2 * i] * y[4] + e->gauge_inv[2 * i + 1] * y[5];
+    } else {
+        memcpy(z, s->z, sizeof(double) * nz);
+        int err = predict(e, z, s->inputs[0]);
+        if (err) return err;
+        double innov[LR_NY];
+        for (int r = 0; r < LR_NY; ++r) {
+            double acc = 0.0;
+            for (int j = 0; j < nx; ++j) acc += e->C[r * nx + j] * z[j];
+            innov[r] = y[r] - acc;
+        }
+        for (int i = 0; i < nz; ++i) {
+            double acc = 0.0;
+            for (int r = 0; r < LR_NY; ++r) acc += e->K[i * LR_NY + r] * innov[r];
+            z[i] += acc;
+        }
+    }
+    memcpy(s->z, z, sizeof(double) * nz);
+    s->has_z = 1;
+    for (int k = 1; k <= e->delay; ++k) { /* through the forces applied since the measurement */
+        int err = predict(e, z, s->inputs[k]);
+        if (err) return err;
+    }
+    if (lr_expand(e->p, z, s->q_hat, s->qd_hat)) return LR_E_MODEL;
+    memcpy(q, s->q_hat, sizeof(double) * (4 + n));
+    memcpy(qd, s->qd_hat, sizeof(double) * (4 + n));
+    return 0;
+}
+
+void lr_estimator_commit(lr_estimator *e, const double *u) {
+    lr_estimator_state *s = e->live;
+    memmove(s->inputs[0], s->inputs[1], sizeof(double) * 2 * e->delay);
+    s->inputs[e->delay][0] = u[0];
+    s->inputs[e->delay][1] = u[1];
+}
+
+size_t lr_estimator_size(void) { return sizeof(lr_estimator); }
+size_t lr_estimator_state_bytes(void) { return sizeof(lr_estimator_state); }
+void *lr_estimator_state_ptr(lr_estimator *e) { return e->live; }
