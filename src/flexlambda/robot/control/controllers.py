@@ -35,8 +35,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...cosim.errors import UserError
+from ..model.block_structs import DOB_BLOCK, KIND_CODES, MEASUREMENT_CODES, ControllerSettings
 from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
+from .blob import write_blob
+from .controller_block import ControllerBlock
 from .estimators import StateEstimator
 from .feedforward import FeedforwardTable, feedforward
 from .design import DESIGN
@@ -56,7 +59,12 @@ def matrix_parameter(params: dict, name: str, rows: int, cols: int) -> np.ndarra
 
 
 class SampledController:
-    """Common part: the model, the tables and the sample bookkeeping."""
+    """Common part: the model, the tables, the blob and the kernel's controller block.
+
+    A kind's class designs what it needs (:meth:`_configure`: tables, gains)
+    and states its law in Python for the tests (``law``); the per-sample
+    orchestration is the kernel's (kernel/controller_block.c).
+    """
 
     kind = "base"
 
@@ -71,8 +79,6 @@ class SampledController:
         self.rigid = rigid
         self.table = flexible
         self._buffers = DynamicsBuffers(model)
-        self.d_hat = np.zeros(2)
-        self.u = np.zeros(2)
         self.u_max = float(params["u_max"])
         if not self.u_max > 0:
             raise UserError("controller: u_max must be positive")
@@ -82,10 +88,21 @@ class SampledController:
                             f"(choose from {', '.join(MEASUREMENTS)})")
         self.estimator = (StateEstimator(model, self.h, params, DESIGN["pose"])
                           if self.measurement == "sensors" else None)
-        # desired() at a grid point is one list look-up
-        self._grid = (float(flexible.t[0]), flexible.dt, len(flexible.t))
-        self._desired_rows = list(zip(flexible.r[:, 0].tolist(), flexible.r[:, 1].tolist(),
-                                      flexible.strain.tolist()))
+        self._settings = ControllerSettings(kind=KIND_CODES[self.kind], measurement=MEASUREMENT_CODES[self.measurement],
+                                            u_max=self.u_max)
+        self._configure(params)
+        self.block = ControllerBlock(self._settings, write_blob(self.blob_sections()), model.nq)
+        self._attach()
+
+    # -- design (Python) -------------------------------------------------------
+    def _configure(self, params: dict) -> None:
+        """The kind's tables and settings (the hold-aware flexible feedforward unless overridden)."""
+        self._setup_hold(self.flexible)
+
+    def _attach(self) -> None:
+        """Views of what the kind keeps in the block's state (observers)."""
+        if self.estimator is not None:
+            self.estimator.bind(self.block.estimator_address)
 
     def _setup_hold(self, table: FeedforwardTable) -> None:
         self.table = table
@@ -94,7 +111,6 @@ class SampledController:
         at_samples = table.u[: len(means) * per : per]
         self._hold_means = means
         self._hold_correction = means - at_samples
-        self._hold_floats = [tuple(row) for row in self._hold_correction.tolist()]
         self._setup_sample_rows(table, per)
 
     def _setup_sample_rows(self, table: FeedforwardTable, per: int) -> None:
@@ -108,35 +124,46 @@ class SampledController:
         if picks[-1] != len(table.t) - 1:
             picks.append(len(table.t) - 1)
         self._sample_rows = np.ascontiguousarray(np.hstack([table.q[picks], table.qd[picks], table.qdd[picks]]))
-        self._rows_address = address(self._sample_rows)
-        self._row_bytes = self._sample_rows.strides[0]
         self._last_row = len(picks) - 1
-        self._on_sample = 1e-9 * table.dt  # what sample() takes for a grid point
-        self._off_sample_row = np.zeros(self._sample_rows.shape[1])
-        self._off_sample_address = address(self._off_sample_row)
 
+    def blob_sections(self) -> dict[str, np.ndarray]:
+        """What the kernel's controller reads ahead-computed (model/kernel/robot_blocks.h names them)."""
+        model, flexible = self.model, self.flexible
+        n, p = model.n, self.traj.parameters
+        delay = self.estimator.delay_samples if self.estimator is not None else 0
+        sections = {
+            "meta": [1.0, KIND_CODES[self.kind], n, self.h, float(flexible.t[0]), flexible.dt, delay, 0.0],
+            "model_p": model.p,
+            "sample_rows": self._sample_rows,
+            "hold_means": self._hold_means,
+            "hold_corr": self._hold_correction,
+            "path_rows": [np.concatenate(self.traj.evaluate(k * self.h)[:3]) for k in range(self._last_row + 1)],
+            "desired": np.column_stack([flexible.r, flexible.strain]),
+            "trajectory": [p.x_start, p.y_start, p.x_end, p.y_end, p.t_m, p.T],
+            "kee_inv": np.linalg.inv(model.link.Kee),
+        }
+        if self.estimator is not None:
+            sections.update(self.estimator.blob_sections())
+        return sections
+
+    # -- per sample (the kernel) -------------------------------------------------
     def sample_index(self, t: float) -> int:
         return int(round(t / self.h))
 
     def hold_correction(self, k: int) -> np.ndarray:
         return self._hold_correction[k] if k < len(self._hold_correction) else np.zeros(2)
 
-    def _hold(self, k: int) -> tuple[float, float]:
-        """hold_correction(k) as plain floats."""
-        return self._hold_floats[k] if k < len(self._hold_floats) else (0.0, 0.0)
-
-    def _reference_address(self, t: float, k: int) -> int:
-        """Address of [q_d, q_d', q_d''] at t, the instant of sample k (or off the samples)."""
-        if k >= 0 and abs(t - k * self.h) < self._on_sample:
-            return self._rows_address + min(k, self._last_row) * self._row_bytes
+    def _table_reference(self, t: float) -> np.ndarray:
+        """[q_d, q_d', q_d''] at t off the sample instants: the table interpolated."""
         q_d, qd_d, qdd_d, _ = self.table.sample(t)
-        return self._reference_row(q_d, qd_d, qdd_d)
+        return np.concatenate([q_d, qd_d, qdd_d])
 
     def _reference_row(self, q_d, qd_d, qdd_d) -> int:
-        """Address of a row holding the given q_d, q_d', q_d''."""
-        row, nq = self._off_sample_row, self.model.nq
+        """Address of a row holding the given q_d, q_d', q_d'' (for :meth:`law`)."""
+        nq = self.model.nq
+        row = self._law_row = np.empty(3 * nq)
         row[:nq], row[nq:2 * nq], row[2 * nq:] = q_d, qd_d, qdd_d
-        return self._off_sample_address
+        return address(row)
 
     def desired(self, t: float) -> tuple[float, float, float]:
         """x_ee_d, y_ee_d, strain_d at t (the path and the flexible feedforward's strain).
@@ -144,15 +171,7 @@ class SampledController:
         Looked up in the feedforward table, which holds the path on its grid
         (and its end point beyond); off the grid the path is evaluated.
         """
-        t0, dt, size = self._grid
-        x = (t - t0) / dt
-        k = int(round(x))
-        if k >= size - 1:
-            return self._desired_rows[-1]
-        if k >= 0 and abs(x - k) < 1e-9:
-            return self._desired_rows[k]
-        pos = self.traj.evaluate(t)[0]
-        return float(pos[0]), float(pos[1]), self._desired_rows[self.flexible.index(t)][2]
+        return self.block.desired(t)
 
     def sample(self, t: float, y=None, q=None, qd=None) -> np.ndarray:
         """The drive force [N] (2,) from this sample on: the law on what ``measurement`` reads.
@@ -161,51 +180,45 @@ class SampledController:
         ``q``, ``qd`` the plant's exact coordinates (nq each); ``ideal`` needs
         these, ``sensors`` only y.
         """
-        estimator = self.estimator
-        if estimator is None:
+        if self.estimator is None:
             if q is None or qd is None:
                 raise UserError("controller: measurement 'ideal' needs the plant's coordinates")
-            return self.update(t, q, qd)
-        if y is None:
+            y = None
+        elif y is None:
             raise UserError("controller: measurement 'sensors' needs the sensor reading")
-        q_hat, qd_hat = estimator.estimate(y)
-        u = self.update(t, q_hat, qd_hat)
-        estimator.commit(u)
-        return u
+        else:
+            q = qd = None
+        return self.block.sample(int(round(t / self.h)), t, y, q, qd, self._table_reference)
 
     def update(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The law at sample instant t on (q, qd) as the laws take them; the command, limited."""
-        raise NotImplementedError
+        return self.block.update(int(round(t / self.h)), t, q, qd, self._table_reference)
+
+    @property
+    def u(self) -> np.ndarray:
+        """The command held since the last sample [N] (2,)."""
+        return self.block.doubles("u").copy()
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """The disturbance estimate the last command used [N] (2,) (zeros without an observer)."""
+        return self.block.doubles("d_hat").copy()
 
     def limit(self, u1: float, u2: float) -> np.ndarray:
         """The command saturated at the drive limit: each drive within [-u_max, u_max]."""
         m = self.u_max
         return np.array((min(max(u1, -m), m), min(max(u2, -m), m)))
 
-    def get_state(self) -> dict:
-        state = {"u": self.u.copy(), "d_hat": self.d_hat.copy()}
-        if self.estimator is not None:
-            state["estimator"] = self.estimator.get_state()
-        return state
+    def get_state(self) -> bytes:
+        """The block's state, plain bytes (the estimator's and the observers' included)."""
+        return self.block.get_state()
 
-    def set_state(self, state: dict) -> None:
-        self.u = np.array(state["u"], float)
-        self.d_hat = np.array(state["d_hat"], float)
-        if self.estimator is not None:
-            self.estimator.set_state(state["estimator"])
+    def set_state(self, state: bytes) -> None:
+        self.block.set_state(state)
 
 
 class FeedforwardOnly(SampledController):
     kind = "ff"
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._setup_hold(self.flexible)
-
-    def update(self, t, q, qd):
-        k = self.sample_index(t)
-        self.u = self.limit(*self._hold_means[min(k, len(self._hold_means) - 1)])
-        return self.u
 
 
 class NonlinearController(SampledController):
@@ -216,26 +229,20 @@ class NonlinearController(SampledController):
 
     kind = "nlc"
 
-    def __init__(self, model, traj, params, **kwargs):
-        super().__init__(model, traj, params, **kwargs)
-        self._setup_hold(self.flexible)
-        nq = model.nq
+    def _configure(self, params):
+        super()._configure(params)
+        nq = self.model.nq
         # K_P, K_D stacked for the kernel, and views of them
         self._gains = np.vstack([matrix_parameter(params, "KP", nq, nq), matrix_parameter(params, "KD", nq, nq)])
         self._gains_address = address(self._gains)
         self.K_P, self.K_D = self._gains[:nq], self._gains[nq:]
+        self._settings.KP[:nq * nq] = self.K_P.ravel().tolist()
+        self._settings.KD[:nq * nq] = self.K_D.ravel().tolist()
 
     def law(self, q, qd, q_d, qd_d, qdd_d, Q=None) -> np.ndarray:
         """Eq. (5) at (q, qd) towards (q_d, q_d', q_d''), less a known applied generalized force Q."""
         out = self._buffers.nlc_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), self._gains_address, Q)
         return np.array(out[:2])
-
-    def update(self, t, q, qd):
-        k = int(round(t / self.h))
-        u1, u2 = self._buffers.nlc_law(q, qd, self._reference_address(t, k), self._gains_address)[:2]
-        h1, h2 = self._hold(k)
-        self.u = self.limit(u1 + h1, u2 + h2)
-        return self.u
 
 
 class NlcPaperObserver(NonlinearController):
@@ -243,37 +250,18 @@ class NlcPaperObserver(NonlinearController):
 
     kind = "nlc-dob"
 
-    def __init__(self, model, traj, params, **kwargs):
-        super().__init__(model, traj, params, **kwargs)
+    def _configure(self, params):
+        super()._configure(params)
         H = matrix_parameter(params, "H", 2, 2)
         P = matrix_parameter(params, "P", 2, 2)
-        self.observer = PaperObserver(H, P, self.h)
+        self._settings.H[:] = H.ravel().tolist()
+        self._settings.P[:] = P.ravel().tolist()
+        self._observer_design = (H, P)
 
-    def update(self, t, q, qd):
-        k = int(round(t / self.h))
-        # u = law - d_hat, then the kernel advances d_hat (eq. 15) over the sample that starts now
-        d_hat = self.observer.block[8:]  # the kernel advances it in place
-        before = d_hat.tolist()
-        u1, u2, d1, d2 = self._buffers.nlc_dob_law(q, qd, self._reference_address(t, k), self._gains_address,
-                                                   self.observer.address)
-        h1, h2 = self._hold(k)
-        u1, u2 = u1 + h1, u2 + h2
-        self.u = self.limit(u1, u2)
-        # anti-windup (conditional integration): a drive at its limit keeps its estimate
-        # where it was if the advance would drive the command (law - d_hat) further into it
-        m = self.u_max
-        for i, ui in enumerate((u1, u2)):
-            if (ui > m and d_hat[i] < before[i]) or (ui < -m and d_hat[i] > before[i]):
-                d_hat[i] = before[i]
-        self.d_hat = np.array((d1, d2))  # the estimate this command used
-        return self.u
-
-    def get_state(self):
-        return {**super().get_state(), **{f"obs_{k}": v for k, v in self.observer.get_state().items()}}
-
-    def set_state(self, state):
-        super().set_state(state)
-        self.observer.set_state({k[4:]: v for k, v in state.items() if k.startswith("obs_")})
+    def _attach(self):
+        super()._attach()
+        H, P = self._observer_design
+        self.observer = PaperObserver(H, P, self.h, block=self.block.doubles("observer", 0, DOB_BLOCK))
 
 
 class NlcMomentumObserver(NonlinearController):
@@ -281,9 +269,11 @@ class NlcMomentumObserver(NonlinearController):
 
     kind = "nlc-mdob"
 
-    def __init__(self, model, traj, params, **kwargs):
-        super().__init__(model, traj, params, **kwargs)
-        self.observer = MomentumObserver(model, self.h, float(params["observer_tau"]))
+    def _configure(self, params):
+        super()._configure(params)
+        self._observer_tau = float(params["observer_tau"])
+        if not self._observer_tau >= self.h:
+            raise ValueError("the observer time constant must be at least one sample")
         # The desired configuration is re-solved for the slowly varying part of the
         # estimate, the load: its fast part is mostly model error (e.g. a wrong EE
         # mass shows as a force that follows the acceleration), and feeding that
@@ -294,16 +284,16 @@ class NlcMomentumObserver(NonlinearController):
         if not load_tau >= self.h:
             raise UserError("controller: load_tau must be at least one sample")
         self._load_gain = self.h / load_tau
-        # [gain, Kee^-1, d_load] for the kernel (lr_load_reference), which filters d_load in place
+        self._settings.observer_tau, self._settings.load_tau = self._observer_tau, load_tau
+
+    def _attach(self):
+        super()._attach()
+        model, block = self.model, self.block
+        size = 4 + 2 * model.nq + 2 * (2 + model.n) + model.nq
+        self.observer = MomentumObserver(model, self.h, self._observer_tau, block=block.doubles("observer", 0, size),
+                                         has_last=block.int32("has_last"))
         n = model.n
-        self._load = np.concatenate([[self._load_gain], np.linalg.inv(model.link.Kee).ravel(), np.zeros(2 + n)])
-        self._load_address = address(self._load)
-        self.d_load = self._load[1 + n * n:]
-        # the EE's [pos, vel, acc] at every sample instant of the table's rows, and a row for other instants
-        self._path_rows = np.ascontiguousarray(
-            [np.concatenate(self.traj.evaluate(k * self.h)[:3]) for k in range(self._last_row + 1)])
-        self._path_address = address(self._path_rows)
-        self._off_sample_path = np.zeros(6)
+        self.d_load = block.doubles("load", 1 + n * n, 1 + n * n + 2 + n)  # filtered in place by the kernel
 
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate (no friction assumed): least squares."""
@@ -312,71 +302,23 @@ class NlcMomentumObserver(NonlinearController):
         JT = (J @ T).T  # independent generalized force per EE force
         return np.linalg.lstsq(JT, self.observer.d_hat, rcond=None)[0]
 
-    def _path(self, t: float, k: int) -> int:
-        """Address of the EE's [pos, vel, acc] at t, the instant of sample k (or off the samples)."""
-        if 0 <= k <= self._last_row and abs(t - k * self.h) < self._on_sample:
-            return self._path_address + k * self._path_rows.strides[0]
-        self._off_sample_path[:] = np.concatenate(self.traj.evaluate(t)[:3])
-        return address(self._off_sample_path)
-
-    def reference(self, t: float, k: int) -> int:
-        """Address of q_d, q_d', q_d'' re-solved for the load estimate ``d_load``, once filtered.
-
-        The link deflects under the modal part of the load; the rigid
-        configuration moves so that the deflected EE stays on the path.
-        """
-        return self._buffers.load_reference(self._reference_address(t, k), self._path(t, k), self._load_address,
-                                            self.observer.estimate_address)
-
-    def update(self, t, q, qd):
-        k = int(round(t / self.h))
-        observer = self.observer
-        observer.update(q, qd, self.u if k > 0 else None)
-        ref = self.reference(t, k)
-        # the estimate enters the law as a known applied force (the kernel adds its constraint force)
-        u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=observer.force_address)[:2]
-        h1, h2 = self._hold(k)
-        # The observer commits the applied (limited) force: its momentum balance then
-        # holds with what the drives really gave, so a saturated drive does not wind
-        # the estimate up with the force it could not deliver.
-        self.u = self.limit(u1 + h1, u2 + h2)
-        self.d_hat = observer.estimate[:2].copy()
-        observer.commit(q, qd, self.u)
-        return self.u
-
-    def get_state(self):
-        return {**super().get_state(), "d_load": self.d_load.copy(),
-                **{f"obs_{k}": v for k, v in self.observer.get_state().items()}}
-
-    def set_state(self, state):
-        super().set_state(state)
-        self.d_load[:] = state["d_load"]
-        self.observer.set_state({k[4:]: v for k, v in state.items() if k.startswith("obs_")})
-
 
 class RigidComputedTorque(SampledController):
     """``fl``: computed torque on s1, s2 with the rigid model and the rigid feedforward."""
 
     kind = "fl"
 
-    def __init__(self, model, traj, params, **kwargs):
-        super().__init__(model, traj, params, **kwargs)
+    def _configure(self, params):
         if self.rigid is None:
             raise ValueError("fl needs the rigid feedforward")
         self._setup_hold(self.rigid)
         w, zeta = float(params["fl_omega"]), float(params["fl_zeta"])
         self.kp, self.kd = w * w, 2.0 * zeta * w
+        self._settings.fl_omega, self._settings.fl_zeta = w, zeta
 
     def law(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
         """The drive forces that give the rigid mechanism s'' = s_d'' - kp (s - s_d) - kd (s' - s_d')."""
         return np.array(self._buffers.fl_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), self.kp, self.kd))
-
-    def update(self, t, q, qd):
-        k = int(round(t / self.h))
-        u1, u2 = self._buffers.fl_law(q, qd, self._reference_address(t, k), self.kp, self.kd)
-        h1, h2 = self._hold(k)
-        self.u = self.limit(u1 + h1, u2 + h2)
-        return self.u
 
 
 _CLASSES = {c.kind: c for c in (FeedforwardOnly, RigidComputedTorque, NonlinearController, NlcPaperObserver,

@@ -33,14 +33,16 @@ squares from the gauges, qe' = 0 and d = 0 (the robot starts at rest).
 """
 from __future__ import annotations
 
+import ctypes
 import math
-from collections import deque
 
 import numpy as np
 
 from ...cosim.errors import UserError
+from ..model import native
+from ..model.block_structs import DELAY_MAX, EstimatorState, state_view
 from ..model.linearize import linearize
-from ..model.plant import Plant, equilibrium_state
+from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
 from ..model.sensors import SensorParameters, gauge_coefficients
 
@@ -138,48 +140,72 @@ class StateEstimator:
         self.K, self.P = kalman_gain(model, h, pose, self.C, R, force_rms, ee_rms, drift)
         self._nx = 2 * (2 + model.n)
         self._gauge_inverse = np.linalg.pinv(self.gauges)
-        self._plant = Plant(model, equilibrium_state(model, *pose), internal_step=h)
-        self.z = None
-        self.q_hat = self.qd_hat = None  # the last estimate handed to the laws
-        self._inputs = deque([np.zeros(2)] * (self.delay_samples + 1), maxlen=self.delay_samples + 1)
+        if self.delay_samples > DELAY_MAX:
+            raise UserError(f"estimator: a measurement delay of {self.delay_samples} samples is more than the "
+                            f"kernel's {DELAY_MAX}")
+        # the per-sample filter is the kernel's (kernel/estimator.c), on arrays it keeps pointers to
+        self._arrays = [np.ascontiguousarray(a, float) for a in (self.K, self.C, self._gauge_inverse)]
+        self._buffer = native.block_buffer("estimator_size")
+        lib = native.load()
+        err = lib.lr_estimator_init(native.address(self._buffer), model._pa, *map(native.address, self._arrays),
+                                    model.n, float(h), self.delay_samples)
+        if err:
+            raise native.KernelError(err, "estimator")
+        self._y = np.zeros(6)
+        self._u = np.zeros(2)
+        self._q, self._qd = np.zeros(model.nq), np.zeros(model.nq)
+        self.bind(native.address(self._buffer))
+
+    def bind(self, estimator_address: int) -> None:
+        """Work on the kernel estimator at that address (a controller block's own, or ours)."""
+        lib = native.load()
+        self._address = estimator_address
+        self._state = state_view(EstimatorState, lib.lr_estimator_state_ptr(estimator_address))
+        self._estimate_args = (estimator_address, native.address(self._y), native.address(self._q),
+                               native.address(self._qd))
+        self._estimate_fn, self._commit_fn = lib.lr_estimator_estimate, lib.lr_estimator_commit
+
+    def blob_sections(self) -> dict[str, np.ndarray]:
+        """What the kernel's estimator reads ahead-computed (kernel/robot_blocks.h)."""
+        return {"gauges": self.gauges, "est_gain": self.K, "est_c": self.C, "gauge_inv": self._gauge_inverse}
+
+    @property
+    def z(self) -> np.ndarray | None:
+        """[x, d] at the latest reading's instant (None before the first reading)."""
+        if not self._state.has_z:
+            return None
+        return np.ctypeslib.as_array(self._state.z)[:self._nx + 2].copy()
+
+    @property
+    def q_hat(self) -> np.ndarray | None:
+        """The last estimate handed to the laws (None before the first reading)."""
+        return np.ctypeslib.as_array(self._state.q_hat)[:self.model.nq].copy() if self._state.has_z else None
+
+    @property
+    def qd_hat(self) -> np.ndarray | None:
+        return np.ctypeslib.as_array(self._state.qd_hat)[:self.model.nq].copy() if self._state.has_z else None
 
     @property
     def disturbance(self) -> np.ndarray:
         """d [N] (2,): the estimated force on the carts (zeros before the first reading)."""
-        return np.zeros(2) if self.z is None else self.z[self._nx:].copy()
-
-    def _predict(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
-        plant, nx = self._plant, self._nx
-        plant.x[:] = z[:nx]
-        plant.advance(self.h, (u[0] + z[nx], u[1] + z[nx + 1]))
-        out = z.copy()
-        out[:nx] = plant.x
-        return out
+        z = self.z
+        return np.zeros(2) if z is None else z[self._nx:]
 
     def estimate(self, y) -> tuple[np.ndarray, np.ndarray]:
         """q, q' (nq each) at this sample from its reading y (6 channels)."""
-        y = np.asarray(y, float)
-        m, nx = 2 + self.model.n, self._nx
-        if self.z is None:
-            z = np.zeros(nx + 2)
-            z[:2], z[m:m + 2] = y[:2], y[2:4]
-            z[2:m] = self._gauge_inverse @ y[4:]
-        else:
-            prior = self._predict(self.z, self._inputs[0])
-            z = prior + self.K @ (y - self.C @ prior[:nx])
-        self.z = z
-        for k in range(1, self.delay_samples + 1):  # through the forces applied since the measurement
-            z = self._predict(z, self._inputs[k])
-        self.q_hat, self.qd_hat = self.model.expand(z[:nx])
-        return self.q_hat, self.qd_hat
+        self._y[:] = y
+        err = self._estimate_fn(*self._estimate_args)
+        if err:
+            raise native.KernelError(err, "estimator")
+        return self._q.copy(), self._qd.copy()
 
     def commit(self, u) -> None:
         """The drive force applied from this sample on (after the limit)."""
-        self._inputs.append(np.array(u, float))
+        self._u[:] = u
+        self._commit_fn(self._address, native.address(self._u))
 
-    def get_state(self) -> dict:
-        return {"z": None if self.z is None else self.z.copy(), "inputs": [u.copy() for u in self._inputs]}
+    def get_state(self) -> bytes:
+        return ctypes.string_at(ctypes.addressof(self._state), ctypes.sizeof(EstimatorState))
 
-    def set_state(self, state: dict) -> None:
-        self.z = None if state["z"] is None else np.array(state["z"], float)
-        self._inputs = deque((np.array(u, float) for u in state["inputs"]), maxlen=self.delay_samples + 1)
+    def set_state(self, state: bytes) -> None:
+        ctypes.memmove(ctypes.addressof(self._state), state, ctypes.sizeof(EstimatorState))

@@ -27,12 +27,15 @@ class PaperObserver:
     """Eq. (15), sampled. The nlc-dob controller advances it in the kernel
     (lr_nlc_dob_law), which reads and updates :attr:`block` in place."""
 
-    def __init__(self, H: np.ndarray, P: np.ndarray, h: float):
+    def __init__(self, H: np.ndarray, P: np.ndarray, h: float, block: np.ndarray | None = None):
         self.gain_matrix = np.linalg.inv(H)  # H^-1
         self.P = np.asarray(P, float)
         self.h = h
-        # [h H^-1 (4), P (4), d_hat (2)], row-major, as the kernel takes them
-        self.block = np.concatenate([(h * self.gain_matrix).ravel(), self.P.ravel(), np.zeros(2)])
+        # [h H^-1 (4), P (4), d_hat (2)], row-major, as the kernel takes them; ``block`` is
+        # the controller block's (its kernel set the constants up), else one of our own
+        if block is None:
+            block = np.concatenate([(h * self.gain_matrix).ravel(), self.P.ravel(), np.zeros(2)])
+        self.block = block
         self.address = address(self.block)
 
     @property
@@ -70,7 +73,8 @@ class MomentumObserver:
     d_hat (2 + n), the full-coordinate force of d_hat (nq)], in place.
     """
 
-    def __init__(self, model: RobotModel, h: float, tau: float):
+    def __init__(self, model: RobotModel, h: float, tau: float, block: np.ndarray | None = None,
+                 has_last: np.ndarray | None = None):
         if not tau >= h:
             raise ValueError("the observer time constant must be at least one sample")
         self.model = model
@@ -78,7 +82,9 @@ class MomentumObserver:
         self.L = h / tau
         nq, m = model.nq, 2 + model.n
         self.m = m
-        self.block = np.zeros(4 + 2 * nq + 2 * m + nq)
+        # ``block`` and ``has_last`` (an int32 (1,)) are a controller block's state, else our own
+        self.block = np.zeros(4 + 2 * nq + 2 * m + nq) if block is None else block
+        self._last = np.zeros(1, np.int32) if has_last is None else has_last
         self.block[:2] = h, self.L
         self.address = address(self.block)
         self._u = self.block[2:4]
@@ -88,7 +94,6 @@ class MomentumObserver:
         self.force = self.block[4 + 2 * nq + 2 * m:]  # generalized_force(d_hat)
         self.estimate_address = address(self.estimate)
         self.force_address = address(self.force)
-        self._has_last = False  # committed a sample since the start (or the state set)
         self._buffers = DynamicsBuffers(model)
         self._select = np.r_[0, 1, 4:nq]  # full -> independent coordinates
         self._T = np.zeros((nq, m))
@@ -97,6 +102,15 @@ class MomentumObserver:
     @property
     def d_hat(self) -> np.ndarray:
         return self.estimate.copy()
+
+    @property
+    def _has_last(self) -> bool:
+        """Committed a sample since the start (or the state set)."""
+        return bool(self._last[0])
+
+    @_has_last.setter
+    def _has_last(self, value: bool) -> None:
+        self._last[0] = int(value)
 
     def generalized_force(self, d: np.ndarray) -> np.ndarray:
         """Full-coordinate applied force whose independent projection is d."""

@@ -13,11 +13,14 @@ belongs to the robot model, which owns the Jacobian.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 from ...cosim.errors import UserError
+from . import native
+from .block_structs import LoadSettings
 
 _REAL_NAMES = ("A_sin", "omega", "A_step", "t_on", "t_off", "t_m", "dir_x", "dir_y")
 
@@ -62,50 +65,45 @@ class EEForceParameters:
         return cls(**reals, enabled=bool(enabled))
 
 
+_SETTINGS: dict = {}  # EEForceParameters -> its lr_load_settings
+
+
+def _kernel_settings(p: EEForceParameters):
+    """The kernel's lr_load_settings of p, built once per parameter set."""
+    settings = _SETTINGS.get(p)
+    if settings is None:
+        if len(_SETTINGS) > 64:  # a sweep's many sets: keep the cache small
+            _SETTINGS.clear()
+        settings = _SETTINGS[p] = LoadSettings(p.A_sin, p.omega, p.A_step, p.t_on, p.t_off, p.t_m, p.dir_x,
+                                               p.dir_y, int(p.enabled))
+    return settings
+
+
+_force = (ctypes.c_double * 2)()
+
+
 def ee_force_magnitude(t: float, p: EEForceParameters) -> float:
     """The scalar factor of eq. (19) at simulation time t [N] (0 before the motion start)."""
-    tau = t - p.t_m
-    if not p.enabled or tau < 0.0:
-        return 0.0
-    # The window edges compared on the simulation's axis: t = t_m + t_on is then exactly on it.
-    window = p.A_step if p.t_m + p.t_on <= t <= p.t_m + p.t_off else 0.0
-    return p.A_sin * math.sin(p.omega * tau) + window
+    s = _kernel_settings(p)
+    plain = LoadSettings(s.A_sin, s.omega, s.A_step, s.t_on, s.t_off, s.t_m, 1.0, 1.0, s.enabled)
+    native.load().lr_load_force(ctypes.addressof(plain), t, _force)
+    return _force[0]
 
 
 def ee_force(t: float, p: EEForceParameters) -> tuple[float, float]:
-    """f_ee = (fx, fy) at simulation time t [N]."""
-    f = ee_force_magnitude(t, p)
-    return p.dir_x * f, p.dir_y * f
+    """f_ee = (fx, fy) at simulation time t [N] (the kernel's lr_load_force)."""
+    native.load().lr_load_force(ctypes.addressof(_kernel_settings(p)), t, _force)
+    return _force[0], _force[1]
 
 
 def ee_force_average(t: float, h: float, p: EEForceParameters) -> tuple[float, float]:
-    """The mean of f_ee over [t, t + h] [N]: the held force with the same impulse.
+    """The mean of f_ee over [t, t + h] [N]: the held force with the same impulse (the kernel's lr_load_mean).
 
     Analytic: the sine integrates to a difference of cosines, written as a
-    product of sines so that it stays accurate for h ≪ 1/ω; the window
+    product of sines so that it stays accurate for h << 1/omega; the window
     contributes its overlap with the step. h = 0 gives the value at t.
     """
     if h < 0.0:
         raise ValueError(f"ee_force_average: negative step {h}")
-    if h == 0.0:
-        return ee_force(t, p)
-    if not p.enabled:
-        return 0.0, 0.0
-    # The max/min of the interval ends written as comparisons that pick what max and min
-    # pick (ties and all): the builtins' calls cost more than the arithmetic, at every step.
-    tau = t - p.t_m
-    lo = 0.0 if 0.0 > tau else tau  # max(tau, 0.0): zero before the motion start
-    hi = tau + h
-    if hi <= lo:
-        return 0.0, 0.0
-    w = p.omega
-    if w == 0.0:
-        sine = 0.0
-    else:  # ∫ sin(w s) ds over [lo, hi] = (cos(w lo) − cos(w hi)) / w
-        sine = 2.0 * math.sin(0.5 * w * (lo + hi)) * math.sin(0.5 * w * (hi - lo)) / w
-    t_off, t_on = p.t_off, p.t_on
-    overlap = (t_off if t_off < hi else hi) - (t_on if t_on > lo else lo)  # min(hi, t_off) - max(lo, t_on)
-    if not overlap > 0.0:  # max(0.0, overlap)
-        overlap = 0.0
-    f = (p.A_sin * sine + p.A_step * overlap) / h
-    return p.dir_x * f, p.dir_y * f
+    native.load().lr_load_mean(ctypes.addressof(_kernel_settings(p)), t, h, _force)
+    return _force[0], _force[1]

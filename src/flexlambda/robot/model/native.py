@@ -13,6 +13,9 @@ from pathlib import Path
 
 _here = Path(__file__).resolve().parent
 _lib = None
+# the blocks' struct sizes the kernel reports (kernel/robot_blocks.h), for buffers and the ctypes mirrors
+SIZES = ("controller_size", "controller_settings_size", "controller_state_bytes", "estimator_size",
+         "estimator_state_bytes", "sensors_size", "sensors_state_bytes", "sensor_settings_size", "load_settings_size")
 
 
 def kernel_path() -> Path:
@@ -28,7 +31,7 @@ def load() -> ctypes.CDLL:
     global _lib
     if _lib is None:
         lib = ctypes.CDLL(str(kernel_path()))
-        P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+        P, I, D, S = ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_size_t
         signatures = {
             "lr_nparam": ([], I),
             "lr_nmax": ([], I),
@@ -51,6 +54,28 @@ def load() -> ctypes.CDLL:
             "lr_momentum_correct": ([P, P, P], I),
             "lr_momentum_commit": ([P, P, P], I),
             "lr_load_reference": ([P, P, P, P, P, P], I),
+            # the blocks (kernel/robot_blocks.h)
+            "lr_error_text": ([I], ctypes.c_char_p),
+            "lr_blob_check": ([P, S], I),
+            "lr_sensors_init": ([P, P, P, I], I),
+            "lr_sensors_ideal": ([P, P, P, P], None),
+            "lr_sensors_read": ([P, D, P, P, P], I),
+            "lr_gaussian": ([ctypes.c_uint64, I, ctypes.c_int64], D),
+            "lr_load_force": ([P, D, P], None),
+            "lr_load_mean": ([P, D, D, P], I),
+            "lr_estimator_init": ([P, P, P, P, P, I, D, I], I),
+            "lr_estimator_estimate": ([P, P, P, P], I),
+            "lr_estimator_commit": ([P, P], None),
+            "lr_controller_init": ([P, P, P, S], I),
+            "lr_controller_sample": ([P, ctypes.c_long, D, P, P, P, P, P, P], I),
+            "lr_controller_update": ([P, ctypes.c_long, D, P, P, P, P, P], I),
+            "lr_controller_desired": ([P, D, P], None),
+            "lr_trajectory_path": ([P, D, P], None),
+            "lr_controller_state_ptr": ([P], P),
+            "lr_controller_estimator": ([P], P),
+            "lr_estimator_state_ptr": ([P], P),
+            "lr_sensors_state_ptr": ([P], P),
+            **{f"lr_{name}": ([], S) for name in SIZES},
         }
         for name, (args, res) in signatures.items():
             fn = getattr(lib, name)
@@ -58,6 +83,26 @@ def load() -> ctypes.CDLL:
             fn.restype = res
         _lib = lib
     return _lib
+
+
+class KernelError(ValueError):
+    """A block of the kernel refused (its LR_E_* code and line)."""
+
+    def __init__(self, code: int, where: str):
+        self.code = code
+        super().__init__(f"{where}: {load().lr_error_text(code).decode()}")
+
+
+def size(name: str) -> int:
+    """A struct's size in bytes as the kernel reports it (a name of SIZES)."""
+    return int(getattr(load(), f"lr_{name}")())
+
+
+def block_buffer(name: str):
+    """A zeroed, 8-byte aligned buffer for one block of the kernel (numpy allocations are)."""
+    import numpy as np
+
+    return np.zeros((size(name) + 7) // 8, dtype=np.float64)
 
 
 def address(array) -> int:

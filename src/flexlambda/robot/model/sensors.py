@@ -31,15 +31,17 @@ controller, whose estimator needs to know its sensors).
 """
 from __future__ import annotations
 
+import ctypes
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
 from ...cosim.errors import UserError
+from . import native
 from .beam import Strip, StripFE
+from .block_structs import SENSOR_HISTORY, SensorSettings, SensorsState, state_view
 
 CHANNELS = (("enc_s1", "m"), ("enc_s2", "m"), ("enc_v1", "m/s"), ("enc_v2", "m/s"), ("gauge1", "1"),
             ("gauge2", "1"))
@@ -96,20 +98,10 @@ def gauge_coefficients(params: Mapping, n_modes: int | None = None) -> np.ndarra
     return np.vstack([0.5 * strip.thickness * fe.curvature(shapes, xi) for xi in positions])
 
 
-def _mix(x: int) -> int:
-    """splitmix64's finalizer: a bijection on 64-bit integers that scrambles every bit."""
-    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9 & _MASK
-    x = (x ^ (x >> 27)) * 0x94D049BB133111EB & _MASK
-    return x ^ (x >> 31)
-
-
 def gaussian(seed: int, channel: int, tick: int) -> float:
-    """A standard normal number determined by (seed, channel, tick) alone (Box-Muller on two hashes)."""
-    base = _mix((seed & _MASK) ^ 0x9E3779B97F4A7C15)
-    key = _mix(base ^ (((tick & 0xFFFFFFFFFFFF) << 8) | (channel & 0xFF)))
-    u1 = ((key >> 11) + 1) * 2.0 ** -53  # (0, 1]
-    u2 = (_mix(key ^ 0xD1B54A32D192ED03) >> 11) * 2.0 ** -53
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    """A standard normal number determined by (seed, channel, tick) alone (Box-Muller on two
+    splitmix64 hashes; the kernel's lr_gaussian)."""
+    return native.load().lr_gaussian(seed & _MASK, channel, tick)
 
 
 class SensorModel:
@@ -120,47 +112,58 @@ class SensorModel:
     params : the robot's parameters (robot.ssv) with the sensors' (sensors.ssv)
     n_modes : the plant's number of elastic modes (default ``params['n_modes']``)
 
-    :meth:`read` takes the full coordinates q, q' (nq = 4 + n each) at time t.
+    :meth:`read` takes the full coordinates q, q' (nq = 4 + n each) at time t;
+    the kernel's sensor block (kernel/sensors.c) computes the reading.
     """
 
     def __init__(self, params: Mapping, n_modes: int | None = None):
-        self.p = SensorParameters.from_mapping(params)
+        self.p = p = SensorParameters.from_mapping(params)
         self.gauges = gauge_coefficients(params, n_modes)
         self.n = self.gauges.shape[1]
-        self._history: deque = deque()  # (tick, reading), oldest first, for the delay
+        lib = native.load()
+        self._settings = SensorSettings(p.encoder_resolution, p.encoder_velocity_window, p.strain_noise,
+                                        p.noise_seed & _MASK, p.measurement_delay)
+        self._buffer = native.block_buffer("sensors_size")
+        self._address = native.address(self._buffer)
+        err = lib.lr_sensors_init(self._address, ctypes.addressof(self._settings),
+                                  native.address(np.ascontiguousarray(self.gauges, float)), self.n)
+        if err:
+            raise native.KernelError(err, "sensors")
+        self._state = state_view(SensorsState, lib.lr_sensors_state_ptr(self._address))
+        nq = 4 + self.n
+        self._x = np.zeros(2 * nq)
+        self._q, self._qd = self._x[:nq], self._x[nq:]
+        self._y = np.zeros(6)
+        self._read_fn, self._ideal_fn = lib.lr_sensors_read, lib.lr_sensors_ideal
+        a = native.address
+        self._args = (a(self._q), a(self._qd), a(self._y))
 
     def ideal(self, q, qd) -> list[float]:
         """The channels of (q, q') without quantization, noise or delay."""
-        eps = self.gauges @ np.asarray(q[4:4 + self.n], float)
-        return [float(q[0]), float(q[1]), float(qd[0]), float(qd[1]), float(eps[0]), float(eps[1])]
-
-    def _measure(self, tick: int, q, qd) -> list[float]:
-        p = self.p
-        y = self.ideal(q, qd)
-        r, rv = p.encoder_resolution, p.velocity_resolution
-        if r > 0:
-            y[0], y[1] = r * math.floor(y[0] / r + 0.5), r * math.floor(y[1] / r + 0.5)
-            y[2], y[3] = rv * math.floor(y[2] / rv + 0.5), rv * math.floor(y[3] / rv + 0.5)
-        if p.strain_noise > 0:
-            y[4] += p.strain_noise * gaussian(p.noise_seed, 1, tick)
-            y[5] += p.strain_noise * gaussian(p.noise_seed, 2, tick)
-        return y
+        self._q[:] = q[:len(self._q)]
+        self._qd[:] = qd[:len(self._qd)]
+        self._ideal_fn(self._address, *self._args)
+        return self._y.tolist()
 
     def read(self, t: float, q, qd) -> list[float]:
         """The channels a reading at t reports (the state at t - delay; before the first
         reading that old, the first reading). Reading again at the same t replaces it."""
-        tick = int(round(t * 1e6))
-        history = self._history
-        while history and history[-1][0] >= tick:  # a repeated or rolled-back reading
-            history.pop()
-        history.append((tick, self._measure(tick, q, qd)))
-        due = tick - int(round(self.p.measurement_delay * 1e6))
-        while len(history) > 1 and history[1][0] <= due:
-            history.popleft()
-        return list(history[0][1])
+        self._q[:] = q
+        self._qd[:] = qd
+        err = self._read_fn(self._address, t, *self._args)
+        if err:
+            raise native.KernelError(err, f"sensors at t = {t:.6g} s")
+        return self._y.tolist()
 
     def get_state(self) -> list:
-        return [(tick, list(y)) for tick, y in self._history]
+        state = self._state
+        return [(int(state.tick[i]), list(state.y[i])) for i in range(state.count)]
 
     def set_state(self, state) -> None:
-        self._history = deque((int(tick), list(y)) for tick, y in state)
+        if len(state) > SENSOR_HISTORY:
+            raise ValueError(f"sensors: {len(state)} readings in the delay line, the kernel holds {SENSOR_HISTORY}")
+        target = self._state
+        for i, (tick, y) in enumerate(state):
+            target.tick[i] = int(tick)
+            target.y[i][:] = [float(v) for v in y]
+        target.count = len(state)

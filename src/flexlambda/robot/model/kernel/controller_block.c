@@ -140,17 +140,24 @@ void lr_trajectory_path(const double *tr, double t, double *out) {
     }
 }
 
+/* the reference row of sample k at t (ref, or the table's at a sample instant); NULL off the samples */
+static const double *reference(const lr_controller *c, long k, double t, const double *ref, int *on_sample) {
+    *on_sample = k >= 0 && fabs(t - (double)k * c->h) < ON_SAMPLE * c->grid_dt;
+    if (ref) return ref;
+    if (!*on_sample) return NULL;
+    return c->sample_rows + (k < c->rows - 1 ? k : c->rows - 1) * 3 * c->nq;
+}
+
+/* the law of the kind at x = [q, qd] (c->scratch), the command limited into the state */
+static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample);
+
 int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, const double *y, const double *q,
                          const double *qd, double *u, double *d_hat) {
-    const int nq = c->nq, kind = c->settings.kind;
-    const double m = c->settings.u_max;
-    lr_controller_state *st = &c->state;
-    const int on_sample = k >= 0 && fabs(t - (double)k * c->h) < ON_SAMPLE * c->grid_dt;
-    if (!ref && kind != LR_KIND_FF) {
-        if (!on_sample) return LR_E_OFF_SAMPLE; /* checked before any state moves */
-        ref = c->sample_rows + (k < c->rows - 1 ? k : c->rows - 1) * 3 * nq;
-    }
-    double *x = c->scratch; /* [q, qd] as the laws take them */
+    const int nq = c->nq;
+    int on_sample;
+    ref = reference(c, k, t, ref, &on_sample);
+    if (!ref && c->settings.kind != LR_KIND_FF) return LR_E_OFF_SAMPLE; /* before any state moves */
+    double *x = c->scratch;
     if (c->settings.measurement == LR_MEAS_SENSORS) {
         const int err = lr_estimator_estimate(&c->estimator, y, x, x + nq);
         if (err) return err;
@@ -158,6 +165,36 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
         memcpy(x, q, sizeof(double) * nq);
         memcpy(x + nq, qd, sizeof(double) * nq);
     }
+    const int err = law_step(c, k, t, ref, on_sample);
+    if (err) return err;
+    if (c->settings.measurement == LR_MEAS_SENSORS) lr_estimator_commit(&c->estimator, c->state.u);
+    u[0] = c->state.u[0];
+    u[1] = c->state.u[1];
+    if (d_hat) { d_hat[0] = c->state.d_hat[0]; d_hat[1] = c->state.d_hat[1]; }
+    return 0;
+}
+
+int lr_controller_update(lr_controller *c, long k, double t, const double *ref, const double *q, const double *qd,
+                         double *u, double *d_hat) {
+    const int nq = c->nq;
+    int on_sample;
+    ref = reference(c, k, t, ref, &on_sample);
+    if (!ref && c->settings.kind != LR_KIND_FF) return LR_E_OFF_SAMPLE;
+    memcpy(c->scratch, q, sizeof(double) * nq);
+    memcpy(c->scratch + nq, qd, sizeof(double) * nq);
+    const int err = law_step(c, k, t, ref, on_sample);
+    if (err) return err;
+    u[0] = c->state.u[0];
+    u[1] = c->state.u[1];
+    if (d_hat) { d_hat[0] = c->state.d_hat[0]; d_hat[1] = c->state.d_hat[1]; }
+    return 0;
+}
+
+static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample) {
+    const int nq = c->nq, kind = c->settings.kind;
+    const double m = c->settings.u_max;
+    lr_controller_state *st = &c->state;
+    const double *x = c->scratch;
     const double *hold = (k >= 0 && k < c->holds) ? c->hold_corr + 2 * k : NULL;
     const double h1 = hold ? hold[0] : 0.0, h2 = hold ? hold[1] : 0.0;
     double law[8], u1, u2;
@@ -228,10 +265,6 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
     default: /* a new kind: its law on (x, ref), then st->u limited, as above */
         return LR_E_SETTINGS;
     }
-    if (c->settings.measurement == LR_MEAS_SENSORS) lr_estimator_commit(&c->estimator, st->u);
-    u[0] = st->u[0];
-    u[1] = st->u[1];
-    if (d_hat) { d_hat[0] = st->d_hat[0]; d_hat[1] = st->d_hat[1]; }
     return 0;
 }
 
@@ -251,6 +284,9 @@ void lr_controller_desired(const lr_controller *c, double t, double *out) {
 }
 
 size_t lr_controller_size(void) { return sizeof(lr_controller); }
+size_t lr_controller_settings_size(void) { return sizeof(lr_controller_settings); }
+size_t lr_sensor_settings_size(void) { return sizeof(lr_sensor_settings); }
+size_t lr_load_settings_size(void) { return sizeof(lr_load_settings); }
 size_t lr_controller_state_bytes(void) { return sizeof(lr_controller_state); }
 void *lr_controller_state_ptr(lr_controller *c) { return &c->state; }
 lr_estimator *lr_controller_estimator(lr_controller *c) { return &c->estimator; }

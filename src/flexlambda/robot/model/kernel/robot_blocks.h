@@ -259,6 +259,11 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
  * LR_E_OFF_SAMPLE). */
 int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, const double *y, const double *q,
                          const double *qd, double *u, double *d_hat);
+/* The law alone at sample k on given q, qd (nq each), whatever `measurement`
+ * says: lr_controller_sample without the estimator (a test's or a design
+ * tool's entry point); ref as there. */
+int lr_controller_update(lr_controller *c, long k, double t, const double *ref, const double *q, const double *qd,
+                         double *u, double *d_hat);
 /* [x_ee_d, y_ee_d, strain_d] at t: the grid's row, the end row beyond it;
  * off the grid the path evaluated and the strain of the nearest grid point. */
 void lr_controller_desired(const lr_controller *c, double t, double *out3);
@@ -267,6 +272,9 @@ void lr_trajectory_path(const double *trajectory, double t, double *out6);
 
 /* ---- sizes and state access (for ctypes callers and FMI state) ---------- */
 size_t lr_controller_size(void);
+size_t lr_controller_settings_size(void);
+size_t lr_sensor_settings_size(void);
+size_t lr_load_settings_size(void);
 size_t lr_controller_state_bytes(void);
 void *lr_controller_state_ptr(lr_controller *c);
 lr_estimator *lr_controller_estimator(lr_controller *c);

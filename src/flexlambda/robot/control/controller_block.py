@@ -1,0 +1,97 @@
+"""The C controller block (model/kernel/controller_block.c) from Python: one instance, its calls, its state.
+
+The controllers (control/controllers.py) build the settings and the blob and
+call this once per sample; everything a sample computes is the kernel's.
+"""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from ..model import native
+from ..model.block_structs import ControllerSettings, ControllerState, state_view
+from .blob import aligned
+
+OFF_SAMPLE = -104  # LR_E_OFF_SAMPLE
+
+
+class ControllerBlock:
+    """An lr_controller on its settings and blob (both kept alive here)."""
+
+    def __init__(self, settings: ControllerSettings, blob: bytes, nq: int):
+        self._lib = lib = native.load()
+        self.settings = settings
+        self.blob = blob
+        self._blob = aligned(blob)
+        self._buffer = native.block_buffer("controller_size")
+        self.address = native.address(self._buffer)
+        err = lib.lr_controller_init(self.address, ctypes.addressof(settings), native.address(self._blob), len(blob))
+        if err:
+            raise native.KernelError(err, "controller")
+        self.state_address = lib.lr_controller_state_ptr(self.address)
+        self.state = state_view(ControllerState, self.state_address)
+        self.state_bytes = ctypes.sizeof(ControllerState)
+        self.estimator_address = lib.lr_controller_estimator(self.address)
+        # inputs and outputs, one buffer each: a sample copies into them and calls once
+        self._x = np.zeros(2 * nq)
+        self._q, self._qd = self._x[:nq], self._x[nq:]
+        self._y = np.zeros(6)
+        self._ref = np.zeros(3 * nq)
+        self._out = np.zeros(4)
+        a = native.address
+        self._sample_fn, self._update_fn = lib.lr_controller_sample, lib.lr_controller_update
+        self._sample_args = (a(self._y), a(self._q), a(self._qd), a(self._out), a(self._out) + 16)
+        self._update_args = (a(self._q), a(self._qd), a(self._out), a(self._out) + 16)
+        self._ref_address = a(self._ref)
+        self._desired_fn = lib.lr_controller_desired
+        self._desired = np.zeros(3)
+
+    def sample(self, k: int, t: float, y, q, qd, reference) -> np.ndarray:
+        """u (2) of sample k at t; ``reference(t)`` gives [q_d, q_d', q_d''] where t is no sample instant."""
+        if y is not None:
+            self._y[:] = y
+        if q is not None:
+            self._q[:] = q
+            self._qd[:] = qd
+        err = self._sample_fn(self.address, k, t, None, *self._sample_args)
+        if err == OFF_SAMPLE:
+            self._ref[:] = reference(t)
+            err = self._sample_fn(self.address, k, t, self._ref_address, *self._sample_args)
+        if err:
+            raise native.KernelError(err, f"controller at t = {t:.6g} s")
+        return self._out[:2].copy()
+
+    def update(self, k: int, t: float, q, qd, reference) -> np.ndarray:
+        """The law alone on (q, qd) at sample k (the estimator untouched)."""
+        self._q[:] = q
+        self._qd[:] = qd
+        err = self._update_fn(self.address, k, t, None, *self._update_args)
+        if err == OFF_SAMPLE:
+            self._ref[:] = reference(t)
+            err = self._update_fn(self.address, k, t, self._ref_address, *self._update_args)
+        if err:
+            raise native.KernelError(err, f"controller at t = {t:.6g} s")
+        return self._out[:2].copy()
+
+    def desired(self, t: float) -> tuple[float, float, float]:
+        self._desired_fn(self.address, t, self._desired.ctypes.data)
+        d = self._desired
+        return float(d[0]), float(d[1]), float(d[2])
+
+    def doubles(self, field: str, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """A numpy view of a float array in the state (the kernel updates it in place)."""
+        return np.ctypeslib.as_array(getattr(self.state, field))[start:stop]
+
+    def int32(self, field: str) -> np.ndarray:
+        """A numpy view (1,) of an int32 in the state."""
+        at = self.state_address + getattr(ControllerState, field).offset
+        return np.frombuffer((ctypes.c_int32 * 1).from_address(at), np.int32)
+
+    def get_state(self) -> bytes:
+        return ctypes.string_at(self.state_address, self.state_bytes)
+
+    def set_state(self, state: bytes) -> None:
+        if len(state) != self.state_bytes:
+            raise ValueError(f"controller state: {len(state)} bytes, this kernel's has {self.state_bytes}")
+        ctypes.memmove(self.state_address, state, self.state_bytes)

@@ -1,0 +1,83 @@
+"""ctypes mirrors of the kernel blocks' settings and states (model/kernel/robot_blocks.h).
+
+Python fills the settings and reads the states through these; :func:`check`
+compares every mirror's size with what the compiled kernel reports, so a
+header change that the mirrors miss fails at load, not with wrong numbers.
+"""
+from __future__ import annotations
+
+import ctypes
+
+from . import native
+
+NMAX = 8  # LR_NMAX
+NQMAX = 4 + NMAX
+NXMAX = 2 * (2 + NMAX)
+NZMAX = NXMAX + 2
+NY = 6
+DELAY_MAX = 16  # LR_DELAY_MAX
+SENSOR_HISTORY = 256  # LR_SENSOR_HISTORY
+DOB_BLOCK = 10
+MDOB_BLOCK = 4 + 2 * NQMAX + 2 * (2 + NMAX) + NQMAX
+LOAD_BLOCK = 1 + NMAX * NMAX + 2 + NMAX
+
+KIND_CODES = {"ff": 0, "fl": 1, "nlc": 2, "nlc-dob": 3, "nlc-mdob": 4}  # LR_KIND_*
+MEASUREMENT_CODES = {"ideal": 0, "sensors": 1}  # LR_MEAS_*
+
+_D, _I32, _I64 = ctypes.c_double, ctypes.c_int32, ctypes.c_int64
+
+
+class SensorSettings(ctypes.Structure):
+    _fields_ = [("encoder_resolution", _D), ("encoder_velocity_window", _D), ("strain_noise", _D),
+                ("noise_seed", ctypes.c_uint64), ("measurement_delay", _D)]
+
+
+class LoadSettings(ctypes.Structure):
+    _fields_ = [(name, _D) for name in ("A_sin", "omega", "A_step", "t_on", "t_off", "t_m", "dir_x", "dir_y")] + [
+        ("enabled", ctypes.c_int)]
+
+
+class ControllerSettings(ctypes.Structure):
+    _fields_ = [("kind", ctypes.c_int), ("measurement", ctypes.c_int), ("u_max", _D),
+                ("KP", _D * (NQMAX * NQMAX)), ("KD", _D * (NQMAX * NQMAX)), ("H", _D * 4), ("P", _D * 4),
+                ("observer_tau", _D), ("load_tau", _D), ("fl_omega", _D), ("fl_zeta", _D)]
+
+
+class SensorsState(ctypes.Structure):
+    _fields_ = [("count", _I32), ("pad", _I32), ("tick", _I64 * SENSOR_HISTORY), ("y", (_D * NY) * SENSOR_HISTORY)]
+
+
+class EstimatorState(ctypes.Structure):
+    _fields_ = [("has_z", _I32), ("pad", _I32), ("z", _D * NZMAX), ("inputs", (_D * 2) * (DELAY_MAX + 1)),
+                ("q_hat", _D * NQMAX), ("qd_hat", _D * NQMAX)]
+
+
+class ControllerState(ctypes.Structure):
+    _fields_ = [("u", _D * 2), ("d_hat", _D * 2), ("observer", _D * MDOB_BLOCK), ("load", _D * LOAD_BLOCK),
+                ("has_last", _I32), ("pad", _I32), ("estimator", EstimatorState)]
+
+
+_MIRRORS = {"controller_settings_size": ControllerSettings, "sensor_settings_size": SensorSettings,
+            "load_settings_size": LoadSettings, "sensors_state_bytes": SensorsState,
+            "estimator_state_bytes": EstimatorState, "controller_state_bytes": ControllerState}
+_checked = False
+
+
+def check() -> None:
+    """Every mirror the size the kernel reports (once per process)."""
+    global _checked
+    if _checked:
+        return
+    if native.load().lr_nmax() != NMAX:
+        raise ImportError(f"the kernel's NMAX ({native.load().lr_nmax()}) is not the mirrors' ({NMAX})")
+    for name, mirror in _MIRRORS.items():
+        if ctypes.sizeof(mirror) != native.size(name):
+            raise ImportError(f"robot_blocks.h and model/block_structs.py disagree on {mirror.__name__} "
+                              f"({native.size(name)} against {ctypes.sizeof(mirror)} bytes)")
+    _checked = True
+
+
+def state_view(mirror, address: int):
+    """The struct of type ``mirror`` at ``address`` (the caller keeps the memory alive)."""
+    check()
+    return mirror.from_address(address)
