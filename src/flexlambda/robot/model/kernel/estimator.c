@@ -6,6 +6,7 @@
  */
 #include <string.h>
 
+#include "matvec.h"
 #include "robot_blocks.h"
 
 int lr_estimator_init(lr_estimator *e, const double *p, const double *K, const double *C, const double *gauge_inv,
@@ -40,22 +41,16 @@ int lr_estimator_estimate(lr_estimator *e, const double *y, double *q, double *q
         memset(z, 0, sizeof z);
         z[0] = y[0]; z[1] = y[1];
         z[m] = y[2]; z[m + 1] = y[3];
-        for (int i = 0; i < n; ++i) z[2 + i] = e->gauge_inv[2 * i] * y[4] + e->gauge_inv[2 * i + 1] * y[5];
+        lr_matvec(e->gauge_inv, n, 2, y + 4, z + 2);
     } else {
         memcpy(z, s->z, sizeof(double) * nz);
         int err = predict(e, z, s->inputs[0]);
         if (err) return err;
-        double innov[LR_NY];
-        for (int r = 0; r < LR_NY; ++r) {
-            double acc = 0.0;
-            for (int j = 0; j < nx; ++j) acc += e->C[r * nx + j] * z[j];
-            innov[r] = y[r] - acc;
-        }
-        for (int i = 0; i < nz; ++i) {
-            double acc = 0.0;
-            for (int r = 0; r < LR_NY; ++r) acc += e->K[i * LR_NY + r] * innov[r];
-            z[i] += acc;
-        }
+        double innov[LR_NY], gain[LR_NZMAX];
+        lr_matvec(e->C, LR_NY, nx, z, innov);
+        for (int r = 0; r < LR_NY; ++r) innov[r] = y[r] - innov[r];
+        lr_matvec(e->K, nz, LR_NY, innov, gain);
+        for (int i = 0; i < nz; ++i) z[i] += gain[i];
     }
     memcpy(s->z, z, sizeof(double) * nz);
     s->has_z = 1;

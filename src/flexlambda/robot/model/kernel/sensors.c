@@ -7,6 +7,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "matvec.h"
 #include "robot_blocks.h"
 
 #define PI 3.14159265358979323846
@@ -41,13 +42,9 @@ int lr_sensors_init(lr_sensors *s, const lr_sensor_settings *settings, const dou
 }
 
 void lr_sensors_ideal(const lr_sensors *s, const double *q, const double *qd, double *y) {
-    const int n = s->n;
-    double e0 = 0.0, e1 = 0.0;
-    for (int i = 0; i < n; ++i) {
-        e0 += s->gauges[i] * q[4 + i];
-        e1 += s->gauges[n + i] * q[4 + i];
-    }
-    y[0] = q[0]; y[1] = q[1]; y[2] = qd[0]; y[3] = qd[1]; y[4] = e0; y[5] = e1;
+    double eps[2];
+    lr_matvec(s->gauges, 2, s->n, q + 4, eps); /* numpy's gauges @ qe */
+    y[0] = q[0]; y[1] = q[1]; y[2] = qd[0]; y[3] = qd[1]; y[4] = eps[0]; y[5] = eps[1];
 }
 
 static void measure(const lr_sensors *s, int64_t tick, const double *q, const double *qd, double *y) {
