@@ -102,3 +102,25 @@ def test_a_delay_off_the_samples_and_a_missing_reading_are_one_line_errors(param
         build_controller(params, model=model).sample(0.0)
     with pytest.raises(UserError, match="unknown measurement"):
         build_controller({**params, "measurement": "telepathy"}, model=model)
+
+
+def test_the_kernels_filter_step_is_its_numpy_statement(params, model):
+    """z = Phi(z, u + d) + K (y - C Phi(z, u + d)[:nx]) with the plant stepper as Phi, to the bit."""
+    ctrl = build_controller(params, model=model)
+    est = ctrl.estimator
+    plant = Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), 5e-4)
+    sensors = SensorModel(params)
+    nx = 2 * (2 + model.n)
+    predictor = Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), internal_step=H)
+    for k in range(60):
+        t = k * H
+        y = np.array(sensors.read(t, plant.q, plant.qd))
+        z0 = est.z
+        u_before = ctrl.u
+        u = ctrl.sample(t, y)
+        if z0 is not None:
+            predictor.x[:] = z0[:nx]
+            predictor.advance(H, (u_before[0] + z0[nx], u_before[1] + z0[nx + 1]))
+            prior = np.concatenate([predictor.x, z0[nx:]])
+            assert np.array_equal(est.z, prior + est.K @ (y - est.C @ prior[:nx])), f"z at t = {t}"
+        plant.advance(H, u + np.array([4.0, -3.0]))

@@ -119,3 +119,52 @@ def test_ideal_channels(params):
 def test_bad_parameters_are_one_line_errors(params, bad):
     with pytest.raises(UserError):
         SensorModel({**params, **bad})
+
+
+_MASK = (1 << 64) - 1
+
+
+def _mix(x: int) -> int:
+    """splitmix64's finalizer, in Python integers."""
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9 & _MASK
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EB & _MASK
+    return x ^ (x >> 31)
+
+
+def python_gaussian(seed: int, channel: int, tick: int) -> float:
+    """The counter-based noise as stated: Box-Muller on two splitmix64 hashes of (seed, channel, tick)."""
+    import math
+
+    base = _mix((seed & _MASK) ^ 0x9E3779B97F4A7C15)
+    key = _mix(base ^ (((tick & 0xFFFFFFFFFFFF) << 8) | (channel & 0xFF)))
+    u1 = ((key >> 11) + 1) * 2.0 ** -53
+    u2 = (_mix(key ^ 0xD1B54A32D192ED03) >> 11) * 2.0 ** -53
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@pytest.mark.parametrize("seed", [0, 7, -3, 2**63 + 5])
+def test_the_kernels_noise_is_its_python_statement(seed):
+    rng = np.random.default_rng(5)
+    for tick in [0, 1, 999, 10**6, *rng.integers(0, 2**40, 40).tolist()]:
+        for channel in (1, 2):
+            assert gaussian(seed, channel, tick) == python_gaussian(seed, channel, tick)
+
+
+def test_the_kernels_channels_are_the_numpy_statement(params):
+    """Quantization and noise on top of y = [s, s', gauges @ qe], to the bit."""
+    import math
+
+    sensors = SensorModel(params)
+    p = sensors.p
+    rng = np.random.default_rng(9)
+    for k in range(50):
+        q, qd = state(rng)
+        t = k * 1e-3
+        y = [q[0], q[1], qd[0], qd[1], *(sensors.gauges @ q[4:4 + sensors.n])]
+        r, rv = p.encoder_resolution, p.velocity_resolution
+        y[:2] = [r * math.floor(v / r + 0.5) for v in y[:2]]
+        y[2:4] = [rv * math.floor(v / rv + 0.5) for v in y[2:4]]
+        tick = int(round(t * 1e6))
+        y[4] += p.strain_noise * python_gaussian(p.noise_seed, 1, tick)
+        y[5] += p.strain_noise * python_gaussian(p.noise_seed, 2, tick)
+        assert sensors.read(t, q, qd) == y

@@ -65,34 +65,34 @@ class EEForceParameters:
         return cls(**reals, enabled=bool(enabled))
 
 
-_SETTINGS: dict = {}  # EEForceParameters -> its lr_load_settings
+# the parameters of the last call, their lr_load_settings' address, the settings, the kernel's two functions
+_last: list = [None, 0, None, None, None]
 
 
-def _kernel_settings(p: EEForceParameters):
-    """The kernel's lr_load_settings of p, built once per parameter set."""
-    settings = _SETTINGS.get(p)
-    if settings is None:
-        if len(_SETTINGS) > 64:  # a sweep's many sets: keep the cache small
-            _SETTINGS.clear()
-        settings = _SETTINGS[p] = LoadSettings(p.A_sin, p.omega, p.A_step, p.t_on, p.t_off, p.t_m, p.dir_x,
-                                               p.dir_y, int(p.enabled))
-    return settings
+def _kernel_settings(p: EEForceParameters) -> int:
+    """The address of the kernel's lr_load_settings of p (built when p is not the last call's)."""
+    if _last[0] is not p:
+        settings = LoadSettings(p.A_sin, p.omega, p.A_step, p.t_on, p.t_off, p.t_m, p.dir_x, p.dir_y, int(p.enabled))
+        lib = native.load()
+        _last[:] = [p, ctypes.addressof(settings), settings, lib.lr_load_force, lib.lr_load_mean]
+    return _last[1]
 
 
 _force = (ctypes.c_double * 2)()
+_force_address = ctypes.addressof(_force)
 
 
 def ee_force_magnitude(t: float, p: EEForceParameters) -> float:
     """The scalar factor of eq. (19) at simulation time t [N] (0 before the motion start)."""
-    s = _kernel_settings(p)
-    plain = LoadSettings(s.A_sin, s.omega, s.A_step, s.t_on, s.t_off, s.t_m, 1.0, 1.0, s.enabled)
-    native.load().lr_load_force(ctypes.addressof(plain), t, _force)
+    plain = LoadSettings(p.A_sin, p.omega, p.A_step, p.t_on, p.t_off, p.t_m, 1.0, 1.0, int(p.enabled))
+    native.load().lr_load_force(ctypes.addressof(plain), t, _force_address)
     return _force[0]
 
 
 def ee_force(t: float, p: EEForceParameters) -> tuple[float, float]:
     """f_ee = (fx, fy) at simulation time t [N] (the kernel's lr_load_force)."""
-    native.load().lr_load_force(ctypes.addressof(_kernel_settings(p)), t, _force)
+    address = _kernel_settings(p)  # first: it sets up _last
+    _last[3](address, t, _force_address)
     return _force[0], _force[1]
 
 
@@ -105,5 +105,6 @@ def ee_force_average(t: float, h: float, p: EEForceParameters) -> tuple[float, f
     """
     if h < 0.0:
         raise ValueError(f"ee_force_average: negative step {h}")
-    native.load().lr_load_mean(ctypes.addressof(_kernel_settings(p)), t, h, _force)
+    address = _kernel_settings(p)  # first: it sets up _last
+    _last[4](address, t, h, _force_address)
     return _force[0], _force[1]
