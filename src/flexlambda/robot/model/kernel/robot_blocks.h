@@ -82,7 +82,9 @@ int lr_load_reference(const double *p, const double *ref, const double *path, do
  * Every header is a multiple of 8 bytes, so in a blob that starts 8-byte
  * aligned (malloc, a numpy array) every section's data is aligned.  Unknown
  * sections are skipped (a reader of this version reads a newer blob's known
- * sections).  The Python writer is flexlambda.robot.control.blob.
+ * sections).  The Python writer is flexlambda.robot.control.blob; a
+ * controller's blob is build_controller(params).block.blob (a blob built with
+ * measurement = sensors carries the estimator's sections and serves both modes).
  *
  * Sections (nq = 4 + n, m = 2 + n, nx = 2 m; R sample rows, S hold rows,
  * G desired rows):
