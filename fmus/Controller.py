@@ -1,7 +1,7 @@
 """Controller: feedforward + position controller + disturbance observer as an FMI 2.0 co-simulation FMU.
 
-The control laws are flexlambda's (control/controllers.py); this adapter
-only samples. The controller runs at its own ``sample_time`` Ts on what its
+The control laws are flexlambda's (control/controllers.py; each sample is
+one call of the kernel's controller block); this adapter only samples. The controller runs at its own ``sample_time`` Ts on what its
 ``measurement`` parameter names: ``sensors``, the sensor channels enc_s1,
 enc_s2, enc_v1, enc_v2, gauge1, gauge2 through the state estimator
 (control/estimators.py); ``ideal``, the plant's exact coordinates s1..dqeN

@@ -1,7 +1,7 @@
 """EndEffectorLoad: the external force on the end-effector, eq. (19)-(20), as an FMI 2.0 co-simulation FMU.
 
 The physics is flexlambda's ``ee_force`` / ``ee_force_average``
-(model/loads.py). A source has no inputs; what it outputs after a step is
+(model/loads.py, computed by the kernel's loads.c). A source has no inputs; what it outputs after a step is
 chosen like the friction's (model/friction.py): doStep(t, h) makes the
 outputs the *mean* force over [t, t + h], the held force with the impulse of
 the true one over that step. A Gauss-Seidel master that steps the load

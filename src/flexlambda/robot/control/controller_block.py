@@ -46,6 +46,7 @@ class ControllerBlock:
         self._ref_address = a(self._ref)
         self._desired_fn = lib.lr_controller_desired
         self._desired = np.zeros(3)
+        self._desired_address = a(self._desired)
 
     def sample(self, k: int, t: float, y, q, qd, reference) -> np.ndarray:
         """u (2) of sample k at t; ``reference(t)`` gives [q_d, q_d', q_d''] where t is no sample instant."""
@@ -75,9 +76,8 @@ class ControllerBlock:
         return self._out[:2].copy()
 
     def desired(self, t: float) -> tuple[float, float, float]:
-        self._desired_fn(self.address, t, self._desired.ctypes.data)
-        d = self._desired
-        return float(d[0]), float(d[1]), float(d[2])
+        self._desired_fn(self.address, t, self._desired_address)
+        return tuple(self._desired.tolist())
 
     def doubles(self, field: str, start: int = 0, stop: int | None = None) -> np.ndarray:
         """A numpy view of a float array in the state (the kernel updates it in place)."""

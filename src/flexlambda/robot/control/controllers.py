@@ -29,6 +29,13 @@ reconstructs from the encoders and the strain gauges alone. Either way
 saturated at the drive limit ``u_max`` per drive before it is applied, and
 every integrating observer sees the applied (saturated) command or stops
 integrating into the limit (anti-windup).
+
+Where it is computed: a sample is one call of the kernel's controller block
+(model/kernel/controller_block.c: the reference row, the law, the hold
+correction, the limit, the anti-windup, the observers, the estimator); the
+classes here design what it reads (the tables, the gains, the Kalman gain),
+hand it over as settings and one blob (control/blob.py, docs/control.md §8)
+and state the laws in Python for the tests.
 """
 from __future__ import annotations
 
@@ -203,11 +210,6 @@ class SampledController:
     def d_hat(self) -> np.ndarray:
         """The disturbance estimate the last command used [N] (2,) (zeros without an observer)."""
         return self.block.doubles("d_hat").copy()
-
-    def limit(self, u1: float, u2: float) -> np.ndarray:
-        """The command saturated at the drive limit: each drive within [-u_max, u_max]."""
-        m = self.u_max
-        return np.array((min(max(u1, -m), m), min(max(u2, -m), m)))
 
     def get_state(self) -> bytes:
         """The block's state, plain bytes (the estimator's and the observers' included)."""

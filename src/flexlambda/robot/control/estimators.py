@@ -11,7 +11,7 @@ a random walk), with the nonlinear model as predictor and a constant gain:
     z = [x, d],   z_k^- = [Phi(x_{k-1}, u_{k-1} + d_{k-1}), d_{k-1}]   one RK4 step of the plant model
     z_k = z_k^- + K (y_k - C x_k^-)                                   C: y is linear in x
 
-Phi is the very plant stepper (model/plant.py) the simulation uses, fed the
+Phi is the very plant stepper (the kernel's lr_plant_step) the simulation uses, fed the
 drive force actually applied (after the drive limit). K is the steady-state
 Kalman gain of the model linearized at the gain design's pose, sampled with
 h. Process noise: d's per-sample increments (RMS ``estimator_drift`` h) and
@@ -30,6 +30,9 @@ prediction for t_k.
 
 The first reading initializes x: s and s' from the encoders, qe by least
 squares from the gauges, qe' = 0 and d = 0 (the robot starts at rest).
+
+The gain is designed here (scipy); the per-sample filter is the kernel's
+(model/kernel/estimator.c), which the controller block calls.
 """
 from __future__ import annotations
 

@@ -14,6 +14,10 @@
   sample (the correction and the commit of the sample, about a microsecond
   each in C against some fifty numpy operations); the class docstring states
   them in numpy, as tests/robot/control/test_control_kernel.py checks them.
+
+Inside a controller both observers' arrays are views of the kernel
+controller block's state (kernel/controller_block.c runs them at each
+sample); on their own they keep arrays of their own.
 """
 from __future__ import annotations
 

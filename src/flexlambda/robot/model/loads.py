@@ -10,6 +10,9 @@ This is a force in the world frame at the EE point. Its generalized force on
 the coordinates q is ``J_eeᵀ·f_ee`` with J_ee = ∂x_EE/∂q (2 × n), from
 virtual work; the paper's eq. (11) writes the same as d = J·f_ee. The mapping
 belongs to the robot model, which owns the Jacobian.
+
+The force and its step mean are the kernel's (model/kernel/loads.c, the same
+for the native FMUs); this module reads and checks the parameters.
 """
 from __future__ import annotations
 

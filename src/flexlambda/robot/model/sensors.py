@@ -25,7 +25,9 @@ a co-simulation and the monolithic reference that read at the same instants
 see the same noise, and a rollback through get/set state replays it without
 a generator state to save. The delay's history is the model's only state.
 
-The plant FMU and the monolithic reference both read their sensors through
+The reading is the kernel's (model/kernel/sensors.c, the same for the
+native FMUs); the gauge coefficients come from the FE modes here. The plant
+FMU and the monolithic reference both read their sensors through
 this class (parameters: ssp/sensors.ssv, bound to the plant and to the
 controller, whose estimator needs to know its sensors).
 """
