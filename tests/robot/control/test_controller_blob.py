@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 
 from flexlambda.robot.control.blob import read_blob, write_blob
-from flexlambda.robot.control.controllers import build_controller
+from flexlambda.robot.control.controller_block import ControllerBlock
+from flexlambda.robot.control.controllers import KINDS, build_controller, controller_blobs
+from flexlambda.robot.model.block_structs import KIND_CODES
 from flexlambda.robot.model import native
 from flexlambda.robot.model.plant import Plant, equilibrium_state
 from flexlambda.robot.model.robot import RobotModel
@@ -92,6 +94,17 @@ def test_the_blob_round_trips(params, model):
     assert lib.lr_blob_check(ctypes.addressof(buffer), 20) != 0  # truncated
     with pytest.raises(ValueError, match="not a controller blob"):
         read_blob(b"NOTABLOB" + ctrl.block.blob[8:])
+
+
+def test_every_kind_has_a_blob_that_serves_both_measurements(params, model):
+    blobs = controller_blobs(params, model=model)
+    assert set(blobs) == set(KINDS)
+    for kind, blob in blobs.items():
+        sections = read_blob(blob)
+        assert {"est_gain", "est_c", "gauge_inv", "sample_rows"} <= set(sections)
+        assert sections["meta"][0, 1] == KIND_CODES[kind]
+        ideal = build_controller({**params, "controller": kind, "measurement": "ideal"}, model=model)
+        ControllerBlock(ideal.block.settings, blob, model.nq)  # an ideal controller accepts the sensors blob
 
 
 def test_the_kernel_refuses_a_blob_of_another_kind(params, model):

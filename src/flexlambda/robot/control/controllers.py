@@ -348,3 +348,14 @@ def build_controller(params: dict, *, model: RobotModel | None = None, cache=Tru
     flexible = feedforward(model, traj, horizon, kind="flexible", cache=cache)
     rigid = feedforward(model, traj, horizon, kind="rigid", cache=cache) if kind == "fl" else None
     return _CLASSES[kind](model, traj, params, flexible=flexible, rigid=rigid)
+
+
+def controller_blobs(params: dict, *, model: RobotModel | None = None, cache=True) -> dict[str, bytes]:
+    """The blob of every controller kind for ``params`` (a native Controller FMU's resources).
+
+    Built with ``measurement = sensors``: each carries the estimator's
+    sections as well and serves both measurement modes.
+    """
+    model = model or RobotModel(params)
+    return {kind: build_controller({**params, "controller": kind, "measurement": "sensors"}, model=model,
+                                   cache=cache).block.blob for kind in KINDS}
