@@ -16,7 +16,7 @@ import pytest
 
 from flexlambda.robot.control.blob import read_blob, write_blob
 from flexlambda.robot.control.controller_block import ControllerBlock
-from flexlambda.robot.control.controllers import KINDS, build_controller, controller_blobs
+from flexlambda.robot.control.controllers import KINDS, NlcMomentumObserver, build_controller, controller_blobs
 from flexlambda.robot.model.block_structs import KIND_CODES
 from flexlambda.robot.model import native
 from flexlambda.robot.model.plant import Plant, equilibrium_state
@@ -158,3 +158,42 @@ def test_a_c_caller_with_only_the_blob_gives_the_python_u(params, model, caller,
     assert got.shape == outputs.shape
     assert np.array_equal(got, outputs)
     assert np.abs(outputs[:, :2]).max() > 1.0  # the loop did drive the robot
+
+
+class PythonMdob(NlcMomentumObserver):
+    """nlc-mdob's sample composed in Python from the kernel's laws and the class's helpers: what a kind
+    without a case in controller_block.c does. Its block runs its parent's kind."""
+
+    kind = "nlc-mdob, in Python"
+
+    def update(self, t, q, qd):
+        k = int(round(t / self.h))
+        observer = self.observer
+        observer.update(q, qd, self.u if k > 0 else None)
+        ref = self._buffers.load_reference(self._reference_address(t, k), self._path(t, k), self._load_address,
+                                           observer.estimate_address)
+        u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=observer.force_address)[:2]
+        h1, h2 = self._hold(k)
+        self.u = self.limit(u1 + h1, u2 + h2)
+        self.d_hat = observer.estimate[:2]
+        observer.commit(q, qd, self.u)
+        return self.u
+
+
+@pytest.mark.parametrize("off_sample", [0.0, 0.37])
+def test_a_kind_in_python_on_the_helpers_gives_the_blocks_u(params, model, off_sample):
+    """The helpers a Python-side kind composes (reference and path rows, hold, limit, load block) are
+    the block's: nlc-mdob stated in Python gives the kernel block's u, d_hat and d_load bit for bit."""
+    p = {**params, "controller": "nlc-mdob", "measurement": "ideal", "u_max": 60.0}
+    block_side = build_controller(p, model=model)
+    python_side = PythonMdob(model, block_side.traj, p, flexible=block_side.flexible)
+    tab, per = block_side.table, int(round(block_side.h / block_side.table.dt))
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        t = (k + (off_sample if k % 5 == 2 else 0.0)) * block_side.h
+        q = tab.q[k * per] + rng.normal(scale=1e-5, size=model.nq)
+        qd = tab.qd[k * per] + rng.normal(scale=1e-3, size=model.nq)
+        assert np.array_equal(python_side.update(t, q, qd), block_side.update(t, q, qd)), f"u at t = {t}"
+        assert np.array_equal(python_side.d_hat, block_side.d_hat)
+        assert np.array_equal(python_side.d_load, block_side.d_load)
+    assert np.abs(block_side.u).max() == 60.0 or np.abs(block_side.d_load).max() > 0

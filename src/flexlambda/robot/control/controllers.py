@@ -74,6 +74,7 @@ class SampledController:
     """
 
     kind = "base"
+    kernel_kind = "ff"  # the block's kind (LR_KIND_*): a subclass without a case of its own runs its parent's
 
     def __init__(self, model: RobotModel, traj: Trajectory, params: dict, *,
                  flexible: FeedforwardTable, rigid: FeedforwardTable | None = None):
@@ -95,8 +96,8 @@ class SampledController:
                             f"(choose from {', '.join(MEASUREMENTS)})")
         self.estimator = (StateEstimator(model, self.h, params, DESIGN["pose"])
                           if self.measurement == "sensors" else None)
-        self._settings = ControllerSettings(kind=KIND_CODES[self.kind], measurement=MEASUREMENT_CODES[self.measurement],
-                                            u_max=self.u_max)
+        self._settings = ControllerSettings(kind=KIND_CODES[self.kernel_kind],
+                                            measurement=MEASUREMENT_CODES[self.measurement], u_max=self.u_max)
         self._configure(params)
         self.block = ControllerBlock(self._settings, write_blob(self.blob_sections()), model.nq)
         self._attach()
@@ -132,6 +133,9 @@ class SampledController:
             picks.append(len(table.t) - 1)
         self._sample_rows = np.ascontiguousarray(np.hstack([table.q[picks], table.qd[picks], table.qdd[picks]]))
         self._last_row = len(picks) - 1
+        # the EE's [pos, vel, acc] at the same instants (nlc-mdob's re-solved reference)
+        self._path_rows = np.ascontiguousarray(
+            [np.concatenate(self.traj.evaluate(k * self.h)[:3]) for k in range(self._last_row + 1)])
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         """What the kernel's controller reads ahead-computed (model/kernel/robot_blocks.h names them)."""
@@ -139,12 +143,12 @@ class SampledController:
         n, p = model.n, self.traj.parameters
         delay = self.estimator.delay_samples if self.estimator is not None else 0
         sections = {
-            "meta": [1.0, KIND_CODES[self.kind], n, self.h, float(flexible.t[0]), flexible.dt, delay, 0.0],
+            "meta": [1.0, KIND_CODES[self.kernel_kind], n, self.h, float(flexible.t[0]), flexible.dt, delay, 0.0],
             "model_p": model.p,
             "sample_rows": self._sample_rows,
             "hold_means": self._hold_means,
             "hold_corr": self._hold_correction,
-            "path_rows": [np.concatenate(self.traj.evaluate(k * self.h)[:3]) for k in range(self._last_row + 1)],
+            "path_rows": self._path_rows,
             "desired": np.column_stack([flexible.r, flexible.strain]),
             "trajectory": [p.x_start, p.y_start, p.x_end, p.y_end, p.t_m, p.T],
             "kee_inv": np.linalg.inv(model.link.Kee),
@@ -206,10 +210,40 @@ class SampledController:
         """The command held since the last sample [N] (2,)."""
         return self.block.doubles("u").copy()
 
+    @u.setter
+    def u(self, value) -> None:
+        self.block.doubles("u")[:] = value
+
     @property
     def d_hat(self) -> np.ndarray:
         """The disturbance estimate the last command used [N] (2,) (zeros without an observer)."""
         return self.block.doubles("d_hat").copy()
+
+    @d_hat.setter
+    def d_hat(self, value) -> None:
+        self.block.doubles("d_hat")[:] = value
+
+    # -- for a kind whose sample is still Python (no case in controller_block.c yet) ------
+    # It overrides sample()/update() and composes the kernel's laws with these, which
+    # read the same tables as the block; test_controller_blob.py checks them against it.
+    def _hold(self, k: int) -> tuple[float, float]:
+        """The hold correction of sample k as plain floats (zeros beyond the table)."""
+        return tuple(self._hold_correction[k].tolist()) if 0 <= k < len(self._hold_correction) else (0.0, 0.0)
+
+    def _on_sample(self, t: float, k: int) -> bool:
+        return k >= 0 and abs(t - k * self.h) < 1e-9 * self.flexible.dt
+
+    def _reference_address(self, t: float, k: int) -> int:
+        """Address of [q_d, q_d', q_d''] at t, the instant of sample k (or off the samples)."""
+        if self._on_sample(t, k):
+            rows = self._sample_rows
+            return address(rows) + min(k, self._last_row) * rows.strides[0]
+        return self._reference_row(*self.table.sample(t)[:3])
+
+    def limit(self, u1: float, u2: float) -> np.ndarray:
+        """The command saturated at the drive limit, as the block limits it."""
+        m = self.u_max
+        return np.array((min(max(u1, -m), m), min(max(u2, -m), m)))
 
     def get_state(self) -> bytes:
         """The block's state, plain bytes (the estimator's and the observers' included)."""
@@ -220,7 +254,7 @@ class SampledController:
 
 
 class FeedforwardOnly(SampledController):
-    kind = "ff"
+    kind = kernel_kind = "ff"
 
 
 class NonlinearController(SampledController):
@@ -229,7 +263,7 @@ class NonlinearController(SampledController):
     The law is evaluated by the kernel (lr_nlc_law) in one call per sample.
     """
 
-    kind = "nlc"
+    kind = kernel_kind = "nlc"
 
     def _configure(self, params):
         super()._configure(params)
@@ -250,7 +284,7 @@ class NonlinearController(SampledController):
 class NlcPaperObserver(NonlinearController):
     """Eq. (13)-(15): the nonlinear controller minus the paper's observer estimate."""
 
-    kind = "nlc-dob"
+    kind = kernel_kind = "nlc-dob"
 
     def _configure(self, params):
         super()._configure(params)
@@ -269,7 +303,7 @@ class NlcPaperObserver(NonlinearController):
 class NlcMomentumObserver(NonlinearController):
     """Our controller: momentum observer on all coordinates, load carried in the desired state."""
 
-    kind = "nlc-mdob"
+    kind = kernel_kind = "nlc-mdob"
 
     def _configure(self, params):
         super()._configure(params)
@@ -296,6 +330,14 @@ class NlcMomentumObserver(NonlinearController):
                                          has_last=block.int32("has_last"))
         n = model.n
         self.d_load = block.doubles("load", 1 + n * n, 1 + n * n + 2 + n)  # filtered in place by the kernel
+        self._load_address = address(block.doubles("load"))  # [gain, Kee^-1, d_load] for lr_load_reference
+
+    def _path(self, t: float, k: int) -> int:
+        """Address of the EE's [pos, vel, acc] at t, the instant of sample k (or off the samples)."""
+        if k <= self._last_row and self._on_sample(t, k):
+            return address(self._path_rows) + k * self._path_rows.strides[0]
+        self._off_sample_path = np.concatenate(self.traj.evaluate(t)[:3])
+        return address(self._off_sample_path)
 
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate (no friction assumed): least squares."""
@@ -308,7 +350,7 @@ class NlcMomentumObserver(NonlinearController):
 class RigidComputedTorque(SampledController):
     """``fl``: computed torque on s1, s2 with the rigid model and the rigid feedforward."""
 
-    kind = "fl"
+    kind = kernel_kind = "fl"
 
     def _configure(self, params):
         if self.rigid is None:
