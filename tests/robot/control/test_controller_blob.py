@@ -98,7 +98,7 @@ def test_the_blob_round_trips(params, model):
 
 def test_every_kind_has_a_blob_that_serves_both_measurements(params, model):
     blobs = controller_blobs(params, model=model)
-    assert set(blobs) == set(KINDS)
+    assert set(blobs) == set(KIND_CODES) and set(KIND_CODES) <= set(KINDS)
     for kind, blob in blobs.items():
         sections = read_blob(blob)
         assert {"est_gain", "est_c", "gauge_inv", "sample_rows"} <= set(sections)

@@ -393,11 +393,12 @@ def build_controller(params: dict, *, model: RobotModel | None = None, cache=Tru
 
 
 def controller_blobs(params: dict, *, model: RobotModel | None = None, cache=True) -> dict[str, bytes]:
-    """The blob of every controller kind for ``params`` (a native Controller FMU's resources).
+    """The blob of every kind the kernel's controller block runs, for ``params`` (a native
+    Controller FMU's resources).
 
     Built with ``measurement = sensors``: each carries the estimator's
     sections as well and serves both measurement modes.
     """
     model = model or RobotModel(params)
     return {kind: build_controller({**params, "controller": kind, "measurement": "sensors"}, model=model,
-                                   cache=cache).block.blob for kind in KINDS}
+                                   cache=cache).block.blob for kind in KIND_CODES}
