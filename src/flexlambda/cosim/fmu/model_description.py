@@ -52,7 +52,8 @@ def _insert_in_order(root, element) -> None:
     root.append(element)
 
 
-def _unit_definitions(names: set[str]):
+def unit_definitions(names: set[str]):
+    """The <UnitDefinitions> element of ``names`` (cosim/units.py), alike in FMI 2.0 and 3.0."""
     definitions = etree.Element("UnitDefinitions")
     for name in sorted(names):
         unit = etree.SubElement(definitions, "Unit", name=name)
@@ -133,7 +134,7 @@ def complete_model_description(xml: bytes, declared: Declarations) -> bytes:
     if old is not None:
         root.remove(old)
     if used_units:
-        _insert_in_order(root, _unit_definitions(used_units))
+        _insert_in_order(root, unit_definitions(used_units))
 
     inputs = {name: name for name, c in causality.items() if c == "input"}
     knowns = {name: name for name, c in causality.items() if c in ("input", "parameter")}

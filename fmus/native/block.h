@@ -1,0 +1,52 @@
+/* The interface between the FMI shells (fmi2_shell.c, fmi3_shell.c over shell_core.c) and a block.
+
+   A block is one robot FMU's computation (plant_block.c, friction_block.c,
+   load_block.c, controller_block.c) over the kernel. The shells do
+   everything FMI: instances, phases, value references, FMU states, the
+   resource location, logging. The build (cosim/fmu/native_builder.py) writes
+   the variable table from the FMU's variable list into block_variables.h/.c:
+   a VR_<name> constant per variable, its type, causality and start value. */
+#ifndef NATIVE_BLOCK_H
+#define NATIVE_BLOCK_H
+
+#include <stddef.h>
+
+enum { BLOCK_REAL, BLOCK_INTEGER, BLOCK_BOOLEAN, BLOCK_STRING };
+enum { BLOCK_PARAMETER, BLOCK_INPUT, BLOCK_OUTPUT, BLOCK_LOCAL, BLOCK_INDEPENDENT /* FMI 3.0's time */ };
+
+typedef struct {
+    const char *name;
+    int type, causality;
+    double start;           /* Real, Integer, Boolean (0 or 1) */
+    const char *start_text; /* String */
+    int slot;               /* String: its index in BlockContext.text; else -1 */
+} BlockVariable;
+
+#define BLOCK_TEXT_MAX 256 /* a String value's bytes at most, with its NUL */
+#define BLOCK_MESSAGE_MAX 512
+
+typedef struct {
+    double *value;                 /* every variable by value reference; Integer and Boolean as double */
+    char (*text)[BLOCK_TEXT_MAX];  /* the String variables' values by slot */
+    const char *resources;         /* the FMU's resources folder as a plain path ("" if the host gave none) */
+    void *data;                    /* block_data_size() bytes, zeroed before block_setup */
+    char message[BLOCK_MESSAGE_MAX]; /* why the last call failed: one line */
+} BlockContext;
+
+/* The block's data: what block_setup builds (may point into itself, never copied). */
+size_t block_data_size(void);
+/* The part of the data that an FMU state saves and restores: plain values, no pointers. */
+void *block_state(void *data, size_t *bytes);
+/* Build the data from the parameters as set now, at rest at start_time; 0, or -1 with a message. */
+int block_setup(BlockContext *c, double start_time);
+/* The outputs before the first step (they may follow the inputs); 0 or -1. */
+int block_start_outputs(BlockContext *c);
+/* Advance over [t, t + h] with the inputs held, then write the outputs; 0 or -1. */
+int block_step(BlockContext *c, double t, double h);
+
+/* One line into c->message; returns -1 (for `return block_fail(...)`). */
+int block_fail(BlockContext *c, const char *format, ...);
+/* The whole content of the resource file `name` (NUL-terminated, free() it), or NULL with a message. */
+char *block_read_resource(BlockContext *c, const char *name, size_t *size);
+
+#endif

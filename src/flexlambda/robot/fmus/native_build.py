@@ -1,0 +1,89 @@
+"""The robot's native FMUs: the four blocks in C (fmus/native/) over the same kernel as the Python FMUs.
+
+Each native FMU is the twin of a Python FMU that ``flexlambda build`` has just
+built: its variables (names, types, causalities, units, start values) and the
+dependencies of its outputs are read from that FMU's modelDescription, so
+the contract (interface.py, docs/interfaces.md) is written once. What the C
+side cannot compute without Python travels in its resources, written here:
+the plant's model vector p (robot/model/robot.py) and its start state, the
+controller's blob (the feedforward tables, the Kalman gain: control/blob.py).
+The generic part (tables, modelDescription, compiling, zipping) is the
+core's native builder (cosim/fmu/native_builder.py).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...cosim.errors import UserError
+from ...cosim.fmu.native_builder import NativeFmu, NativeVariable, build_native_fmu
+
+FLAVOURS = {"native": "2.0", "fmi3": "3.0"}  # flavour -> FMI version; the folder under the build
+
+
+def native_dir() -> Path:
+    """fmus/native/: the shells and the blocks."""
+    from ..project import fmus_dir
+
+    return fmus_dir() / "native"
+
+
+def kernel_dir() -> Path:
+    """The robot kernel's C sources (robot/model/kernel/)."""
+    return Path(__file__).resolve().parents[1] / "model" / "kernel"
+
+
+def lugre_dir() -> Path:
+    from ..project import fmus_dir
+
+    return fmus_dir() / "c" / "LuGreFriction" / "sources"
+
+
+def twin_variables(python_fmu: Path) -> tuple[list[NativeVariable], dict, dict]:
+    """The variables of a built Python FMU, and its outputs' step and initial dependencies."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(python_fmu), validate=False)
+    variables = []
+    for v in md.modelVariables:
+        start = v.start
+        if start is not None:
+            start = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1", True),
+                     "String": str}[v.type](start)
+        variables.append(NativeVariable(v.name, v.type, v.causality, start, v.unit or v.declaredType and None,
+                                        v.description, v.variability))
+    step = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
+    initial = {u.variable.name: [d.name for d in u.dependencies] for u in md.initialUnknowns
+               if u.variable.causality == "output"}
+    return variables, step, initial
+
+
+def _shell(fmi_version: str) -> list[Path]:
+    native = native_dir()
+    return [native / ("fmi3_shell.c" if fmi_version == "3.0" else "fmi2_shell.c"), native / "shell_core.c"]
+
+
+def _common_headers() -> list[Path]:
+    native = native_dir()
+    return [native / "block.h", native / "shell_core.h"]
+
+
+def friction_spec(python_fmu: Path, fmi_version: str) -> NativeFmu:
+    variables, step, initial = twin_variables(python_fmu)
+    return NativeFmu("LuGreFriction", "LuGre friction on both drives; outputs are the step-average force "
+                     "on the carts (native, over fmus/c/LuGreFriction/sources/lugre.c)", variables,
+                     sources=[*_shell(fmi_version), native_dir() / "friction_block.c", lugre_dir() / "lugre.c"],
+                     headers=[*_common_headers(), lugre_dir() / "lugre.h"], output_dependencies=step,
+                     initial_dependencies=initial, author="flexlambda")
+
+
+SPECS = {"friction": friction_spec}
+
+
+def build_native_fmus(python_fmus: dict[str, Path], out_dir: str | Path, fmi_version: str) -> dict[str, Path]:
+    """The native twin of each Python FMU in ``python_fmus`` (component -> FMU) that has one, in ``out_dir``."""
+    built = {}
+    for component, spec_of in SPECS.items():
+        if component not in python_fmus:
+            raise UserError(f"native FMUs: no Python FMU of the {component} to take the variables from")
+        built[component] = build_native_fmu(spec_of(python_fmus[component], fmi_version), out_dir, fmi_version)
+    return built
