@@ -49,4 +49,11 @@ int block_fail(BlockContext *c, const char *format, ...);
 /* The whole content of the resource file `name` (NUL-terminated, free() it), or NULL with a message. */
 char *block_read_resource(BlockContext *c, const char *name, size_t *size);
 
+/* The value reference of the variable `name`, or -1. */
+int block_find(const char *name);
+/* The resource file `name` holds lines "NAME VALUE": the values this FMU's resources were
+   computed for. 0 if every parameter named there (and in `only`, a NULL-terminated list, when
+   not NULL) has that value now; else -1 and a message saying to rebuild with the new value. */
+int block_check_built(BlockContext *c, const char *name, const char *const *only);
+
 #endif

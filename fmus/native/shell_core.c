@@ -49,6 +49,41 @@ char *block_read_resource(BlockContext *c, const char *name, size_t *size) {
     return content;
 }
 
+int block_find(const char *name) {
+    int i;
+    for (i = 0; i < BLOCK_NVARIABLES; i++)
+        if (strcmp(block_variables[i].name, name) == 0) return i;
+    return -1;
+}
+
+static int listed(const char *name, const char *const *only) {
+    if (!only) return 1;
+    for (; *only; only++)
+        if (strcmp(*only, name) == 0) return 1;
+    return 0;
+}
+
+int block_check_built(BlockContext *c, const char *name, const char *const *only) {
+    char *content = block_read_resource(c, name, NULL), *line, *next;
+    int result = 0;
+    if (!content) return -1;
+    for (line = content; line && *line && result == 0; line = next) {
+        char variable[128];
+        double built;
+        int vr;
+        next = strchr(line, '\n');
+        if (next) *next++ = '\0';
+        if (sscanf(line, "%127s %lf", variable, &built) != 2) continue;
+        vr = block_find(variable);
+        if (vr < 0 || !listed(variable, only) || c->value[vr] == built) continue;
+        result = block_fail(c, "%s = %.17g, but this FMU's resources were computed for %s = %.17g: rebuild it "
+                            "with that value in its parameter set (flexlambda build)", variable, c->value[vr],
+                            variable, built);
+    }
+    free(content);
+    return result;
+}
+
 /* ---- the resource location --------------------------------------------------- */
 
 static int hex(int ch) {

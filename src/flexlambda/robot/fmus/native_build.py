@@ -49,7 +49,7 @@ def twin_variables(python_fmu: Path) -> tuple[list[NativeVariable], dict, dict]:
         if start is not None:
             start = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1", True),
                      "String": str}[v.type](start)
-        variables.append(NativeVariable(v.name, v.type, v.causality, start, v.unit or v.declaredType and None,
+        variables.append(NativeVariable(v.name, v.type, v.causality, start, v.unit,
                                         v.description, v.variability))
     step = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
     initial = {u.variable.name: [d.name for d in u.dependencies] for u in md.initialUnknowns
@@ -76,14 +76,81 @@ def friction_spec(python_fmu: Path, fmi_version: str) -> NativeFmu:
                      initial_dependencies=initial, author="flexlambda")
 
 
-SPECS = {"friction": friction_spec}
+def _kernel_sources(*names: str) -> list[Path]:
+    return [kernel_dir() / name for name in names]
 
 
-def build_native_fmus(python_fmus: dict[str, Path], out_dir: str | Path, fmi_version: str) -> dict[str, Path]:
+def load_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
+    variables, step, initial = twin_variables(python_fmu)
+    return NativeFmu("EndEffectorLoad", "External EE force of eq. (19)-(20); outputs are its mean over the "
+                     "last step (native, over the kernel's loads.c)", variables,
+                     sources=[*_shell(fmi_version), native_dir() / "load_block.c", *_kernel_sources("loads.c")],
+                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")], output_dependencies=step,
+                     initial_dependencies=initial, author="flexlambda")
+
+
+def _numeric_parameters(*paths: Path) -> dict[str, float]:
+    from ...cosim.fmu.parameter_variables import declared_parameters
+
+    return {item.name: float(item.start) for path in paths for item in declared_parameters(path)
+            if item.type != "String"}
+
+
+def plant_resources(ssp_dir: Path) -> dict[str, bytes]:
+    """plant.blob (p, the start state, the gauges) and plant_built.txt (the values they are for)."""
+    from ..control.blob import write_blob
+    from ..model.plant import equilibrium_state
+    from ..model.robot import RobotModel
+    from ..model.sensors import gauge_coefficients
+    from ...cosim.fmu.parameter_variables import declared_parameters
+
+    files = [ssp_dir / "robot.ssv", ssp_dir / "sensors.ssv"]
+    params = {item.name: item.start for path in files for item in declared_parameters(path)}
+    model = RobotModel(params)
+    x0 = equilibrium_state(model, params["x_ee_start"], params["y_ee_start"])
+    blob = write_blob({"model_p": model.p, "x0": x0, "gauges": gauge_coefficients(params, model.n)})
+    built = "".join(f"{name} {value!r}\n" for name, value in _numeric_parameters(*files).items())
+    return {"plant.blob": blob, "plant_built.txt": built.encode()}
+
+
+def _check_plant_outputs(variables: list[NativeVariable], n_modes: int) -> None:
+    """plant_block.c reads the outputs as one block from s1 on, in the order of interface.py."""
+    from .interface import plant_outputs
+
+    names = [v.name for v in variables]
+    expected = [name for name, _ in plant_outputs(n_modes)]
+    start = names.index("s1") if "s1" in names else -1
+    if start < 0 or names[start:start + len(expected)] != expected:
+        raise UserError("native LambdaRobot: the Python FMU's outputs are not those of interface.py in order")
+
+
+def plant_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
+    variables, step, initial = twin_variables(python_fmu)
+    n_modes = int(next(v.start for v in variables if v.name == "n_modes"))
+    _check_plant_outputs(variables, n_modes)
+    return NativeFmu("LambdaRobot", "Flexible parallel lambda robot (one elastic long link), inputs held over a "
+                     "step (native, over the robot kernel)", variables,
+                     sources=[*_shell(fmi_version), native_dir() / "plant_block.c",
+                              *_kernel_sources("robot_kernel.c", "blob.c", "sensors.c")],
+                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")],
+                     resources=plant_resources(ssp_dir), output_dependencies=step, initial_dependencies=initial,
+                     author="flexlambda")
+
+
+def _friction(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
+    return friction_spec(python_fmu, fmi_version)
+
+
+SPECS = {"load": load_spec, "friction": _friction, "plant": plant_spec}
+
+
+def build_native_fmus(python_fmus: dict[str, Path], out_dir: str | Path, fmi_version: str,
+                      ssp_dir: Path) -> dict[str, Path]:
     """The native twin of each Python FMU in ``python_fmus`` (component -> FMU) that has one, in ``out_dir``."""
     built = {}
     for component, spec_of in SPECS.items():
         if component not in python_fmus:
             raise UserError(f"native FMUs: no Python FMU of the {component} to take the variables from")
-        built[component] = build_native_fmu(spec_of(python_fmus[component], fmi_version), out_dir, fmi_version)
+        spec = spec_of(python_fmus[component], fmi_version, Path(ssp_dir))
+        built[component] = build_native_fmu(spec, out_dir, fmi_version)
     return built
