@@ -9,6 +9,16 @@ from __future__ import annotations
 from typing import Any
 
 
+# FMI 3.0's type names for the FMI 2.0 ones the SSP and the master speak of
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
+              "Enumeration": "Enumeration"}
+
+
+def fmi2_type(name: str) -> str:
+    """A variable's type name as FMI 2.0 (and SSP) spell it: Float64 is Real, Int32 Integer."""
+    return FMI3_TYPES.get(name, name)
+
+
 def typed(kind: str, value: Any) -> Any:
     """``value`` (a number, or the text of an .ssv attribute or a --param) as a value of the
     SSP/FMI type ``kind``; ValueError when it is not one.

@@ -75,6 +75,9 @@ def _build_inputs(ssp: Path, fmus: Path) -> list[tuple[str, Path]]:
     """(label, file) of every source file ``flexlambda build`` reads, in a stable order."""
     files = [(f"ssp/{p.name}", p) for p in sorted(ssp.glob("*.ss[dv]"))]
     files += [(f"fmus/{p.name}", p) for p in sorted(fmus.glob("*.py"))]
+    # the native FMUs' shells and blocks, and the C friction's sources they compile
+    files += [(f"fmus/{p.relative_to(fmus).as_posix()}", p) for p in sorted(fmus.glob("native/*.[ch]"))]
+    files += [(f"fmus/{p.relative_to(fmus).as_posix()}", p) for p in sorted(fmus.glob("c/*/sources/*.[ch]"))]
     return files
 
 
@@ -110,8 +113,9 @@ def file_lock(lock_file: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def default_system() -> Path:
-    """The project's system as an .ssp archive, built from its sources on first use into the cache.
+def default_system(flavour: str = "python") -> Path:
+    """The project's system as an .ssp archive, built from its sources on first use into the cache;
+    ``flavour`` picks the FMUs (python; native: FMI 2.0 in C; fmi3: FMI 3.0 in C, fmus/build_command.py).
 
     The build goes into a temporary folder beside its final place and is renamed
     into place when complete, so a reader never sees half a build; a lock makes a
@@ -124,9 +128,12 @@ def default_system() -> Path:
     key = system_key(ssp, fmus)[:20]
     systems = cache_dir() / "systems"
     folder = systems / key
-    archive = folder / ARCHIVE
+    archive = folder / ARCHIVE if flavour == "python" else folder / flavour / ARCHIVE
     if archive.is_file():
         return archive
+    if folder.is_dir() and (folder / ARCHIVE).is_file():
+        raise UserError(f"{folder} was built without the {flavour} FMUs (no C compiler then?): remove it to "
+                        f"build again, or run `flexlambda build` and pass --ssp")
     try:
         systems.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -140,7 +147,10 @@ def default_system() -> Path:
               file=sys.stderr, flush=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=systems))
         try:
-            build_all(staging, fmus, ssp)
+            from ..cosim.fmu.native_builder import has_compiler
+
+            # the native flavours need a C compiler: without one only a native run fails (saying so)
+            build_all(staging, fmus, ssp, native=flavour != "python" or has_compiler())
             try:
                 os.rename(staging, folder)  # atomic; fails if another process put it there first
             except OSError:

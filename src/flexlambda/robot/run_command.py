@@ -9,18 +9,27 @@ from __future__ import annotations
 
 import argparse
 
+from ..cosim.errors import UserError
 from ..cosim.master.run_command import add_options, check_numbers, run_with
 from .cache import cache_dir
 from .study.cosim_profile import robot_options
+
+FLAVOURS = ("python", "native", "fmi3")  # the build's folders: OUT/, OUT/native/, OUT/fmi3/
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ssp", help="a directory with SystemStructure.ssd, an .ssd file or an .ssp archive "
                                       f"(default: the project's system, built into {cache_dir()} on first use)")
     parser.add_argument("--controller", help="shorthand for --param controller.controller=C")
+    parser.add_argument("--flavour", choices=FLAVOURS, default="python",
+                        help="the project's system with which FMUs: python (pythonfmu, the default), native "
+                             "(FMI 2.0 in C) or fmi3 (FMI 3.0 in C); flexlambda build writes all three")
     add_options(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     check_numbers(args)  # before the project's system may be built
-    return run_with(args, **robot_options(args.ssp, args.controller, args.param))
+    if args.ssp is not None and args.flavour != "python":
+        raise UserError(f"--flavour {args.flavour} picks the project's system: give it without --ssp "
+                        f"(or pass --ssp BUILD/{args.flavour}/LambdaRobot.ssp)")
+    return run_with(args, **robot_options(args.ssp, args.controller, args.param, flavour=args.flavour))

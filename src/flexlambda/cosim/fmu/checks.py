@@ -16,6 +16,7 @@ from ..extraction import ArchiveError, check_archive
 from ..ssp.model import Connection, SystemStructure
 from ..ssp.reader import read_system
 from ..units import conversion, units_of
+from ..value_types import fmi2_type
 
 _SCHEMAS = {
     "SystemStructureDescription": "SystemStructureDescription.xsd",
@@ -145,7 +146,7 @@ def _end(system: SystemStructure, components: dict[str, _Component], connection:
     problem = connection_end_mismatch(f"{element}.{connector}", variable, side)
     if problem:
         findings.append(f"{where}: {problem}")
-    return variable.type, getattr(connection, f"{side}_unit") or variable.unit, component.units
+    return fmi2_type(variable.type), getattr(connection, f"{side}_unit") or variable.unit, component.units
 
 
 def check_system_semantics(system: SystemStructure) -> list[str]:
@@ -213,8 +214,8 @@ def _check_value(component: _Component | None, element: str, name: str, value, s
     problem = unsettable(variable)
     if problem:
         findings.append(f"{where}: {problem}")
-    if value.type != variable.type:
-        findings.append(f"{where}: the set gives a {value.type}, the FMU's variable is a {variable.type}")
+    if value.type != fmi2_type(variable.type):
+        findings.append(f"{where}: the set gives a {value.type}, the FMU's variable is a {fmi2_type(variable.type)}")
 
 
 def check_path(path: str | Path) -> list[str]:

@@ -268,6 +268,10 @@ def platform_folder(fmi3: bool) -> str:
     return fmpy.platform_tuple if fmi3 else fmpy.platform
 
 
+def has_compiler() -> bool:
+    return bool(os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc"))
+
+
 def compiler() -> str:
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:

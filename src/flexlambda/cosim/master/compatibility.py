@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..ssp.model import ComponentSpec, Connector
+from ..value_types import fmi2_type
 from .component import ComponentError
 
 # The one rule for an FMU variable behind an SSD connector, used by the system build,
@@ -49,8 +50,8 @@ def connector_mismatches(connector: Connector, variable, before=None) -> list[st
     if variable.causality not in FITTING_CAUSALITIES[connector.kind]:
         problems.append(f"{connector.name!r} is a {variable.causality}, the SSD connector is {connector.kind}")
     expected_type = connector.type or (before.type if before else None)
-    if expected_type and variable.type != expected_type:
-        problems.append(f"{connector.name!r} is {variable.type}, expected {expected_type}")
+    if expected_type and fmi2_type(variable.type) != expected_type:
+        problems.append(f"{connector.name!r} is {fmi2_type(variable.type)}, expected {expected_type}")
     expected_unit = connector.unit or (before.unit if before else None)
     if expected_unit and variable.unit and variable.unit != expected_unit:
         problems.append(f"{connector.name!r} has unit {variable.unit!r}, expected {expected_unit!r}")

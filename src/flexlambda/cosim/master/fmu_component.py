@@ -25,11 +25,9 @@ import numpy as np
 
 from ..extraction import ArchiveError, check_archive, extract_to_temporary
 from ..pythonfmu_compat.wrapper_guard import reset_guard
+from ..value_types import fmi2_type
 from .component import Capabilities, Component, ComponentError, NativeCalls, Variable
 
-# FMI 3.0 type names folded onto the FMI 2.0 names the master works with.
-_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
-               "Enumeration": "Enumeration"}
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 
@@ -61,7 +59,7 @@ def read_interface(filename: str | Path):
     units = {}
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
-        type_name = _FMI3_TYPES.get(v.type, v.type) if fmi3 else v.type
+        type_name = fmi2_type(v.type) if fmi3 else v.type
         unit = v.unit if getattr(v, "unit", None) else (v.declaredType.unit if v.declaredType is not None
                                                         and getattr(v.declaredType, "unit", None) else None)
         variables[v.name] = Variable(name=v.name, value_reference=v.valueReference, type=type_name,

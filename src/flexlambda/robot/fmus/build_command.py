@@ -11,6 +11,9 @@ container), ``OUT/tools/LambdaRobot_SCENARIO_CONTROLLER.ssp`` holds each
 scenario x controller with every value of a component in its one binding
 (cosim/fmu/ssp_single_binding.py), and LambdaRobot_SCENARIO_CONTROLLER.json the
 same for fmu-manipulation-toolbox's container (cosim/fmu/container_description.py).
+Beside them the native twins (fmus/native/, robot/fmus/native_build.py): FMI 2.0
+in ``OUT/native/``, FMI 3.0 in ``OUT/fmi3/``, each folder with its FMUs, its
+LambdaRobot.ssp of the same SSD and parameter sets, and its tools/ archives.
 Any failure is one line.
 """
 from __future__ import annotations
@@ -39,6 +42,8 @@ def configure(parser) -> None:
                                                       "(default: build)")
     parser.add_argument("--fmus", help="folder of the FMU adapters (default: the project's fmus/)")
     parser.add_argument("--ssp", help=f"folder of {SYSTEM_FILE} and the parameter files (default: the project's ssp/)")
+    parser.add_argument("--no-native", action="store_true",
+                        help="skip OUT/native/ and OUT/fmi3/: the native FMI 2.0 and FMI 3.0 FMUs (need a C compiler)")
     parser.add_argument("--no-tool-archives", action="store_true",
                         help="skip OUT/tools/: one archive per scenario x controller for tools that apply "
                              "one parameter binding per component, or none")
@@ -151,15 +156,41 @@ def pack_tool_archives(archive: Path, out_dir: str | Path, scenarios=None, contr
     return written
 
 
+def _pack_checked(ssd: Path, fmus: dict[str, Path], ssp_dir: Path, archive: Path) -> Path:
+    """pack_ssp, then the archive checked like ``flexlambda validate`` does (a finding is a UserError)."""
+    from ...cosim.fmu.checks import check_path
+    from ...cosim.fmu.ssp_pack import pack_ssp
+
+    archive = pack_ssp(ssd, fmus, sorted(ssp_dir.glob("*.ssv")), archive)
+    findings = check_path(archive)
+    if findings:
+        raise UserError(f"{archive}: {findings[0]}" + (f" (and {len(findings) - 1} more problems)"
+                                                       if len(findings) > 1 else ""))
+    return archive
+
+
+def build_flavour(flavour: str, python_fmus: dict[str, Path], out_dir: Path, ssp_dir: Path,
+                  tool_archives: bool) -> Path:
+    """``out_dir/FLAVOUR/``: the native twins of ``python_fmus`` and their LambdaRobot.ssp; the archive."""
+    from .native_build import FLAVOURS, build_native_fmus
+
+    folder = out_dir / flavour
+    fmus = build_native_fmus(python_fmus, folder, FLAVOURS[flavour], ssp_dir)
+    archive = _pack_checked(ssp_dir / SYSTEM_FILE, fmus, ssp_dir, folder / project.ARCHIVE)
+    if tool_archives:
+        pack_tool_archives(archive, folder)
+    return archive
+
+
 def build_all(out_dir: str | Path, fmus_dir: str | Path | None = None, ssp_dir: str | Path | None = None,
-              tool_archives: bool = False) -> dict[str, Path]:
+              tool_archives: bool = False, native: bool = True) -> dict[str, Path]:
     """Build the four FMUs into ``out_dir`` and pack ``out_dir/LambdaRobot.ssp`` (and with
-    ``tool_archives`` the archives of ``pack_tool_archives``); component -> path.
+    ``tool_archives`` the archives of ``pack_tool_archives``), with ``native`` also the native
+    flavours (``build_flavour``); component (or flavour) -> path.
 
     ``fmus_dir`` and ``ssp_dir`` default to the project's (project.py).
     """
-    from ...cosim.fmu.checks import check_path
-    from ...cosim.fmu.ssp_pack import pack_ssp
+    from .native_build import FLAVOURS
 
     out_dir = Path(out_dir)
     fmus_dir = Path(fmus_dir) if fmus_dir is not None else project.fmus_dir()
@@ -184,20 +215,20 @@ def build_all(out_dir: str | Path, fmus_dir: str | Path | None = None, ssp_dir: 
                 prefill_feedforward(files, cache)
                 extra.append(cache)
             built[component] = build_component_fmu(fmus_dir / f"{adapter}.py", files, out_dir, extra, adapters)
-    archive = pack_ssp(ssd, built, sorted(ssp_dir.glob("*.ssv")), out_dir / project.ARCHIVE)
-    findings = check_path(archive)
-    if findings:
-        raise UserError(f"{archive}: {findings[0]}" + (f" (and {len(findings) - 1} more problems)"
-                                                       if len(findings) > 1 else ""))
+    archive = _pack_checked(ssd, built, ssp_dir, out_dir / project.ARCHIVE)
+    python_fmus = dict(built)
     built["ssp"] = archive
     if tool_archives:
         pack_tool_archives(archive, out_dir)
         built["tools"] = out_dir / TOOLS_DIR
+    for flavour in FLAVOURS if native else ():
+        built[flavour] = build_flavour(flavour, python_fmus, out_dir, ssp_dir, tool_archives)
     return built
 
 
 def run(args) -> int:
-    built = build_all(args.out, args.fmus, args.ssp, tool_archives=not args.no_tool_archives)
+    built = build_all(args.out, args.fmus, args.ssp, tool_archives=not args.no_tool_archives,
+                      native=not args.no_native)
     for name, path in built.items():
         print(f"{name}: {path}")
     return 0

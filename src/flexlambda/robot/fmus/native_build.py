@@ -146,11 +146,16 @@ SPECS = {"load": load_spec, "friction": _friction, "plant": plant_spec}
 
 def build_native_fmus(python_fmus: dict[str, Path], out_dir: str | Path, fmi_version: str,
                       ssp_dir: Path) -> dict[str, Path]:
-    """The native twin of each Python FMU in ``python_fmus`` (component -> FMU) that has one, in ``out_dir``."""
+    """The native twin of each Python FMU in ``python_fmus`` (component -> FMU), in ``out_dir``; a component
+    without a twin keeps its Python FMU (copied there), so that the folder holds a whole system."""
+    import shutil
+
     built = {}
-    for component, spec_of in SPECS.items():
-        if component not in python_fmus:
-            raise UserError(f"native FMUs: no Python FMU of the {component} to take the variables from")
-        spec = spec_of(python_fmus[component], fmi_version, Path(ssp_dir))
-        built[component] = build_native_fmu(spec, out_dir, fmi_version)
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    for component, python_fmu in python_fmus.items():
+        if component in SPECS:
+            spec = SPECS[component](python_fmu, fmi_version, Path(ssp_dir))
+            built[component] = build_native_fmu(spec, out_dir, fmi_version)
+        else:
+            built[component] = Path(shutil.copy2(python_fmu, Path(out_dir) / Path(python_fmu).name))
     return built

@@ -74,19 +74,21 @@ class RobotProfile:
                 **drive_metrics(col["time"], col["u1"], col["u2"], u_max)}
 
 
-def robot_options(ssp=None, controller: str | None = None, params=(), summary_extra: dict | None = None) -> dict:
-    """The robot's defaults as arguments of ``cosimulate``: the project's system unless ``ssp``,
-    ``--controller`` (first, so a --param may still override it), RobotProfile."""
+def robot_options(ssp=None, controller: str | None = None, params=(), summary_extra: dict | None = None,
+                  flavour: str = "python") -> dict:
+    """The robot's defaults as arguments of ``cosimulate``: the project's system of that ``flavour``
+    (python, native, fmi3) unless ``ssp``, ``--controller`` (first, so a --param may still override it),
+    RobotProfile."""
     from ..project import default_system
 
     texts = ([controller_param(controller)] if controller else []) + list(params)
-    return {"ssp": ssp if ssp is not None else default_system(), "params": texts, "profile": RobotProfile(),
+    return {"ssp": ssp if ssp is not None else default_system(flavour), "params": texts, "profile": RobotProfile(),
             "summary_extra": {"controller": controller, **(summary_extra or {})}}
 
 
 def robot_cosimulate(ssp=None, *, controller: str | None = None, params=(), summary_extra: dict | None = None,
-                     **options):
+                     flavour: str = "python", **options):
     """``cosimulate`` (options: those of ``cosim.master.run.prepare``) with the robot's defaults."""
     from ...cosim.master.run import cosimulate
 
-    return cosimulate(**robot_options(ssp, controller, params, summary_extra), **options)
+    return cosimulate(**robot_options(ssp, controller, params, summary_extra, flavour), **options)
