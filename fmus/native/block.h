@@ -1,7 +1,7 @@
 /* The interface between the FMI shells (fmi2_shell.c, fmi3_shell.c over shell_core.c) and a block.
 
-   A block is one robot FMU's computation (plant_block.c, friction_block.c,
-   load_block.c, controller_block.c) over the kernel. The shells do
+   A block is one robot FMU's computation (block_plant.c, block_friction.c,
+   block_load.c, block_controller.c) over the kernel. The shells do
    everything FMI: instances, phases, value references, FMU states, the
    resource location, logging. The build (cosim/fmu/native_builder.py) writes
    the variable table from the FMU's variable list into block_variables.h/.c:
@@ -39,6 +39,8 @@ size_t block_data_size(void);
 void *block_state(void *data, size_t *bytes);
 /* Build the data from the parameters as set now, at rest at start_time; 0, or -1 with a message. */
 int block_setup(BlockContext *c, double start_time);
+/* Free what block_setup allocated (called before a new setup and when the instance is freed). */
+void block_teardown(BlockContext *c);
 /* The outputs before the first step (they may follow the inputs); 0 or -1. */
 int block_start_outputs(BlockContext *c);
 /* Advance over [t, t + h] with the inputs held, then write the outputs; 0 or -1. */
@@ -52,8 +54,8 @@ char *block_read_resource(BlockContext *c, const char *name, size_t *size);
 /* The value reference of the variable `name`, or -1. */
 int block_find(const char *name);
 /* The resource file `name` holds lines "NAME VALUE": the values this FMU's resources were
-   computed for. 0 if every parameter named there (and in `only`, a NULL-terminated list, when
-   not NULL) has that value now; else -1 and a message saying to rebuild with the new value. */
-int block_check_built(BlockContext *c, const char *name, const char *const *only);
+   computed for. 0 if every parameter named there (those in `only` when not NULL, none in `skip`,
+   both NULL-terminated lists) has that value now; else -1 and a message saying to rebuild. */
+int block_check_built(BlockContext *c, const char *name, const char *const *only, const char *const *skip);
 
 #endif

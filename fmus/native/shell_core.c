@@ -56,14 +56,13 @@ int block_find(const char *name) {
     return -1;
 }
 
-static int listed(const char *name, const char *const *only) {
-    if (!only) return 1;
-    for (; *only; only++)
-        if (strcmp(*only, name) == 0) return 1;
+static int listed(const char *name, const char *const *list) {
+    for (; *list; list++)
+        if (strcmp(*list, name) == 0) return 1;
     return 0;
 }
 
-int block_check_built(BlockContext *c, const char *name, const char *const *only) {
+int block_check_built(BlockContext *c, const char *name, const char *const *only, const char *const *skip) {
     char *content = block_read_resource(c, name, NULL), *line, *next;
     int result = 0;
     if (!content) return -1;
@@ -75,7 +74,8 @@ int block_check_built(BlockContext *c, const char *name, const char *const *only
         if (next) *next++ = '\0';
         if (sscanf(line, "%127s %lf", variable, &built) != 2) continue;
         vr = block_find(variable);
-        if (vr < 0 || !listed(variable, only) || c->value[vr] == built) continue;
+        if (vr < 0 || (only && !listed(variable, only)) || (skip && listed(variable, skip)) || c->value[vr] == built)
+            continue;
         result = block_fail(c, "%s = %.17g, but this FMU's resources were computed for %s = %.17g: rebuild it "
                             "with that value in its parameter set (flexlambda build)", variable, c->value[vr],
                             variable, built);
@@ -155,11 +155,13 @@ ShellInstance *shell_new(const char *name, const char *resources, ShellLogger lo
 
 void shell_free(ShellInstance *s) {
     if (!s) return;
+    block_teardown(&s->block);
     free(s->block.data);
     free(s);
 }
 
 void shell_reset(ShellInstance *s) {
+    block_teardown(&s->block);
     memset(s->block.data, 0, block_data_size());
     start_values(s);
     s->phase = SHELL_INSTANTIATED;
@@ -188,6 +190,7 @@ static int parameters_changed(const ShellInstance *s) {
 static int ensure_built(ShellInstance *s, const char *function) {
     if (s->built && !parameters_changed(s)) return 0;
     s->built = 0;
+    block_teardown(&s->block);
     memset(s->block.data, 0, block_data_size());
     s->block.message[0] = '\0';
     if (block_setup(&s->block, s->start_time) != 0) return shell_fail(s, function, s->block.message);

@@ -71,7 +71,7 @@ def friction_spec(python_fmu: Path, fmi_version: str) -> NativeFmu:
     variables, step, initial = twin_variables(python_fmu)
     return NativeFmu("LuGreFriction", "LuGre friction on both drives; outputs are the step-average force "
                      "on the carts (native, over fmus/c/LuGreFriction/sources/lugre.c)", variables,
-                     sources=[*_shell(fmi_version), native_dir() / "friction_block.c", lugre_dir() / "lugre.c"],
+                     sources=[*_shell(fmi_version), native_dir() / "block_friction.c", lugre_dir() / "lugre.c"],
                      headers=[*_common_headers(), lugre_dir() / "lugre.h"], output_dependencies=step,
                      initial_dependencies=initial, author="flexlambda")
 
@@ -84,7 +84,7 @@ def load_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
     variables, step, initial = twin_variables(python_fmu)
     return NativeFmu("EndEffectorLoad", "External EE force of eq. (19)-(20); outputs are its mean over the "
                      "last step (native, over the kernel's loads.c)", variables,
-                     sources=[*_shell(fmi_version), native_dir() / "load_block.c", *_kernel_sources("loads.c")],
+                     sources=[*_shell(fmi_version), native_dir() / "block_load.c", *_kernel_sources("loads.c")],
                      headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")], output_dependencies=step,
                      initial_dependencies=initial, author="flexlambda")
 
@@ -130,18 +130,64 @@ def plant_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
     _check_plant_outputs(variables, n_modes)
     return NativeFmu("LambdaRobot", "Flexible parallel lambda robot (one elastic long link), inputs held over a "
                      "step (native, over the robot kernel)", variables,
-                     sources=[*_shell(fmi_version), native_dir() / "plant_block.c",
+                     sources=[*_shell(fmi_version), native_dir() / "block_plant.c",
                               *_kernel_sources("robot_kernel.c", "blob.c", "sensors.c")],
                      headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")],
                      resources=plant_resources(ssp_dir), output_dependencies=step, initial_dependencies=initial,
                      author="flexlambda")
 
 
+def controller_resources(ssp_dir: Path) -> dict[str, bytes]:
+    """controller-KIND-MEASUREMENT.blob for every kind and measurement, for the parameter files'
+    values, and controller_built.txt (the values they are for)."""
+    from ..control.blob import write_blob
+    from ..control.controllers import KINDS, MEASUREMENTS, build_controller
+    from ..model.robot import RobotModel
+    from ...cosim.fmu.parameter_variables import declared_parameters
+    from .build_command import COMPONENTS
+
+    files = [ssp_dir / name for name in COMPONENTS["controller"][1]]
+    params = {item.name: item.start for path in files for item in declared_parameters(path)}
+    robot = {item.name: item.start for item in declared_parameters(files[0])}
+    model = RobotModel(robot)  # the robot's parameters alone key the feedforward (as in fmus/Controller.py)
+    resources = {}
+    for kind in KINDS:
+        for measurement in MEASUREMENTS:
+            controller = build_controller({**params, "controller": kind, "measurement": measurement}, model=model)
+            resources[f"controller-{kind}-{measurement}.blob"] = write_blob(controller.blob_sections())
+    built = "".join(f"{name} {value!r}\n" for name, value in _numeric_parameters(*files).items())
+    resources["controller_built.txt"] = built.encode()
+    return resources
+
+
+def _check_controller_inputs(variables: list[NativeVariable], n_modes: int) -> None:
+    """controller_block.c reads q, q' from s1 on and the sensors from enc_s1 on, in interface.py's order."""
+    from .interface import controller_inputs
+
+    names = [v.name for v in variables]
+    expected = [name for name, _ in controller_inputs(n_modes)]
+    start = names.index("s1") if "s1" in names else -1
+    if start < 0 or names[start:start + len(expected)] != expected:
+        raise UserError("native Controller: the Python FMU's inputs are not those of interface.py in order")
+
+
+def controller_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
+    variables, step, initial = twin_variables(python_fmu)
+    _check_controller_inputs(variables, int(next(v.start for v in variables if v.name == "n_modes")))
+    return NativeFmu("Controller", "Sampled controller (ff, fl, nlc, nlc-dob, nlc-mdob) on the robot's "
+                     "coordinates (native, over the kernel's controller block)", variables,
+                     sources=[*_shell(fmi_version), native_dir() / "block_controller.c",
+                              *_kernel_sources("robot_kernel.c", "blob.c", "estimator.c", "controller_block.c")],
+                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")],
+                     resources=controller_resources(ssp_dir), output_dependencies=step,
+                     initial_dependencies=initial, author="flexlambda")
+
+
 def _friction(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
     return friction_spec(python_fmu, fmi_version)
 
 
-SPECS = {"load": load_spec, "friction": _friction, "plant": plant_spec}
+SPECS = {"controller": controller_spec, "load": load_spec, "friction": _friction, "plant": plant_spec}
 
 
 def build_native_fmus(python_fmus: dict[str, Path], out_dir: str | Path, fmi_version: str,

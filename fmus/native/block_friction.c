@@ -9,6 +9,8 @@ typedef struct {
     struct { double z[2]; } state; /* the bristles */
 } Friction;
 
+void block_teardown(BlockContext *c) { (void)c; }
+
 size_t block_data_size(void) { return sizeof(Friction); }
 
 void *block_state(void *data, size_t *bytes) {

@@ -8,6 +8,8 @@ typedef struct {
     struct { double time; } state;
 } Load;
 
+void block_teardown(BlockContext *c) { (void)c; }
+
 size_t block_data_size(void) { return sizeof(Load); }
 
 void *block_state(void *data, size_t *bytes) {

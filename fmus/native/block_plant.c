@@ -38,17 +38,7 @@ static const char *const EQUILIBRIUM[] = {"m_cart1", "m_cart2", "L2", "m_short",
 static const char *const APPLIED[] = {"m_cart1", "m_cart2", "L2", "m_short", "g_y", "x_ee_start", "y_ee_start",
                                       "internal_step", "encoder_resolution", "encoder_velocity_window",
                                       "strain_noise", "noise_seed", "measurement_delay", NULL};
-static const char *const *structural(void) {
-    static const char *names[BLOCK_NVARIABLES + 1];
-    int i, k = 0, j;
-    for (i = 0; i < BLOCK_NVARIABLES; i++) {
-        if (block_variables[i].causality != BLOCK_PARAMETER) continue;
-        for (j = 0; APPLIED[j] && strcmp(APPLIED[j], block_variables[i].name) != 0; j++) {}
-        if (!APPLIED[j]) names[k++] = block_variables[i].name;
-    }
-    names[k] = NULL;
-    return names;
-}
+void block_teardown(BlockContext *c) { (void)c; }
 
 size_t block_data_size(void) { return sizeof(Plant); }
 
@@ -72,7 +62,7 @@ static int start_state(BlockContext *c, Plant *pl, const double *x0) {
     const double *v = c->value;
     double zeros[LR_NQMAX] = {0.0}, yd[2], q[LR_NQMAX], qd[LR_NQMAX], qdd[LR_NQMAX], u[2];
     int i;
-    if (block_check_built(c, "plant_built.txt", EQUILIBRIUM) == 0) {
+    if (block_check_built(c, "plant_built.txt", EQUILIBRIUM, NULL) == 0) {
         memcpy(pl->state.x, x0, sizeof(double) * pl->nx); /* the built equilibrium */
         return 0;
     }
@@ -99,7 +89,7 @@ int block_setup(BlockContext *c, double start_time) {
     size_t size;
     int np = lr_nparam(), code;
     char *blob;
-    if (block_check_built(c, "plant_built.txt", structural()) != 0) return block_fail(c, "LambdaRobot: %s", c->message);
+    if (block_check_built(c, "plant_built.txt", NULL, APPLIED) != 0) return block_fail(c, "LambdaRobot: %s", c->message);
     if (!(v[VR_internal_step] > 0.0)) return block_fail(c, "LambdaRobot: internal_step must be positive");
     if (np > PMAX) return block_fail(c, "LambdaRobot: the kernel's model vector is larger than %d", PMAX);
     pl->n = (int)v[VR_n_modes];
