@@ -11,11 +11,20 @@
 /* ---- helpers for the blocks ------------------------------------------------ */
 
 int block_fail(BlockContext *c, const char *format, ...) {
+    char line[BLOCK_MESSAGE_MAX]; /* the arguments may be c->message itself */
     va_list args;
     va_start(args, format);
-    vsnprintf(c->message, sizeof c->message, format, args);
+    vsnprintf(line, sizeof line, format, args);
     va_end(args);
+    memcpy(c->message, line, sizeof line);
     return -1;
+}
+
+/* the shortest of %.15g, %.17g that reads back as the value */
+static const char *number(double value, char *text, size_t size) {
+    snprintf(text, size, "%.15g", value);
+    if (strtod(text, NULL) != value) snprintf(text, size, "%.17g", value);
+    return text;
 }
 
 char *block_read_resource(BlockContext *c, const char *name, size_t *size) {
@@ -76,9 +85,10 @@ int block_check_built(BlockContext *c, const char *name, const char *const *only
         vr = block_find(variable);
         if (vr < 0 || (only && !listed(variable, only)) || (skip && listed(variable, skip)) || c->value[vr] == built)
             continue;
-        result = block_fail(c, "%s = %.17g, but this FMU's resources were computed for %s = %.17g: rebuild it "
-                            "with that value in its parameter set (flexlambda build)", variable, c->value[vr],
-                            variable, built);
+        char now[32], then[32];
+        result = block_fail(c, "%s = %s, but this FMU's resources were computed for %s = %s: rebuild it "
+                            "with that value in its parameter set (flexlambda build)", variable,
+                            number(c->value[vr], now, sizeof now), variable, number(built, then, sizeof then));
     }
     free(content);
     return result;

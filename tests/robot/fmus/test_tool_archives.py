@@ -7,7 +7,9 @@ puts every value of a component in its one binding, so both run
 ``flexlambda run --scenario friction --controller C --algorithm jacobi``: the
 same FMUs fed the same values (both step every component on the values of the
 previous exchange), equal to round-off. Not the defaults: the default system
-(combined, nlc-dob) differs from these by millimetres to decimetres.
+(combined, nlc-dob) differs from these by millimetres to decimetres. Each
+test runs the Python FMUs' archives and the native FMI 2.0 twins' (OUT/native/
+tools/, against the same run of the Python FMUs: they compute alike).
 """
 import ctypes.util
 import importlib.util
@@ -29,12 +31,24 @@ AGREE = 1e-9  # [m]
 CONTROLLERS = ("ff", "nlc-dob")
 
 
+FLAVOURS = ("python", "native", "fmi3")  # the folder of each under the build: OUT/, OUT/native/, OUT/fmi3/
+
+
+def flavour_dir(robot_build, flavour: str):
+    return robot_build if flavour == "python" else robot_build / flavour
+
+
+@pytest.fixture(scope="module", params=FLAVOURS)
+def flavour(request):
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def archives(robot_build, tmp_path_factory):
+def archives(robot_build, flavour, tmp_path_factory):
     from flexlambda.robot.fmus.build_command import pack_tool_archives
 
-    out = tmp_path_factory.mktemp("tool_archives")
-    written = pack_tool_archives(robot_build / "LambdaRobot.ssp", out, scenarios=["friction"],
+    out = tmp_path_factory.mktemp(f"tool_archives_{flavour}")
+    written = pack_tool_archives(flavour_dir(robot_build, flavour) / "LambdaRobot.ssp", out, scenarios=["friction"],
                                  controllers=list(CONTROLLERS))
     return dict(zip(CONTROLLERS, written))
 
@@ -78,14 +92,14 @@ def test_each_component_has_one_binding_with_every_value(archives):
     assert '<ssv:Parameter name="enabled">\n      <ssv:Boolean value="true"/>' in friction  # the scenario
 
 
-def test_without_any_binding_the_fmus_start_values_are_the_defaults(robot_build):
+def test_without_any_binding_the_fmus_start_values_are_the_defaults(robot_build, flavour):
     """A tool that applies none (fmu-manipulation-toolbox's container) runs the default system."""
     import fmpy
 
     from flexlambda.cosim.fmu.ssp_single_binding import merged_parameters
     from flexlambda.cosim.ssp import read_system
 
-    with read_system(robot_build / "LambdaRobot.ssp") as spec:
+    with read_system(flavour_dir(robot_build, flavour) / "LambdaRobot.ssp") as spec:
         merged = merged_parameters(spec)
         for name, component in spec.components.items():
             starts = {v.name: v.start for v in fmpy.read_model_description(component.source).modelVariables}
@@ -101,7 +115,9 @@ def test_without_any_binding_the_fmus_start_values_are_the_defaults(robot_build)
 
 @pytest.mark.skipif(importlib.util.find_spec("libcosimpy") is None, reason="libcosimpy is not installed")
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_libcosim_reproduces_flexlambda_run(archives, ours, controller):
+def test_libcosim_reproduces_flexlambda_run(flavour, archives, ours, controller):
+    if flavour == "fmi3":
+        pytest.skip("libcosim (libcosimpy 0.x) loads FMI 2.0 FMUs only")
     run = run_libcosim(archives[controller], step=STEP, stop=STOP, record=["plant.x_ee", "plant.y_ee"])
     assert run.returncode == 0, run.stderr[-2000:]
     found = _deviation(run.series["plant.x_ee"], run.series["plant.y_ee"], ours[controller])
@@ -148,15 +164,17 @@ print(json.dumps({"x": result["plant.x_ee"].tolist(), "y": result["plant.y_ee"].
                     reason="fmu-manipulation-toolbox (fmucontainer) is not installed")
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_the_fmu_container_reproduces_flexlambda_run(robot_build, archives, ours, tmp_path, controller):
+def test_the_fmu_container_reproduces_flexlambda_run(robot_build, flavour, archives, ours, tmp_path, controller):
     """fmu-manipulation-toolbox's container, built from the .json beside each archive: the values as
     start values (given the .ssp, it wires the FMUs but applies no binding and exposes no output)."""
     import json
     import subprocess
 
+    if flavour == "fmi3":
+        pytest.skip("fmu-manipulation-toolbox's container nests FMI 2.0 FMUs")
     work = tmp_path / "fmus"
     work.mkdir()
-    for fmu in robot_build.glob("*.fmu"):
+    for fmu in flavour_dir(robot_build, flavour).glob("*.fmu"):
         (work / fmu.name).symlink_to(fmu)
     source = json.loads(archives[controller].with_suffix(".json").read_text())
     assert source["name"] == f"tools/{archives[controller].stem}.fmu"
