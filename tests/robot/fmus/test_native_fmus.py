@@ -172,3 +172,19 @@ def test_ecos_exits_cleanly_20_of_20_times(robot_build, flavour):
             for _ in range(RUNS)]
     assert [status for status, _, _ in runs] == [0] * RUNS, runs[0][1][-1000:]
     assert all(series and len(series["plant::x_ee"]) == 21 for _, _, series in runs)
+
+
+@pytest.mark.parametrize("flavour", FLAVOURS)
+def test_fmu_manipulation_toolboxs_checker_finds_nothing(robot_build, flavour):
+    import shutil
+
+    fmutool = shutil.which("fmutool", path=str(Path(sys.executable).parent))
+    if fmutool is None:
+        pytest.skip("fmu-manipulation-toolbox (fmutool) is not installed")
+    version = FLAVOURS[flavour][0][0]
+    for name in FMUS:
+        checked = subprocess.run([fmutool, "-input", str(robot_build / flavour / f"{name}.fmu"), "-check"],
+                                 capture_output=True, text=True, timeout=120, check=False)
+        report = checked.stdout + checked.stderr
+        assert checked.returncode == 0 and f"compliant with FMI-{version}.0" in report, (name, report[-800:])
+        assert f"No semantic error against the FMI-{version} standard" in report, (name, report[-800:])
