@@ -6,8 +6,9 @@ Per flavour (python: pythonfmu; native: FMI 2.0 in C; fmi3: FMI 3.0 in C):
 our master's step loop per step and its whole run in this process
 (bench_cosim.ours, best of --repeat); the loop's time includes fixed costs
 of a run (the stop watchdog's start and end: milliseconds on a loaded
-machine), so "marginal" is the cost of one more step, from a run twice as
-long ((loop(2 T) - loop(T)) / steps(T)); libcosim per step and whole run on the
+machine), so "marginal" is the cost of one more step, from a run ten times
+as long ((loop(10 T) - loop(T)) / (9 steps(T)); the motion is over after
+0.7 s, so the extra steps hold the end pose); libcosim per step and whole run on the
 FMI 2.0 archives (libcosimpy in a child process; it loads no FMI 3.0 FMU),
 and the whole process of ``flexlambda run --ssp FLAVOUR/LambdaRobot.ssp``
 (interpreter start, imports, loading, the loop, writing the results). Target:
@@ -33,6 +34,7 @@ from flexlambda.robot.study.cosim_profile import robot_cosimulate  # noqa: E402
 SCENARIO = "combined"
 FLAVOURS = ("python", "native", "fmi3")
 TARGET = 5.0  # native per step at least this many times faster than Python
+LONGER = 10  # the marginal cost of a step from a run this many times as long
 
 
 def archive(build: Path, flavour: str) -> Path:
@@ -55,10 +57,10 @@ def whole_process(ssp: Path, repeat: int) -> float:
 
 
 def marginal(ssp: Path, repeat: int, loop_s: float, steps: int) -> float:
-    """The cost of one more step [s]: a run to 2 STOP against the best run to STOP."""
-    longer = min(robot_cosimulate(ssp, scenario=SCENARIO, controller=CONTROLLER, step=STEP, stop=2 * STOP)
+    """The cost of one more step [s]: a run to LONGER * STOP against the best run to STOP."""
+    longer = min(robot_cosimulate(ssp, scenario=SCENARIO, controller=CONTROLLER, step=STEP, stop=LONGER * STOP)
                  .summary["loop_wall_time_s"] for _ in range(repeat))
-    return (longer - loop_s) / steps
+    return (longer - loop_s) / ((LONGER - 1) * steps)
 
 
 def main() -> int:
