@@ -193,7 +193,9 @@ def test_fmu_manipulation_toolboxs_checker_finds_nothing(robot_build, flavour):
 @pytest.mark.slow
 def test_rolled_back_states_replay_alike(robot_build):
     """Iterative coupling rolls every FMU back at each iteration (get/set FMU state)."""
-    options = {"algorithm": "iterative", "tolerance": 1e-6, "stop": 0.05}
-    python, native, fmi3 = (_run(robot_build, flavour, **options) for flavour in ("python", *FLAVOURS))
+    from flexlambda.cosim.master.algorithms import coupling
+
+    python, native, fmi3 = (_run(robot_build, flavour, algorithm=coupling("iterative", tolerance=1e-6), stop=0.05)
+                            for flavour in ("python", *FLAVOURS))
     assert len(native.column("x_ee")) == 51
     assert _deviation(python, native) <= 1e-9 and _deviation(native, fmi3) <= 1e-12
