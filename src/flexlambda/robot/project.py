@@ -115,7 +115,8 @@ def file_lock(lock_file: Path):
 
 def default_system(flavour: str = "python") -> Path:
     """The project's system as an .ssp archive, built from its sources on first use into the cache;
-    ``flavour`` picks the FMUs (python; native: FMI 2.0 in C; fmi3: FMI 3.0 in C, fmus/build_command.py).
+    ``flavour`` picks the FMUs: python, or the native twins (native: FMI 2.0, fmi3: FMI 3.0), built
+    into the build's folder of that name when first asked for (fmus/build_command.py).
 
     The build goes into a temporary folder beside its final place and is renamed
     into place when complete, so a reader never sees half a build; a lock makes a
@@ -128,12 +129,11 @@ def default_system(flavour: str = "python") -> Path:
     key = system_key(ssp, fmus)[:20]
     systems = cache_dir() / "systems"
     folder = systems / key
-    archive = folder / ARCHIVE if flavour == "python" else folder / flavour / ARCHIVE
+    archive = folder / ARCHIVE
+    if flavour != "python":
+        return _native_system(flavour, default_system(), ssp)
     if archive.is_file():
         return archive
-    if folder.is_dir() and (folder / ARCHIVE).is_file():
-        raise UserError(f"{folder} was built without the {flavour} FMUs (no C compiler then?): remove it to "
-                        f"build again, or run `flexlambda build` and pass --ssp")
     try:
         systems.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -147,10 +147,7 @@ def default_system(flavour: str = "python") -> Path:
               file=sys.stderr, flush=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=systems))
         try:
-            from ..cosim.fmu.native_builder import has_compiler
-
-            # the native flavours need a C compiler: without one only a native run fails (saying so)
-            build_all(staging, fmus, ssp, native=flavour != "python" or has_compiler())
+            build_all(staging, fmus, ssp, native=False)
             try:
                 os.rename(staging, folder)  # atomic; fails if another process put it there first
             except OSError:
@@ -159,6 +156,28 @@ def default_system(flavour: str = "python") -> Path:
         finally:
             shutil.rmtree(staging, ignore_errors=True)
         _prune(systems, keep=folder)
+    return archive
+
+
+def _native_system(flavour: str, python_archive: Path, ssp: Path) -> Path:
+    """FOLDER/FLAVOUR/LambdaRobot.ssp beside the Python system of ``python_archive``, built when missing."""
+    from .fmus.build_command import COMPONENTS, build_flavour
+
+    folder = python_archive.parent
+    archive = folder / flavour / ARCHIVE
+    if archive.is_file():
+        return archive
+    with file_lock(folder.parent / f".{folder.name}-{flavour}.lock"):
+        if archive.is_file():
+            return archive
+        print(f"flexlambda: building the {flavour} FMUs into {folder / flavour} ...", file=sys.stderr, flush=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{flavour}-", dir=folder))
+        try:
+            python_fmus = {component: folder / f"{adapter}.fmu" for component, (adapter, _) in COMPONENTS.items()}
+            build_flavour(flavour, python_fmus, staging, ssp, tool_archives=False)
+            os.rename(staging / flavour, folder / flavour)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     return archive
 
 

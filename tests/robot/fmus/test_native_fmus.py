@@ -1,7 +1,7 @@
 """The native FMUs (fmus/native/ over the kernel): the Python FMUs' twins in FMI 2.0 and FMI 3.0.
 
 ``flexlambda build`` writes them into OUT/native/ and OUT/fmi3/ with their
-.ssp; here they come from the session's build (robot_build). They compute
+.ssp; here they come from the session's build (native_build, conftest.py). They compute
 what the Python FMUs compute (the same kernel), need nothing but libc and
 libm, run in a C host with an empty environment, and say at initialization
 when a parameter would need the build's Python to apply.
@@ -28,14 +28,14 @@ CONTROLLERS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob")
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the native FMUs are built for Linux here")
 
 
-def _archive(robot_build, flavour: str) -> Path:
-    return robot_build / "LambdaRobot.ssp" if flavour == "python" else robot_build / flavour / "LambdaRobot.ssp"
+def _archive(native_build, flavour: str) -> Path:
+    return native_build / "LambdaRobot.ssp" if flavour == "python" else native_build / flavour / "LambdaRobot.ssp"
 
 
-def _run(robot_build, flavour, **options):
+def _run(native_build, flavour, **options):
     from flexlambda.robot.study.cosim_profile import robot_cosimulate
 
-    return robot_cosimulate(_archive(robot_build, flavour), **options)
+    return robot_cosimulate(_archive(native_build, flavour), **options)
 
 
 def _deviation(a, b) -> float:
@@ -44,9 +44,9 @@ def _deviation(a, b) -> float:
 
 @pytest.mark.parametrize("flavour", FLAVOURS)
 @pytest.mark.parametrize("name", FMUS)
-def test_each_native_fmu_is_a_source_fmu_linking_only_libc_and_libm(robot_build, flavour, name):
+def test_each_native_fmu_is_a_source_fmu_linking_only_libc_and_libm(native_build, flavour, name):
     version, platform = FLAVOURS[flavour]
-    with zipfile.ZipFile(robot_build / flavour / f"{name}.fmu") as archive:
+    with zipfile.ZipFile(native_build / flavour / f"{name}.fmu") as archive:
         names = archive.namelist()
         description = archive.read("modelDescription.xml").decode()
         build = archive.read("sources/buildDescription.xml").decode()
@@ -59,12 +59,12 @@ def test_each_native_fmu_is_a_source_fmu_linking_only_libc_and_libm(robot_build,
 
 
 @pytest.mark.parametrize("flavour", FLAVOURS)
-def test_the_binaries_need_nothing_but_libc_and_libm(robot_build, tmp_path, flavour):
+def test_the_binaries_need_nothing_but_libc_and_libm(native_build, tmp_path, flavour):
     readelf = subprocess.run(["readelf", "--version"], capture_output=True, check=False)
     if readelf.returncode != 0:
         pytest.skip("no readelf")
     for name in FMUS:
-        folder = extract(robot_build / flavour / f"{name}.fmu", tmp_path / name)
+        folder = extract(native_build / flavour / f"{name}.fmu", tmp_path / name)
         binary = next((folder / "binaries").glob("*/*.so"))
         dynamic = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True, check=True).stdout
         needed = sorted(re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", dynamic))
@@ -72,15 +72,15 @@ def test_the_binaries_need_nothing_but_libc_and_libm(robot_build, tmp_path, flav
 
 
 @pytest.mark.parametrize("flavour", FLAVOURS)
-def test_the_native_systems_validate(robot_build, flavour):
+def test_the_native_systems_validate(native_build, flavour):
     from flexlambda.cosim.fmu.checks import check_path
 
-    assert check_path(_archive(robot_build, flavour)) == []
+    assert check_path(_archive(native_build, flavour)) == []
 
 
-def test_native_and_fmi3_give_the_python_fmus_answer(robot_build):
+def test_native_and_fmi3_give_the_python_fmus_answer(native_build):
     """One short run of the default system per flavour (the 16 of the study: the slow test below)."""
-    python, native, fmi3 = (_run(robot_build, flavour, stop=0.1) for flavour in ("python", *FLAVOURS))
+    python, native, fmi3 = (_run(native_build, flavour, stop=0.1) for flavour in ("python", *FLAVOURS))
     assert len(native.column("x_ee")) == len(python.column("x_ee")) == 101
     assert _deviation(python, native) <= 1e-9
     assert _deviation(native, fmi3) <= 1e-12
@@ -89,29 +89,29 @@ def test_native_and_fmi3_give_the_python_fmus_answer(robot_build):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", SCENARIOS)
-def test_every_scenario_and_controller_agrees_across_flavours(robot_build, scenario):
+def test_every_scenario_and_controller_agrees_across_flavours(native_build, scenario):
     for controller in CONTROLLERS:
-        runs = [_run(robot_build, flavour, scenario=scenario, controller=controller)
+        runs = [_run(native_build, flavour, scenario=scenario, controller=controller)
                 for flavour in ("python", *FLAVOURS)]
         assert _deviation(runs[0], runs[1]) <= 1e-9, controller
         assert _deviation(runs[1], runs[2]) <= 1e-12, controller
 
 
 @pytest.mark.slow
-def test_parameters_the_study_sets_are_honoured(robot_build):
+def test_parameters_the_study_sets_are_honoured(native_build):
     """Sensors instead of ideal measurement, the plant's cart mass, the drive limit, a gain."""
     params = ["controller.measurement=sensors", "plant.m_cart1=3.3", "controller.u_max=100",
               "controller.KP_1_1=9000", "friction.Fc=10"]
-    python, native = (_run(robot_build, flavour, params=params, stop=0.3, scenario="combined")
+    python, native = (_run(native_build, flavour, params=params, stop=0.3, scenario="combined")
                       for flavour in ("python", "native"))
     assert _deviation(python, native) <= 1e-9
 
 
-def test_a_parameter_that_needs_a_rebuild_fails_at_initialization(robot_build, tmp_path):
+def test_a_parameter_that_needs_a_rebuild_fails_at_initialization(native_build, tmp_path):
     from flexlambda.cosim.errors import UserError
 
     with pytest.raises(UserError, match=r"m_ee = 0.25.*computed for m_ee = 0.2.*rebuild"):
-        _run(robot_build, "native", params=["plant.m_ee=0.25"], stop=0.01, out=tmp_path)
+        _run(native_build, "native", params=["plant.m_ee=0.25"], stop=0.01, out=tmp_path)
 
 
 @pytest.fixture(scope="module")
@@ -126,11 +126,11 @@ def hosts(tmp_path_factory):
 
 @pytest.mark.parametrize("flavour", FLAVOURS)
 @pytest.mark.parametrize("name", FMUS)
-def test_a_c_host_with_an_empty_environment_runs_each_native_fmu(robot_build, hosts, tmp_path, flavour, name):
+def test_a_c_host_with_an_empty_environment_runs_each_native_fmu(native_build, hosts, tmp_path, flavour, name):
     """env -i: no PYTHONHOME, no PATH, nothing; the resources given as the host spells them
     (FMI 2.0: a file:// URI, here with Ecos' extra slashes; FMI 3.0: a plain path)."""
     _, platform = FLAVOURS[flavour]
-    folder = extract(robot_build / flavour / f"{name}.fmu", tmp_path / name)
+    folder = extract(native_build / flavour / f"{name}.fmu", tmp_path / name)
     description = (folder / "modelDescription.xml").read_text()
     token = re.search(r'(?:guid|instantiationToken)="([^"]+)"', description).group(1)
     resources = "file:///" + (folder / "resources").as_uri()[len("file:"):] if flavour == "native" \
@@ -150,11 +150,11 @@ RUNS = 20  # consecutive host processes per tool, each must exit 0
 
 
 @pytest.mark.slow
-def test_libcosim_exits_cleanly_20_of_20_times(robot_build):
+def test_libcosim_exits_cleanly_20_of_20_times(native_build):
     pytest.importorskip("libcosimpy")
     from libcosim_child import run_libcosim
 
-    runs = [run_libcosim(_archive(robot_build, "native"), step=1e-3, stop=0.02, record=["plant.x_ee"])
+    runs = [run_libcosim(_archive(native_build, "native"), step=1e-3, stop=0.02, record=["plant.x_ee"])
             for _ in range(RUNS)]
     assert [r.returncode for r in runs] == [0] * RUNS, runs[0].stderr[-1000:]
     assert all(len(r.series["plant.x_ee"]) == 20 for r in runs)
@@ -162,20 +162,20 @@ def test_libcosim_exits_cleanly_20_of_20_times(robot_build):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("flavour", FLAVOURS)
-def test_ecos_exits_cleanly_20_of_20_times(robot_build, flavour):
+def test_ecos_exits_cleanly_20_of_20_times(native_build, flavour):
     from ecos_child import run_ecos
     from test_tool_archives import _ecos_available
 
     if _ecos_available():
         pytest.skip(_ecos_available())
-    runs = [run_ecos(_archive(robot_build, flavour), step=1e-3, steps=20, parameter_set=None, record=["plant::x_ee"])
+    runs = [run_ecos(_archive(native_build, flavour), step=1e-3, steps=20, parameter_set=None, record=["plant::x_ee"])
             for _ in range(RUNS)]
     assert [status for status, _, _ in runs] == [0] * RUNS, runs[0][1][-1000:]
     assert all(series and len(series["plant::x_ee"]) == 21 for _, _, series in runs)
 
 
 @pytest.mark.parametrize("flavour", FLAVOURS)
-def test_fmu_manipulation_toolboxs_checker_finds_nothing(robot_build, flavour):
+def test_fmu_manipulation_toolboxs_checker_finds_nothing(native_build, flavour):
     import shutil
 
     fmutool = shutil.which("fmutool", path=str(Path(sys.executable).parent))
@@ -183,7 +183,7 @@ def test_fmu_manipulation_toolboxs_checker_finds_nothing(robot_build, flavour):
         pytest.skip("fmu-manipulation-toolbox (fmutool) is not installed")
     version = FLAVOURS[flavour][0][0]
     for name in FMUS:
-        checked = subprocess.run([fmutool, "-input", str(robot_build / flavour / f"{name}.fmu"), "-check"],
+        checked = subprocess.run([fmutool, "-input", str(native_build / flavour / f"{name}.fmu"), "-check"],
                                  capture_output=True, text=True, timeout=120, check=False)
         report = checked.stdout + checked.stderr
         assert checked.returncode == 0 and f"compliant with FMI-{version}.0" in report, (name, report[-800:])
@@ -191,11 +191,11 @@ def test_fmu_manipulation_toolboxs_checker_finds_nothing(robot_build, flavour):
 
 
 @pytest.mark.slow
-def test_rolled_back_states_replay_alike(robot_build):
+def test_rolled_back_states_replay_alike(native_build):
     """Iterative coupling rolls every FMU back at each iteration (get/set FMU state)."""
     from flexlambda.cosim.master.algorithms import coupling
 
-    python, native, fmi3 = (_run(robot_build, flavour, algorithm=coupling("iterative", tolerance=1e-6), stop=0.05)
+    python, native, fmi3 = (_run(native_build, flavour, algorithm=coupling("iterative", tolerance=1e-6), stop=0.05)
                             for flavour in ("python", *FLAVOURS))
     assert len(native.column("x_ee")) == 51
     assert _deviation(python, native) <= 1e-9 and _deviation(native, fmi3) <= 1e-12

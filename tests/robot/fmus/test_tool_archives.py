@@ -44,11 +44,11 @@ def flavour(request):
 
 
 @pytest.fixture(scope="module")
-def archives(robot_build, flavour, tmp_path_factory):
+def archives(native_build, flavour, tmp_path_factory):
     from flexlambda.robot.fmus.build_command import pack_tool_archives
 
     out = tmp_path_factory.mktemp(f"tool_archives_{flavour}")
-    written = pack_tool_archives(flavour_dir(robot_build, flavour) / "LambdaRobot.ssp", out, scenarios=["friction"],
+    written = pack_tool_archives(flavour_dir(native_build, flavour) / "LambdaRobot.ssp", out, scenarios=["friction"],
                                  controllers=list(CONTROLLERS))
     return dict(zip(CONTROLLERS, written))
 
@@ -92,14 +92,14 @@ def test_each_component_has_one_binding_with_every_value(archives):
     assert '<ssv:Parameter name="enabled">\n      <ssv:Boolean value="true"/>' in friction  # the scenario
 
 
-def test_without_any_binding_the_fmus_start_values_are_the_defaults(robot_build, flavour):
+def test_without_any_binding_the_fmus_start_values_are_the_defaults(native_build, flavour):
     """A tool that applies none (fmu-manipulation-toolbox's container) runs the default system."""
     import fmpy
 
     from flexlambda.cosim.fmu.ssp_single_binding import merged_parameters
     from flexlambda.cosim.ssp import read_system
 
-    with read_system(flavour_dir(robot_build, flavour) / "LambdaRobot.ssp") as spec:
+    with read_system(flavour_dir(native_build, flavour) / "LambdaRobot.ssp") as spec:
         merged = merged_parameters(spec)
         for name, component in spec.components.items():
             starts = {v.name: v.start for v in fmpy.read_model_description(component.source).modelVariables}
@@ -164,7 +164,7 @@ print(json.dumps({"x": result["plant.x_ee"].tolist(), "y": result["plant.y_ee"].
                     reason="fmu-manipulation-toolbox (fmucontainer) is not installed")
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_the_fmu_container_reproduces_flexlambda_run(robot_build, flavour, archives, ours, tmp_path, controller):
+def test_the_fmu_container_reproduces_flexlambda_run(native_build, flavour, archives, ours, tmp_path, controller):
     """fmu-manipulation-toolbox's container, built from the .json beside each archive: the values as
     start values (given the .ssp, it wires the FMUs but applies no binding and exposes no output)."""
     import json
@@ -174,7 +174,7 @@ def test_the_fmu_container_reproduces_flexlambda_run(robot_build, flavour, archi
         pytest.skip("fmu-manipulation-toolbox's container nests FMI 2.0 FMUs")
     work = tmp_path / "fmus"
     work.mkdir()
-    for fmu in flavour_dir(robot_build, flavour).glob("*.fmu"):
+    for fmu in flavour_dir(native_build, flavour).glob("*.fmu"):
         (work / fmu.name).symlink_to(fmu)
     source = json.loads(archives[controller].with_suffix(".json").read_text())
     assert source["name"] == f"tools/{archives[controller].stem}.fmu"
