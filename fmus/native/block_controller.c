@@ -3,8 +3,8 @@
 
    doStep(t, h) samples the inputs at t and runs every sample instant k Ts in [t, t + h); the
    outputs after it are u, d_hat of the last sample and the desired values at t + h. The
-   resources hold one blob per kind and measurement (controller-KIND-MEASUREMENT.blob: the
-   feedforward tables, the Kalman gain, computed by the build) and controller_built.txt, the
+   resources hold one blob per kind (controller-KIND.blob: the feedforward tables and the Kalman
+   gain, computed by the build; each serves both measurements) and controller_built.txt, the
    parameters they were computed for. The choice of kind and measurement, the drive limit, the
    gains and the observers' time constants are applied here; any other change (the robot model,
    the trajectory, the sample time, the estimator's noise model) needs a rebuild. */
@@ -101,7 +101,7 @@ int block_setup(BlockContext *c, double start_time) {
     s.fl_omega = v[VR_fl_omega];
     s.fl_zeta = v[VR_fl_zeta];
     k->Ts = v[VR_sample_time];
-    snprintf(resource, sizeof resource, "controller-%s-%s.blob", KIND_NAMES[s.kind], MEASUREMENT_NAMES[s.measurement]);
+    snprintf(resource, sizeof resource, "controller-%s.blob", KIND_NAMES[s.kind]);
     k->blob = block_read_resource(c, resource, &size);
     if (!k->blob) return -1;
     code = lr_controller_init(&k->ctl, &s, k->blob, size);

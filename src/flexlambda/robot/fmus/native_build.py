@@ -132,16 +132,15 @@ def plant_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
                      "step (native, over the robot kernel)", variables,
                      sources=[*_shell(fmi_version), native_dir() / "block_plant.c",
                               *_kernel_sources("robot_kernel.c", "blob.c", "sensors.c")],
-                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")],
+                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h", "matvec.h")],
                      resources=plant_resources(ssp_dir), output_dependencies=step, initial_dependencies=initial,
                      author="flexlambda")
 
 
 def controller_resources(ssp_dir: Path) -> dict[str, bytes]:
-    """controller-KIND-MEASUREMENT.blob for every kind and measurement, for the parameter files'
+    """controller-KIND.blob for every kind (each serves both measurements), for the parameter files'
     values, and controller_built.txt (the values they are for)."""
-    from ..control.blob import write_blob
-    from ..control.controllers import KINDS, MEASUREMENTS, build_controller
+    from ..control.controllers import controller_blobs
     from ..model.robot import RobotModel
     from ...cosim.fmu.parameter_variables import declared_parameters
     from .build_command import COMPONENTS
@@ -150,11 +149,7 @@ def controller_resources(ssp_dir: Path) -> dict[str, bytes]:
     params = {item.name: item.start for path in files for item in declared_parameters(path)}
     robot = {item.name: item.start for item in declared_parameters(files[0])}
     model = RobotModel(robot)  # the robot's parameters alone key the feedforward (as in fmus/Controller.py)
-    resources = {}
-    for kind in KINDS:
-        for measurement in MEASUREMENTS:
-            controller = build_controller({**params, "controller": kind, "measurement": measurement}, model=model)
-            resources[f"controller-{kind}-{measurement}.blob"] = write_blob(controller.blob_sections())
+    resources = {f"controller-{kind}.blob": blob for kind, blob in controller_blobs(params, model=model).items()}
     built = "".join(f"{name} {value!r}\n" for name, value in _numeric_parameters(*files).items())
     resources["controller_built.txt"] = built.encode()
     return resources
@@ -178,7 +173,7 @@ def controller_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> Native
                      "coordinates (native, over the kernel's controller block)", variables,
                      sources=[*_shell(fmi_version), native_dir() / "block_controller.c",
                               *_kernel_sources("robot_kernel.c", "blob.c", "estimator.c", "controller_block.c")],
-                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h")],
+                     headers=[*_common_headers(), *_kernel_sources("robot_blocks.h", "matvec.h")],
                      resources=controller_resources(ssp_dir), output_dependencies=step,
                      initial_dependencies=initial, author="flexlambda")
 
