@@ -75,6 +75,9 @@ def _build_inputs(ssp: Path, fmus: Path) -> list[tuple[str, Path]]:
     """(label, file) of every source file ``flexlambda build`` reads, in a stable order."""
     files = [(f"ssp/{p.name}", p) for p in sorted(ssp.glob("*.ss[dv]"))]
     files += [(f"fmus/{p.name}", p) for p in sorted(fmus.glob("*.py"))]
+    # the native FMUs' shells and blocks, and the C friction's sources they compile
+    files += [(f"fmus/{p.relative_to(fmus).as_posix()}", p) for p in sorted(fmus.glob("native/*.[ch]"))]
+    files += [(f"fmus/{p.relative_to(fmus).as_posix()}", p) for p in sorted(fmus.glob("c/*/sources/*.[ch]"))]
     return files
 
 
@@ -110,8 +113,10 @@ def file_lock(lock_file: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def default_system() -> Path:
-    """The project's system as an .ssp archive, built from its sources on first use into the cache.
+def default_system(flavour: str = "python") -> Path:
+    """The project's system as an .ssp archive, built from its sources on first use into the cache;
+    ``flavour`` picks the FMUs: python, or the native twins (native: FMI 2.0, fmi3: FMI 3.0), built
+    into the build's folder of that name when first asked for (fmus/build_command.py).
 
     The build goes into a temporary folder beside its final place and is renamed
     into place when complete, so a reader never sees half a build; a lock makes a
@@ -125,6 +130,8 @@ def default_system() -> Path:
     systems = cache_dir() / "systems"
     folder = systems / key
     archive = folder / ARCHIVE
+    if flavour != "python":
+        return _native_system(flavour, default_system(), ssp)
     if archive.is_file():
         return archive
     try:
@@ -140,7 +147,7 @@ def default_system() -> Path:
               file=sys.stderr, flush=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=systems))
         try:
-            build_all(staging, fmus, ssp)
+            build_all(staging, fmus, ssp, native=False)
             try:
                 os.rename(staging, folder)  # atomic; fails if another process put it there first
             except OSError:
@@ -149,6 +156,28 @@ def default_system() -> Path:
         finally:
             shutil.rmtree(staging, ignore_errors=True)
         _prune(systems, keep=folder)
+    return archive
+
+
+def _native_system(flavour: str, python_archive: Path, ssp: Path) -> Path:
+    """FOLDER/FLAVOUR/LambdaRobot.ssp beside the Python system of ``python_archive``, built when missing."""
+    from .fmus.build_command import COMPONENTS, build_flavour
+
+    folder = python_archive.parent
+    archive = folder / flavour / ARCHIVE
+    if archive.is_file():
+        return archive
+    with file_lock(folder.parent / f".{folder.name}-{flavour}.lock"):
+        if archive.is_file():
+            return archive
+        print(f"flexlambda: building the {flavour} FMUs into {folder / flavour} ...", file=sys.stderr, flush=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{flavour}-", dir=folder))
+        try:
+            python_fmus = {component: folder / f"{adapter}.fmu" for component, (adapter, _) in COMPONENTS.items()}
+            build_flavour(flavour, python_fmus, staging, ssp, tool_archives=False)
+            os.rename(staging / flavour, folder / flavour)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     return archive
 
 
