@@ -98,8 +98,14 @@ def plant_inputs(k):
 
 
 PLANT_RUN = """
-fmu, vr = instance(sys.argv[1])
-names = [n for n in ("s1 s2 alpha1 alpha2 qe1 v1 v2 dalpha1 dalpha2 dqe1 x_ee y_ee strain").split()]
+md = read_model_description(sys.argv[1])
+vr = {v.name: v.valueReference for v in md.modelVariables}
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="p")
+fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode()
+fmu.setInteger([vr["n_modes"]], [int(sys.argv[3])])
+fmu.exitInitializationMode()
+names = [v.name for v in md.modelVariables if v.causality == "output"]
 inputs = json.loads(sys.argv[2])
 rows = [fmu.getReal([vr[n] for n in names])]
 for k, u in enumerate(inputs):
@@ -111,22 +117,32 @@ print(json.dumps(rows))
 """
 
 
-def test_plant_fmu_matches_plant(robot_fmus):
-    from flexlambda.robot.model.plant import Plant, equilibrium_state
+@pytest.mark.parametrize("n_modes", [1, 2, 3])
+def test_plant_fmu_matches_plant(robot_fmus, n_modes):
+    """Every output, the sensor channels included, for the plant's own mode count under a fixed interface."""
+    from flexlambda.robot.model.plant import Plant, equilibrium_state, one_mode_coordinates
     from flexlambda.robot.model.robot import RobotModel
+    from flexlambda.robot.model.sensors import SensorModel
 
     inputs = [[float(v) for v in plant_inputs(k)] for k in range(60)]
-    rows = np.array(run_child(PLANT_RUN, robot_fmus["plant"], json.dumps(inputs)))
+    rows = np.array(run_child(PLANT_RUN, robot_fmus["plant"], json.dumps(inputs), n_modes))
 
-    params = ssv("robot.ssv")
+    params = {**ssv("robot.ssv"), **ssv("sensors.ssv"), "n_modes": n_modes}
     model = RobotModel(params)
     plant = Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), 5e-4)
-    expected = [[*plant.q, *plant.qd, *plant.r_ee, plant.strain]]
+    sensors = SensorModel(params)
+
+    def outputs():
+        q, qd = one_mode_coordinates(model, plant.q, plant.qd)
+        return [*q, *qd, *plant.r_ee, plant.strain, *sensors.read(plant.time, plant.q, plant.qd)]
+
+    expected = [outputs()]
     for u in inputs:
         plant.advance(H, (u[0] + u[2], u[1] + u[3]), (u[4], u[5]))
-        expected.append([*plant.q, *plant.qd, *plant.r_ee, plant.strain])
+        expected.append(outputs())
     assert np.abs(rows - np.array(expected)).max() <= 1e-12
     assert np.ptp(rows[:, 0]) > 1e-4  # the carts did move
+    assert np.ptp(rows[:, 4]) > 1e-6  # and the link deflected
 
 
 FRICTION_RUN = """
@@ -303,7 +319,7 @@ def test_model_description_has_units_dependencies_and_capabilities(robot_fmus, c
     assert all(unknown.get("dependencies") == "" for unknown in outputs)  # no direct feedthrough
 
 
-def test_plant_interface_and_structural_mode_count(robot_fmus):
+def test_plant_interface_and_mode_count_parameter(robot_fmus):
     root = _model_description(robot_fmus["plant"])
     by_name = {v.get("name"): v for v in root.iter("ScalarVariable")}
     outputs = [v.get("name") for v in root.iter("ScalarVariable") if v.get("causality") == "output"]
@@ -321,7 +337,7 @@ vr = {v.name: v.valueReference for v in md.modelVariables}
 fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier=md.coSimulation.modelIdentifier,
                 instanceName="n")
 fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode()
-fmu.setInteger([vr["n_modes"]], [2])
+fmu.setInteger([vr["n_modes"]], [int(sys.argv[2])])
 # pythonfmu 0.7.0 cannot fail exitInitializationMode without raising into its
 # wrapper (see flexlambda/cosim/fmu/slave.py): the failure shows at the first step.
 try:
@@ -334,8 +350,10 @@ print(json.dumps(ok))
 """
 
 
-def test_plant_refuses_another_mode_count(robot_fmus):
-    assert run_child(NMODES_RUN, robot_fmus["plant"]) is False
+def test_plant_refuses_a_mode_count_beyond_the_kernel(robot_fmus):
+    from flexlambda.robot.model import native
+
+    assert run_child(NMODES_RUN, robot_fmus["plant"], native.load().lr_nmax() + 1) is False
 
 
 def test_friction_initial_output_depends_on_velocity_only_at_initialization(robot_fmus):

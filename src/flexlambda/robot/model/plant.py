@@ -40,6 +40,21 @@ def equilibrium_state(model: RobotModel, x_ee: float, y_ee: float) -> np.ndarray
     return model.state_from(q, np.zeros(model.nq))
 
 
+def one_mode_coordinates(model: RobotModel, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    """q, q' of the plant as a one-mode model reads them: the elastic coordinate is
+    the tip (EE) deflection sum_i phi_i(L1) qe_i, its rate the rate of that sum.
+
+    The rigid coordinates are exact whatever the plant's modes (the chord frame
+    passes through the mid joint, where every mode vanishes), and with the tip
+    deflection the one-mode model's EE position is the plant's EE position: what
+    an EE-tracking law needs to see. A one-mode plant's own coordinates pass unchanged.
+    """
+    if model.n == 1:
+        return np.asarray(q, float), np.asarray(qd, float)
+    phi = model.link.phi_tip
+    return (np.concatenate([q[:4], [phi @ q[4:]]]), np.concatenate([qd[:4], [phi @ qd[4:]]]))
+
+
 def holding_forces(model: RobotModel, x: np.ndarray) -> np.ndarray:
     """Drive forces that keep the state x at rest (zero unless gravity acts)."""
     q, qd = model.expand(x)
@@ -59,7 +74,8 @@ class Plant:
 
     After every step ``q``, ``qd``, ``r_ee`` and ``strain`` hold the outputs;
     ``outputs`` is all of them in that order, one array (the first three are
-    views of it).
+    views of it); :meth:`one_mode_outputs` the same in a one-mode model's
+    coordinates (:func:`one_mode_coordinates`), what the plant FMU reports.
     """
 
     def __init__(self, model: RobotModel, x0, internal_step: float = 2.5e-4):
@@ -107,6 +123,15 @@ class Plant:
     def update_outputs(self) -> None:
         if self._out_fn(*self._out_args):
             raise RuntimeError("the mechanism cannot close")
+
+    def one_mode_outputs(self) -> list[float]:
+        """q, q' as :func:`one_mode_coordinates` gives them, then r_ee and the strain (of every mode)."""
+        out = self.outputs
+        if self.model.n == 1:
+            return out.tolist()
+        nq, phi = self.model.nq, self.model.link.phi_tip
+        return (out[:4].tolist() + [float(phi @ out[4:nq])] + out[nq:nq + 4].tolist()
+                + [float(phi @ out[nq + 4:2 * nq])] + out[2 * nq:].tolist())
 
     @property
     def strain(self) -> float:

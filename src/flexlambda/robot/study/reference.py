@@ -7,6 +7,10 @@ FMUs wrap, stepped in one loop without any FMU in between:
   reads the plant's exact q, q' (``measurement = ideal``) or the sensor
   model's channels (model/sensors.py, the plant's parameters; read at the
   sample instants, as the plant FMU reads them at the end of each step);
+- the plant's model is its own (``plant.n_modes``): a one-mode controller
+  on a plant with more modes reads, with ``ideal``, what the plant FMU
+  reports, the tip deflection as its elastic coordinate
+  (model/plant.py one_mode_coordinates);
 - plant and friction are coupled at a fine ``coupling_step`` (0.1 ms): the
   bristle state advances exactly with the cart velocity held over the
   substep, and its mean force acts on the plant over the same substep; the
@@ -28,7 +32,7 @@ from ..control.observers import PaperObserver
 from ...cosim.errors import UserError
 from ..model.friction import LuGre, LuGreParameters
 from ..model.loads import EEForceParameters, ee_force_average
-from ..model.plant import Plant, equilibrium_state
+from ..model.plant import Plant, equilibrium_state, one_mode_coordinates
 from ..model.robot import RobotModel
 from ..model.sensors import SensorModel
 from .metrics import COLUMNS, summarize
@@ -92,11 +96,16 @@ class ClosedLoop:
     def __init__(self, parameters: dict[str, dict], *, step: float, coupling_step: float, lyapunov: bool):
         plant_p, ctrl_p = parameters["plant"], parameters["controller"]
         model = RobotModel(plant_p)
+        n_ctrl = int(ctrl_p["n_modes"])
+        if n_ctrl not in (1, model.n):  # the plant FMU's interface: a one-mode model's coordinates
+            raise UserError(f"a controller of {n_ctrl} modes needs a plant of as many "
+                            f"(plant.n_modes = {model.n}); only a one-mode controller runs on any plant")
         self.plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
                            float(plant_p.get("internal_step", 5e-4)))
         self.controller = build_controller(ctrl_p, model=model if ctrl_p is plant_p else RobotModel(ctrl_p))
         # the plant's sensors, read only when the controller reads them
         self.sensors = SensorModel(plant_p) if self.controller.estimator is not None else None
+        self._one_mode_view = self.controller.model.n != model.n
         self.friction_p = LuGreParameters.from_mapping(parameters["friction"])
         self.load_p = EEForceParameters.from_mapping(parameters["load"])
         self.friction = LuGre(self.friction_p)
@@ -123,7 +132,9 @@ class ClosedLoop:
             t = i * dt
             if i % self.per_sample == 0:
                 y = self.sensors.read(t, plant.q, plant.qd) if self.sensors is not None else None
-                u = controller.sample(t, y, plant.q, plant.qd)
+                q, qd = one_mode_coordinates(plant.model, plant.q, plant.qd) if self._one_mode_view \
+                    else (plant.q, plant.qd)
+                u = controller.sample(t, y, q, qd)
             if i % self.per_record == 0:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
                 if self.lyapunov is not None:
@@ -174,7 +185,7 @@ class LyapunovProbe:
         if not self.active:
             return float("nan")
         q_d, qd_d, _, _ = self.controller.table.sample(t)
-        e, ed = (q - q_d)[:2], (qd - qd_d)[:2]
+        e, ed = q[:2] - q_d[:2], qd[:2] - qd_d[:2]  # the drives: any plant's modes
         V = ed @ self.P @ ed + e @ self.A @ e
         if self.H is not None:
             model = self.model
