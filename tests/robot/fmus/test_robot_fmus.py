@@ -56,7 +56,7 @@ def read_model_description(path):
     sys.modules["lxml"] = None
     return md
 
-def instance(path, name="a", start=0.0, booleans=None, strings=None):
+def instance(path, name="a", start=0.0, booleans=None, strings=None, integers=None, exit=True):
     md = read_model_description(path)
     vr = {{v.name: v.valueReference for v in md.modelVariables}}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
@@ -68,7 +68,10 @@ def instance(path, name="a", start=0.0, booleans=None, strings=None):
         fmu.setBoolean([vr[key]], [value])
     for key, value in (strings or {{}}).items():
         fmu.setString([vr[key]], [value])
-    fmu.exitInitializationMode()
+    for key, value in (integers or {{}}).items():
+        fmu.setInteger([vr[key]], [value])
+    if exit:
+        fmu.exitInitializationMode()
     return fmu, vr
 """
 
@@ -98,14 +101,8 @@ def plant_inputs(k):
 
 
 PLANT_RUN = """
-md = read_model_description(sys.argv[1])
-vr = {v.name: v.valueReference for v in md.modelVariables}
-fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName="p")
-fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode()
-fmu.setInteger([vr["n_modes"]], [int(sys.argv[3])])
-fmu.exitInitializationMode()
-names = [v.name for v in md.modelVariables if v.causality == "output"]
+fmu, vr = instance(sys.argv[1], integers={"n_modes": int(sys.argv[3])})
+names = [v.name for v in read_model_description(sys.argv[1]).modelVariables if v.causality == "output"]
 inputs = json.loads(sys.argv[2])
 rows = [fmu.getReal([vr[n] for n in names])]
 for k, u in enumerate(inputs):
@@ -332,12 +329,7 @@ def test_plant_interface_and_mode_count_parameter(robot_fmus):
 
 
 NMODES_RUN = """
-md = read_model_description(sys.argv[1])
-vr = {v.name: v.valueReference for v in md.modelVariables}
-fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName="n")
-fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode()
-fmu.setInteger([vr["n_modes"]], [int(sys.argv[2])])
+fmu, vr = instance(sys.argv[1], integers={"n_modes": int(sys.argv[2])}, exit=False)
 # pythonfmu 0.7.0 cannot fail exitInitializationMode without raising into its
 # wrapper (see flexlambda/cosim/fmu/slave.py): the failure shows at the first step.
 try:
