@@ -17,6 +17,7 @@ COMMANDS = {
     "build": ("flexlambda.robot.fmus.build_command", "build the FMUs and the .ssp archive"),
     "validate": ("flexlambda.cosim.fmu.validate_command", "check FMUs and SSP files"),
     "run": ("flexlambda.robot.run_command", "one co-simulation of an SSP system"),
+    "bound": ("flexlambda.robot.study.bound_command", "the physical limit: the least peak EE error for the EE force step"),
     "paper": ("flexlambda.robot.study.paper_command", "the paper's study: every scenario x controller, figures and table"),
     "serve": ("flexlambda.cosim.remote.serve_command", "host an FMU in this process for a remote master"),
     "hil-emulator": ("flexlambda.robot.hil.hil_command", "a real-time stand-in for the robot hardware"),

@@ -2,8 +2,8 @@
 the transmission zeros of the end-effector output.
 
 The plant's state is the independent set x = [s1, s2, qe, s1', s2', qe']
-(model/plant.py), its inputs the cart forces u; the output is the EE
-position. A, B, C come from central differences of the compiled right-hand
+(model/plant.py), its inputs the cart forces u (and, as a disturbance, the
+EE force f); the output is the EE position. A, B, C come from central differences of the compiled right-hand
 side, so the linearization checks nothing but the model itself.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from .robot import RobotModel
 
 @dataclass(frozen=True)
 class LinearPlant:
-    """dx = A x + B u, y = C x + D u about an operating point (deviations)."""
+    """dx = A x + B u + E f, y = C x + D u about an operating point (deviations; f the EE force)."""
 
     A: np.ndarray
     B: np.ndarray
@@ -26,6 +26,7 @@ class LinearPlant:
     D: np.ndarray
     x0: np.ndarray
     u0: np.ndarray
+    E: np.ndarray | None = None
 
 
 def linearize(model: RobotModel, x0, u0=(0.0, 0.0), eps: float = 1e-6) -> LinearPlant:
@@ -45,12 +46,13 @@ def linearize(model: RobotModel, x0, u0=(0.0, 0.0), eps: float = 1e-6) -> Linear
         dx[i] = eps
         A[:, i] = (model.state_derivative(x0 + dx, u0) - model.state_derivative(x0 - dx, u0)) / (2 * eps)
         C[:, i] = (output(x0 + dx) - output(x0 - dx)) / (2 * eps)
-    B = np.empty((nx, 2))
+    B, E = np.empty((nx, 2)), np.empty((nx, 2))
     for k in range(2):
         du = np.zeros(2)
         du[k] = eps
         B[:, k] = (model.state_derivative(x0, u0 + du) - model.state_derivative(x0, u0 - du)) / (2 * eps)
-    return LinearPlant(A, B, C, np.zeros((2, 2)), x0, u0)
+        E[:, k] = (model.state_derivative(x0, u0, du) - model.state_derivative(x0, u0, -du)) / (2 * eps)
+    return LinearPlant(A, B, C, np.zeros((2, 2)), x0, u0, E)
 
 
 def elastic_indices(model: RobotModel) -> np.ndarray:

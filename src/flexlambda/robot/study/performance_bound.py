@@ -1,0 +1,242 @@
+"""The physical limit: the least peak EE error any controller can reach for the EE force step.
+
+The question is what the plant allows, not what a law achieves: given the
+plant linearized along the feedforward path (model/linearize.py), the
+controller's sample time and the drive limit, how small can the peak of
+e_abs = |r_ee - r_d| be when the ``ee_force`` scenario's step (load.ssv:
+A_step along dir from t_m + t_on to t_m + t_off) hits the EE? A linear
+program over the input sequence answers it (scipy.optimize.linprog, HiGHS).
+
+- **Dynamics.** Deviations from the feedforward motion: over each sample
+  [t_k, t_k + h) the plant linearized at the feedforward state of the
+  sample's midpoint, dx' = A x + B u + E f, discretized exactly for inputs
+  held over the sample (zero-order hold, as the controller and the load's
+  mean force over a step act); the error is e_k = C_k x_k with C at t_k
+  (the feedforward puts the EE on the path, so the deviation is the error).
+  The path matters: the step acts during the motion (0.3-0.6 s of the
+  0.2-0.7 s motion), where the pose and the feedforward force change.
+- **Information.** The deviation input may act from the first sample after
+  the force starts (the sample at the onset reads a state the force has not
+  moved yet), and from then on the whole future force is known exactly, its
+  end included. Any causal controller, on the exact state or on the sensors,
+  knows less, so no controller does better: a lower bound.
+- **Drive limit.** The feedforward's held force plus the deviation input
+  within [-u_max, u_max] on each drive.
+- **Norm.** The Euclidean |e| is bounded from below by the polygonal norm
+  p(e) = max_j d_j . e over ``directions`` unit vectors d_j evenly around
+  the circle, and p(e) >= |e| cos(pi / directions). The LP minimizes the
+  peak of p; its optimum is a lower bound of the Euclidean optimum, which
+  lies within a factor 1 / cos(pi / directions) above it (0.48 % for 32).
+- **Horizon.** The error counts at the sample instants (the recording
+  step) from the onset over ``window`` (default 0.15 s; at most to the
+  scenario's stop time). Dropping later instants only drops constraints,
+  so a shorter window still gives a lower bound; the optimal error reaches
+  the bound about 17 ms after the onset, and the window to the stop time
+  (0.9 s, the step's end at 0.6 s included) raises it by 2e-5 relative at
+  150 N.
+
+The sine of eq. (19) is not part of it: the bound is that of the step
+alone, the deviation from the run without it.
+
+Command: ``flexlambda bound`` (the table of docs/results.md, "The physical
+limit"; ``--controllers`` adds every controller's ``ee_force`` result as a
+multiple of the bound).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...cosim.errors import UserError
+from ..model.linearize import linearize
+from ..model.loads import EEForceParameters, ee_force_average
+from ..model.robot import RobotModel
+
+DIRECTIONS = 32
+
+
+@dataclass(frozen=True)
+class SampledSystem:
+    """x_{k+1} = Phi_k x_k + Gamma_k u_k + w_k, e_k = C_k x_k (k = 0..N-1; x_0 = 0, e at k = 0..N)."""
+
+    Phi: np.ndarray  # (N, nx, nx)
+    Gamma: np.ndarray  # (N, nx, nu)
+    w: np.ndarray  # (N, nx): the disturbance's share of each step
+    C: np.ndarray  # (N + 1, ny, nx)
+    u_low: np.ndarray  # (N, nu): bounds of the input
+    u_high: np.ndarray
+    free_from: int = 1  # u_k = 0 before this step (what a causal controller cannot yet react to)
+
+
+@dataclass(frozen=True)
+class PeakBound:
+    bound: float  # the LP's optimum: no input sequence gets the peak |e| below it
+    peak: float  # the Euclidean peak of the LP's own input: an input reaches at most this
+    u: np.ndarray  # (N, nu) that input
+    e: np.ndarray  # (N + 1, ny) and its error
+
+
+def _unit_directions(ny: int, directions: int) -> np.ndarray:
+    if ny == 1:
+        return np.array([[1.0], [-1.0]])
+    if ny == 2:
+        angles = 2 * np.pi * np.arange(directions) / directions
+        return np.column_stack([np.cos(angles), np.sin(angles)])
+    raise ValueError("the error must have one or two components")
+
+
+def minimum_peak(system: SampledSystem, directions: int = DIRECTIONS, method="highs",
+                 error_scale: float = 1.0) -> PeakBound:
+    """The least peak of |e_k| over the input sequences within the bounds (a linear program).
+
+    ``error_scale``: the error's typical size; the LP works in units of it (HiGHS's
+    tolerances are absolute: a millimetre problem solved in metres stops early).
+    """
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    Phi, Gamma, C = system.Phi, system.Gamma, system.C / error_scale
+    N, nx, nu = Gamma.shape
+    ny = C.shape[1]
+    D = _unit_directions(ny, directions)
+    # Variables: x_1..x_N (nx each), u_0..u_{N-1} (nu each), tau.
+    n_x, n_u = N * nx, N * nu
+    tau = n_x + n_u
+    rows, cols, vals = [], [], []
+
+    def put(r0, c0, block):
+        r, c = np.nonzero(np.ones_like(block, bool))
+        rows.extend(r0 + r)
+        cols.extend(c0 + c)
+        vals.extend(block[r, c])
+
+    # x_{k+1} - Phi_k x_k - Gamma_k u_k = w_k
+    for k in range(N):
+        put(k * nx, k * nx, np.eye(nx))
+        if k:
+            put(k * nx, (k - 1) * nx, -Phi[k])
+        put(k * nx, n_x + k * nu, -Gamma[k])
+    A_eq = sparse.csr_matrix((vals, (rows, cols)), shape=(n_x, tau + 1))
+    b_eq = system.w.reshape(-1)
+    # d_j . C_k x_k - tau <= 0 for k = 1..N (x_0 = 0 gives e_0 = 0)
+    rows, cols, vals = [], [], []
+    m = len(D)
+    for k in range(1, N + 1):
+        put((k - 1) * m, (k - 1) * nx, D @ C[k])
+        put((k - 1) * m, tau, -np.ones((m, 1)))
+    A_ub = sparse.csr_matrix((vals, (rows, cols)), shape=(N * m, tau + 1))
+    low, high = system.u_low.astype(float).copy(), system.u_high.astype(float).copy()
+    if np.any(low > high):
+        raise UserError("the drive limit leaves no input: the feedforward alone exceeds it")
+    low[:system.free_from] = high[:system.free_from] = 0.0
+    bounds = [(None, None)] * n_x + list(zip(low.reshape(-1), high.reshape(-1))) + [(0.0, None)]
+    cost = np.zeros(tau + 1)
+    cost[tau] = 1.0
+    result = linprog(cost, A_ub=A_ub, b_ub=np.zeros(N * m), A_eq=A_eq, b_eq=b_eq, bounds=bounds,
+                     method=method)
+    if result.status != 0:
+        raise UserError(f"the bound's linear program failed: {result.message}")
+    x = np.vstack([np.zeros(nx), result.x[:n_x].reshape(N, nx)])
+    e = np.einsum("kij,kj->ki", system.C, x)
+    u = result.x[n_x:tau].reshape(N, nu)
+    return PeakBound(float(result.x[tau]) * error_scale, float(np.linalg.norm(e, axis=1).max()), u, e)
+
+
+# -- the robot's EE force step --------------------------------------------------------------
+
+@dataclass(frozen=True)
+class StepProblem:
+    """The ee_force step along the feedforward path, sampled (limits apart)."""
+
+    system: SampledSystem  # with the bounds of an unlimited drive
+    u_hold: np.ndarray  # (N, 2) the feedforward's held force over each sample
+    t: np.ndarray  # (N + 1,) the sample instants from the onset on
+    h: float
+    start: tuple  # (x at the onset, the model, the step's load parameters, the path at t): for a replay
+
+
+def _discretize(A, B, E, h):
+    from scipy.linalg import expm
+
+    nx = A.shape[0]
+    M = np.zeros((nx + 4, nx + 4))
+    M[:nx, :nx], M[:nx, nx:nx + 2], M[:nx, nx + 2:] = A, B, E
+    F = expm(M * h)
+    return F[:nx, :nx], F[:nx, nx:nx + 2], F[:nx, nx + 2:]
+
+
+WINDOW = 0.15  # [s] after the onset
+
+
+def ee_force_step(parameters: dict[str, dict], window: float = WINDOW, stop: float = 0.9) -> StepProblem:
+    """The sampled step problem of the ``ee_force`` parameters (study/system.py component_parameters)
+    over ``window`` from the onset (at most to ``stop``)."""
+    from ..control.controllers import build_controller
+
+    plant_p, ctrl_p = parameters["plant"], parameters["controller"]
+    model = RobotModel(plant_p)
+    if int(ctrl_p["n_modes"]) != model.n:
+        raise UserError("the bound linearizes the feedforward of the plant's own model: "
+                        "give the controller the plant's n_modes")
+    controller = build_controller(dict(ctrl_p, controller="ff"), model=model)
+    table, h = controller.flexible, controller.h
+    per = int(round(h / table.dt))
+    load = EEForceParameters.from_mapping(parameters["load"])
+    step_only = EEForceParameters(**{**vars(load), "A_sin": 0.0, "enabled": True})
+    onset = load.t_m + load.t_on
+    k0 = int(math.floor(onset / h + 1e-9))
+    K = int(round(min(onset + window, stop) / h + 1e-9))
+    if not k0 < K:
+        raise UserError(f"the step starts at {onset:g} s: no sample of the window before the stop time {stop:g} s")
+    holds = table.hold_means(h)
+    N = K - k0
+    nx = model.state_size
+    Phi, Gamma, W = np.empty((N, nx, nx)), np.empty((N, nx, 2)), np.empty((N, nx))
+    C = np.empty((N + 1, 2, nx))
+    u_hold = np.empty((N, 2))
+
+    def state_at(i):
+        i = min(i, len(table.t) - 1)
+        return model.state_from(table.q[i], table.qd[i]), table.u[i]
+
+    for j in range(N + 1):
+        k = k0 + j
+        x_k, u_k = state_at(k * per)
+        C[j] = linearize(model, x_k, u_k).C
+        if j == N:
+            break
+        x_mid, u_mid = state_at(k * per + per // 2)
+        lin = linearize(model, x_mid, u_mid)
+        Phi[j], Gamma[j], Psi = _discretize(lin.A, lin.B, lin.E, h)
+        W[j] = Psi @ np.asarray(ee_force_average(k * h, h, step_only))
+        u_hold[j] = holds[min(k, len(holds) - 1)]
+    system = SampledSystem(Phi, Gamma, W, C, np.full((N, 2), -np.inf), np.full((N, 2), np.inf),
+                           free_from=1 if abs(onset - k0 * h) < 1e-9 * h else 0)
+    path = np.array([table.r[min((k0 + j) * per, len(table.t) - 1)] for j in range(N + 1)])
+    return StepProblem(system, u_hold, h * np.arange(k0, K + 1), h, (state_at(k0 * per)[0], model, step_only, path))
+
+
+def limited(problem: StepProblem, u_max: float) -> SampledSystem:
+    """The problem's system with the drive limit: u_hold + u within [-u_max, u_max]."""
+    s = problem.system
+    return SampledSystem(s.Phi, s.Gamma, s.w, s.C, -u_max - problem.u_hold, u_max - problem.u_hold, s.free_from)
+
+
+def replay(problem: StepProblem, u: np.ndarray) -> float:
+    """The peak e_abs [m] of the nonlinear plant under the feedforward's held force plus ``u`` and the
+    step, from the feedforward state at the onset: how far the linearization carries."""
+    from ..model.plant import Plant
+
+    x0, model, step_only, path = problem.start
+    plant = Plant(model, x0, 5e-4)
+    peak = 0.0
+    sub = 10  # the load's mean force over 0.1 ms, as the reference couples it
+    for j, t in enumerate(problem.t[:-1]):
+        drive = problem.u_hold[j] + u[j]
+        for i in range(sub):
+            ti = t + i * problem.h / sub
+            plant.advance(problem.h / sub, drive, ee_force_average(ti, problem.h / sub, step_only))
+        peak = max(peak, float(np.hypot(*(plant.r_ee - path[j + 1]))))
+    return peak

@@ -1,0 +1,61 @@
+"""The physical limit's linear program (study/performance_bound.py)."""
+import numpy as np
+import pytest
+
+from flexlambda.robot.study.performance_bound import (SampledSystem, ee_force_step, limited, minimum_peak)
+from flexlambda.robot.study.reference import run_reference
+from flexlambda.robot.study.system import component_parameters
+
+H = 1e-3
+
+
+def integrator(N, u_max, force=(1.0,)):
+    """x' = u + f, f a unit step from t = 0; u may act from the second sample on."""
+    ny = len(force)
+    eye = np.eye(ny)
+    return SampledSystem(Phi=np.tile(eye, (N, 1, 1)), Gamma=np.tile(H * eye, (N, 1, 1)),
+                         w=np.tile(H * np.asarray(force, float), (N, 1)), C=np.tile(eye, (N + 1, 1, 1)),
+                         u_low=np.full((N, ny), -u_max), u_high=np.full((N, ny), u_max), free_from=1)
+
+
+def test_an_integrator_that_can_cancel_the_step_peaks_after_one_sample():
+    # x_1 = h whatever the controller does; u_1 = -2 brings it back to 0 at once
+    found = minimum_peak(integrator(20, u_max=2.5))
+    assert found.bound == pytest.approx(H, rel=1e-9)
+    assert found.u[0] == 0.0 and np.abs(found.u).max() <= 2.5 + 1e-12
+
+
+def test_an_integrator_weaker_than_the_step_drifts_to_the_horizon():
+    # |u| <= 0.4 against a unit force: the best is full opposition, x_N = h + (N - 1) h (1 - 0.4)
+    N = 20
+    found = minimum_peak(integrator(N, u_max=0.4))
+    assert found.bound == pytest.approx(H + (N - 1) * H * 0.6, rel=1e-9)
+
+
+def test_the_polygon_brackets_the_euclidean_peak():
+    # two integrators pushed along (1, 2): the first sample's |x_1| = h sqrt(5) is unavoidable
+    found = minimum_peak(integrator(10, u_max=5.0, force=(1.0, 2.0)), directions=8)
+    exact = H * np.sqrt(5.0)
+    assert found.bound <= exact * (1 + 1e-9)
+    assert found.bound >= exact * np.cos(np.pi / 8) * (1 - 1e-9)
+    assert exact * (1 - 1e-9) <= found.peak <= found.bound / np.cos(np.pi / 8) * (1 + 1e-9)
+
+
+@pytest.mark.slow
+def test_a_stronger_drive_lowers_the_bound():
+    problem = ee_force_step(component_parameters("ee_force", "nlc"), window=0.03)
+    bounds = [minimum_peak(limited(problem, u_max), error_scale=1e-3).bound for u_max in (50.0, 150.0)]
+    assert bounds[1] < bounds[0]
+    assert 0.0 < bounds[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("measurement", ["ideal", "sensors"])
+def test_no_controller_beats_the_bound(measurement):
+    bound = minimum_peak(limited(ee_force_step(component_parameters("ee_force", "nlc")), 150.0),
+                         error_scale=1e-3).bound
+    for controller in ("fl", "nlc", "nlc-dob", "nlc-mdob"):
+        params = component_parameters("ee_force", controller, [f"controller.measurement={measurement}"])
+        summary = run_reference(params, scenario="ee_force", lyapunov=False).summary
+        assert summary["u_peak"] <= 150.0 + 1e-9
+        assert summary["e_abs_max"] > bound, controller
