@@ -38,7 +38,7 @@ def run(args) -> int:
     params = component_parameters(SCENARIO, None, args.param)
     problem = ee_force_step(params, window=args.window)
     rows = []
-    print(f"| drive limit [N] | bound [mm] | LP input, linear [mm] | LP input, nonlinear plant [mm] |")
+    print("| drive limit [N] | bound [mm] | LP input, linear [mm] | LP input, nonlinear plant [mm] |")
     print("|---|---|---|---|")
     for u_max in args.limits:
         found = minimum_peak(limited(problem, u_max), directions=args.directions, error_scale=1e-3)
