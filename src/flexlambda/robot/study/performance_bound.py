@@ -212,8 +212,8 @@ def ee_force_step(parameters: dict[str, dict], window: float = WINDOW, stop: flo
         Phi[j], Gamma[j], Psi = _discretize(lin.A, lin.B, lin.E, h)
         W[j] = Psi @ np.asarray(ee_force_average(k * h, h, step_only))
         u_hold[j] = holds[min(k, len(holds) - 1)]
-    system = SampledSystem(Phi, Gamma, W, C, np.full((N, 2), -np.inf), np.full((N, 2), np.inf),
-                           free_from=1 if abs(onset - k0 * h) < 1e-9 * h else 0)
+    # the input over the onset's sample was decided at its start, before the force: free from the next
+    system = SampledSystem(Phi, Gamma, W, C, np.full((N, 2), -np.inf), np.full((N, 2), np.inf), free_from=1)
     path = np.array([table.r[min((k0 + j) * per, len(table.t) - 1)] for j in range(N + 1)])
     return StepProblem(system, u_hold, h * np.arange(k0, K + 1), h, (state_at(k0 * per)[0], model, step_only, path))
 
