@@ -1,6 +1,6 @@
 """Every scenario x controller on the sensors with a plant of 1, 2 and 3 elastic modes.
 
-    python bench/bench_plant_modes.py [--modes 1 2 3] [--controllers fl nlc nlc-dob nlc-mdob]
+    python bench/bench_plant_modes.py [--modes 1 2 3] [--controllers fl nlc nlc-dob nlc-mdob] [--param C.V=X ...]
 
 The monolithic reference (study/reference.py, the co-simulation's experiment)
 with ``controller.measurement=sensors`` and ``plant.n_modes=N``: the
@@ -18,8 +18,8 @@ from flexlambda.robot.study.reference import run_reference
 from flexlambda.robot.study.system import SCENARIOS, component_parameters
 
 
-def one_run(scenario: str, controller: str, n_modes: int) -> str:
-    params = ["controller.measurement=sensors", f"plant.n_modes={n_modes}"]
+def one_run(scenario: str, controller: str, n_modes: int, extra=()) -> str:
+    params = ["controller.measurement=sensors", f"plant.n_modes={n_modes}", *extra]
     try:
         s = run_reference(component_parameters(scenario, controller, params), scenario=scenario,
                           lyapunov=False).summary
@@ -33,12 +33,14 @@ def main() -> None:
     parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--controllers", nargs="+", default=["fl", "nlc", "nlc-dob", "nlc-mdob"])
     parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
+    parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                        help="a further override of every run (repeatable)")
     args = parser.parse_args()
     print("| scenario | controller | " + " | ".join(f"{n} mode{'s' * (n > 1)}" for n in args.modes) + " |")
     print("|---|---|" + "---|" * len(args.modes))
     for scenario in args.scenarios:
         for controller in args.controllers:
-            cells = [one_run(scenario, controller, n) for n in args.modes]
+            cells = [one_run(scenario, controller, n, args.param) for n in args.modes]
             print(f"| {scenario} | {controller} | " + " | ".join(cells) + " |", flush=True)
 
 
