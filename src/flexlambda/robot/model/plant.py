@@ -126,12 +126,10 @@ class Plant:
 
     def one_mode_outputs(self) -> list[float]:
         """q, q' as :func:`one_mode_coordinates` gives them, then r_ee and the strain (of every mode)."""
-        out = self.outputs
-        if self.model.n == 1:
-            return out.tolist()
-        nq, phi = self.model.nq, self.model.link.phi_tip
-        return (out[:4].tolist() + [float(phi @ out[4:nq])] + out[nq:nq + 4].tolist()
-                + [float(phi @ out[nq + 4:2 * nq])] + out[2 * nq:].tolist())
+        if self.model.n == 1:  # the plant's own coordinates: the list at once, at every step
+            return self.outputs.tolist()
+        q, qd = one_mode_coordinates(self.model, self.q, self.qd)
+        return q.tolist() + qd.tolist() + self.outputs[2 * self.model.nq:].tolist()
 
     @property
     def strain(self) -> float:
