@@ -69,6 +69,14 @@ def servers(tmp_path):
     pool.close()
 
 
+@pytest.fixture(scope="module")
+def module_servers(tmp_path_factory):
+    """Servers shared by the tests of one module, for cases that each leave the server as they found it."""
+    pool = Servers(tmp_path_factory.mktemp("servers"))
+    yield pool
+    pool.close()
+
+
 
 def pytest_sessionfinish(session, exitstatus):
     # Tests that drive pythonfmu FMUs through fmpy directly leave the guard of the

@@ -70,22 +70,28 @@ def _one_line(err: str) -> str:
 
 @pytest.mark.slow
 def test_sigterm_at_random_moments_keeps_every_row(tmp_path, faulty):
-    """20 runs, each sent SIGTERM at a random moment: exit 143, one line, every step on disk."""
+    """20 runs, each sent SIGTERM at a random moment: exit 143, one line, every step on disk. The runs go in
+    batches of four at once, each batch's signals at random moments in the same 0.8 s."""
     rng = random.Random(20261217)
-    for attempt in range(20):
-        out = tmp_path / f"out{attempt}"
-        child = _start("--ssp", str(faulty), "--step", str(H), "--stop", "1000", "--out", str(out))
-        _wait_for_rows(out, 0.0)
-        time.sleep(rng.uniform(0.0, 0.8))
-        child.send_signal(signal.SIGTERM)
-        status, _, err = _finish(child)
-        assert status == 128 + signal.SIGTERM, err[-2000:]
-        assert "interrupted (SIGTERM) after" in _one_line(err)
-        summary, rows = _summary(out), _rows(out)
-        assert summary["completed"] is False and "interrupted (SIGTERM)" in summary["error"]
-        assert len(rows) == summary["steps"] + 1 == summary["rows"]  # every step taken is on disk
-        assert np.allclose(np.diff(rows[:, 0]), H)
-        assert "safe state" in summary["error"] or "safe_stop" in summary
+    for batch in range(5):
+        outs = [tmp_path / f"out{batch}-{n}" for n in range(4)]
+        children = [_start("--ssp", str(faulty), "--step", str(H), "--stop", "1000", "--out", str(out))
+                    for out in outs]
+        for out in outs:
+            _wait_for_rows(out, 0.0)
+        started = time.monotonic()
+        for moment, child in sorted(((rng.uniform(0.0, 0.8), child) for child in children), key=lambda m: m[0]):
+            time.sleep(max(0.0, started + moment - time.monotonic()))
+            child.send_signal(signal.SIGTERM)
+        for out, child in zip(outs, children):
+            status, _, err = _finish(child)
+            assert status == 128 + signal.SIGTERM, err[-2000:]
+            assert "interrupted (SIGTERM) after" in _one_line(err)
+            summary, rows = _summary(out), _rows(out)
+            assert summary["completed"] is False and "interrupted (SIGTERM)" in summary["error"]
+            assert len(rows) == summary["steps"] + 1 == summary["rows"]  # every step taken is on disk
+            assert np.allclose(np.diff(rows[:, 0]), H)
+            assert "safe state" in summary["error"] or "safe_stop" in summary
 
 
 @pytest.mark.parametrize("fault, status", [(2, -signal.SIGSEGV), (4, -signal.SIGABRT), (5, 3)],

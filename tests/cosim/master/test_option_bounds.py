@@ -1,21 +1,18 @@
 """Every numeric option is finite and in range, and no plan is larger than its bound: one line, exit 2.
 
-The option checks come before anything is loaded, so most cases cost only the
-start of the command line; the plan bounds (steps, recorded rows) are tried on
-a small system of C FMUs, before any step is taken.
+The option checks come before anything is loaded (the --ssp of those cases
+does not exist); the plan bounds (steps, recorded rows) are tried on a small
+system of C FMUs, before any step is taken. The cases call the core's command
+line in this process (cosim_cli.py); one goes through the application's
+``flexlambda`` in a child process, which shares these checks.
 """
-import os
 import subprocess
 import sys
 
 import pytest
 
+from cosim_cli import cosim_main
 from cosim_ssd import two_masses
-
-
-def _cli(*args, env=None, timeout=60):
-    return subprocess.run([sys.executable, "-m", "flexlambda.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, env={**os.environ, **(env or {})})
 
 
 def _refused(done, words):
@@ -41,8 +38,16 @@ RUN_OPTIONS = [
 
 
 @pytest.mark.parametrize("args, words", RUN_OPTIONS, ids=[" ".join(a) for a, _ in RUN_OPTIONS])
-def test_a_run_option_out_of_range_is_refused_before_loading(tmp_path, args, words):
-    _refused(_cli("run", *args, "--out", str(tmp_path / "out")), words)
+def test_a_run_option_out_of_range_is_refused_before_loading(tmp_path, capsys, args, words):
+    _refused(cosim_main(capsys, "run", "--ssp", str(tmp_path / "nowhere"), *args, "--out", str(tmp_path / "out")),
+             words)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_applications_run_refuses_the_same_way_in_its_own_process(tmp_path):
+    args, words = RUN_OPTIONS[0]
+    _refused(subprocess.run([sys.executable, "-m", "flexlambda.cli", "run", *args, "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=60), words)
     assert not (tmp_path / "out").exists()
 
 
@@ -56,9 +61,10 @@ def test_a_run_option_out_of_range_is_refused_before_loading(tmp_path, args, wor
     (["--multiple", "mass1=0"], {}, "positive whole number"),
     (["--stop", "1"], {"FLEXLAMBDA_MAX_STEPS": "lots"}, "FLEXLAMBDA_MAX_STEPS='lots' is not a whole number"),
 ])
-def test_a_plan_above_its_bound_is_refused_before_a_step(tmp_path, c_fmu, args, env, words):
+def test_a_plan_above_its_bound_is_refused_before_a_step(tmp_path, capsys, c_fmu, args, env, words):
     ssd = two_masses(tmp_path, c_fmu)
-    _refused(_cli("run", "--ssp", str(ssd), "--step", "1e-3", *args, "--out", str(tmp_path / "out"), env=env), words)
+    _refused(cosim_main(capsys, "run", "--ssp", str(ssd), "--step", "1e-3", *args, "--out", str(tmp_path / "out"),
+                        env=env), words)
     assert not (tmp_path / "out" / "result.csv").exists()
 
 
@@ -69,6 +75,6 @@ def test_a_plan_above_its_bound_is_refused_before_a_step(tmp_path, c_fmu, args, 
     (["--session-timeout", "0"], "--session-timeout 0"),
     (["--session-timeout", "inf"], "--session-timeout inf"),
 ])
-def test_a_serve_option_out_of_range_is_refused(c_fmu, args, words):
+def test_a_serve_option_out_of_range_is_refused(capsys, c_fmu, args, words):
     port = [] if "--port" in args else ["--port", "0"]
-    _refused(_cli("serve", str(c_fmu("Mass")), *port, *args), words)
+    _refused(cosim_main(capsys, "serve", str(c_fmu("Mass")), *port, *args), words)

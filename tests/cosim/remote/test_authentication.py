@@ -14,23 +14,26 @@ from flexlambda.cosim.master.run import cosimulate
 from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.remote.keys import generate, key_hex, load_public
 
+from cosim_cli import cosim_main
+
 from .conftest import run_cli, write_oscillator
 
 TIMEOUT = 3.0
 
 
-@pytest.fixture
-def keys(tmp_path):
-    directory = tmp_path / "keys"
+@pytest.fixture(scope="module")
+def keys(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("keys")
     for name in ("server", "master", "intruder"):
         generate(directory, name)
     return directory
 
 
-@pytest.fixture
-def curve_server(c_fmu, servers, keys):
-    return servers.start("serve", str(c_fmu("Mass")), "--secret-key", str(keys / "server.key_secret"),
-                         "--allow-client", str(keys / "master.key"))
+@pytest.fixture(scope="module")
+def curve_server(c_fmu, module_servers, keys):
+    """One server for the module: every test leaves it as it found it (sessions freed, refusals only)."""
+    return module_servers.start("serve", str(c_fmu("Mass")), "--secret-key", str(keys / "server.key_secret"),
+                                "--allow-client", str(keys / "master.key"))
 
 
 def _refused(address, pattern):
@@ -69,8 +72,9 @@ def test_a_master_without_keys_is_refused(curve_server):
 
 
 def test_a_master_whose_key_is_not_allowed_is_refused(curve_server, keys):
+    logged = len(curve_server.log_text())  # the shared server's log so far
     _refused(f"{curve_server.address}&clientkey={keys / 'intruder.key_secret'}", "refused this master's key")
-    assert "refused a master whose public key is not allowed" in curve_server.log_text()
+    assert "refused a master whose public key is not allowed" in curve_server.log_text()[logged:]
 
 
 def test_a_master_with_the_wrong_server_key_is_refused(curve_server, keys):
@@ -98,11 +102,12 @@ def test_the_run_command_refuses_in_one_line(tmp_path, c_fmu, curve_server):
     (["--secret-key", "{keys}/server.key_secret", "--allow-client", "{empty}"], "no .key files"),
     (["--secret-key", "{keys}/server.key_secret", "--allow-client", "{garbage}"], "not a ZeroMQ certificate"),
 ])
-def test_allow_remote_without_usable_keys_is_refused_in_one_line(tmp_path, c_fmu, keys, extra, words):
+def test_allow_remote_without_usable_keys_is_refused_in_one_line(tmp_path, capsys, c_fmu, keys, extra, words):
     (tmp_path / "empty").mkdir()
     (tmp_path / "garbage.key").write_text("public-key = 'nope'\n")
     extra = [e.format(keys=keys, empty=tmp_path / "empty", garbage=tmp_path / "garbage.key") for e in extra]
-    done, _ = run_cli("serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0", "--allow-remote", *extra)
+    done = cosim_main(capsys, "serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0", "--allow-remote",
+                      *extra)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], done.stderr
@@ -136,13 +141,13 @@ def test_a_bad_port_or_host_is_refused(address):
         RemoteComponent("plant", address)
 
 
-def test_keygen_writes_a_private_secret_and_refuses_to_overwrite(tmp_path):
-    done, _ = run_cli("keygen", str(tmp_path / "k"), "--name", "bench")
+def test_keygen_writes_a_private_secret_and_refuses_to_overwrite(tmp_path, capsys):
+    done = cosim_main(capsys, "keygen", str(tmp_path / "k"), "--name", "bench")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "k" / "bench.key_secret").stat().st_mode & 0o077 == 0
     assert f"serverkey={key_hex(load_public(tmp_path / 'k' / 'bench.key'))}" in done.stdout
-    again, _ = run_cli("keygen", str(tmp_path / "k"), "--name", "bench")
+    again = cosim_main(capsys, "keygen", str(tmp_path / "k"), "--name", "bench")
     assert again.returncode == 2 and "exists already" in again.stderr
     assert len(again.stderr.strip().splitlines()) == 1
-    bad, _ = run_cli("keygen", str(tmp_path / "k"), "--name", "../evil")
+    bad = cosim_main(capsys, "keygen", str(tmp_path / "k"), "--name", "../evil")
     assert bad.returncode == 2 and "key name" in bad.stderr

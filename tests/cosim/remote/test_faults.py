@@ -55,9 +55,14 @@ def killed_servers_unpack_into_tmp_path(tmp_path, monkeypatch):
     monkeypatch.setenv("TMPDIR", str(tmp_path))
 
 
+@pytest.fixture(scope="module")
+def mass_server(c_fmu, module_servers):
+    """The mass's server, never harmed by these tests: one for the module, each test takes and frees its session."""
+    return module_servers.start("serve", str(c_fmu("Mass")))
+
+
 @pytest.fixture
-def oscillator(c_fmu, servers, killed_servers_unpack_into_tmp_path):
-    mass_server = servers.start("serve", str(c_fmu("Mass")))
+def oscillator(mass_server, c_fmu, servers, killed_servers_unpack_into_tmp_path):
     spring_server = servers.start("serve", str(c_fmu("SpringDamper")))
     mass = RemoteComponent("mass", mass_server.address, timeout=TIMEOUT)
     spring = RemoteComponent("spring", spring_server.address, timeout=TIMEOUT)

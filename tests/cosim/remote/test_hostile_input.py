@@ -43,9 +43,11 @@ class RawClient:
         self.context.term()
 
 
-@pytest.fixture
-def mass_server(c_fmu, servers):
-    return servers.start("serve", str(c_fmu("Mass")))
+@pytest.fixture(scope="module")
+def mass_server(c_fmu, module_servers):
+    """One server for the cases of this module (on each worker that runs some): each case hands its session
+    back and checks that the server still serves, so the next case also meets a server that went on."""
+    return module_servers.start("serve", str(c_fmu("Mass")))
 
 
 @pytest.fixture
@@ -142,11 +144,12 @@ def test_a_bad_request_is_refused_with_a_reason_and_the_server_goes_on(mass_serv
 
 
 def test_a_message_without_a_request_id_is_dropped_and_the_server_goes_on(mass_server, raw):
+    logged = len(mass_server.log_text())  # the server's log so far (it served other cases before)
     assert raw.send([b"short", b'{"calls": [["describe"]]}'], timeout_ms=500) is None
     _, body, _ = raw.send([b"\x00" * 8])  # an id but no body: answered, with the reason
     assert body["kind"] == "protocol" and "needs a request id and a body" in body["error"]
     _still_serves(mass_server)
-    assert "refused a malformed message" in mass_server.log_text()
+    assert "refused a malformed message" in mass_server.log_text()[logged:]
 
 
 @pytest.mark.slow

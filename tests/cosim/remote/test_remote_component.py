@@ -11,30 +11,44 @@ from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.remote.server import ComponentServer
 from flexlambda.cosim.master.run import cosimulate
 
-from .conftest import run_cli, write_oscillator
+from cosim_cli import cosim_main
+
+from .conftest import write_oscillator
+
+
+# One server of each FMU for the module: every test takes the session and frees it again.
+@pytest.fixture(scope="module")
+def mass_server(c_fmu, module_servers):
+    return module_servers.start("serve", str(c_fmu("Mass")))
+
+
+@pytest.fixture(scope="module")
+def spring_server(c_fmu, module_servers):
+    return module_servers.start("serve", str(c_fmu("SpringDamper")))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel", "iterative"])
-def test_lockstep_remote_gives_the_in_process_result(tmp_path, c_fmu, servers, algorithm):
+def test_lockstep_remote_gives_the_in_process_result(tmp_path, c_fmu, mass_server, spring_server, algorithm):
     mass, spring = c_fmu("Mass"), c_fmu("SpringDamper")
     local_dir, remote_dir = tmp_path / "local", tmp_path / "remote"
     local_dir.mkdir(), remote_dir.mkdir()
-    served_mass = servers.start("serve", str(mass))
-    served_spring = servers.start("serve", str(spring))
-    local = cosimulate(write_oscillator(local_dir, str(mass), str(spring)), step=1e-3, stop=0.5,
+    served_mass, served_spring = mass_server, spring_server
+    # A quarter of a second: a fifth of a period, the mass well on its way (each step is a round trip
+    # per call, many of them for the iterative algorithm).
+    local = cosimulate(write_oscillator(local_dir, str(mass), str(spring)), step=1e-3, stop=0.25,
                        algorithm=algorithm)
     remote = cosimulate(write_oscillator(remote_dir, served_mass.address, served_spring.address), step=1e-3,
-                        stop=0.5, algorithm=algorithm)
+                        stop=0.25, algorithm=algorithm)
     assert local.names == remote.names
-    assert local.data.shape == remote.data.shape == (501, len(local.names))
-    assert np.abs(local.column("mass.x")).max() > 0.05  # it oscillates: the comparison means something
+    assert local.data.shape == remote.data.shape == (251, len(local.names))
+    assert np.ptp(local.column("mass.x")) > 0.05  # it moves: the comparison means something
     np.testing.assert_allclose(remote.data, local.data, rtol=0, atol=1e-12)
 
 
-def test_describe_matches_the_fmu_and_every_call_travels(c_fmu, servers):
+def test_describe_matches_the_fmu_and_every_call_travels(c_fmu, mass_server):
     fmu = c_fmu("Mass")
-    server = servers.start("serve", str(fmu))
+    server = mass_server
     remote = RemoteComponent("mass", server.address)
     local = LocalFMU("mass", fmu)
     assert remote.variables == local.variables
@@ -62,8 +76,8 @@ def test_describe_matches_the_fmu_and_every_call_travels(c_fmu, servers):
     remote.free()
 
 
-def test_an_error_status_is_a_component_error_and_the_link_survives(c_fmu, servers):
-    server = servers.start("serve", str(c_fmu("Mass")))
+def test_an_error_status_is_a_component_error_and_the_link_survives(mass_server):
+    server = mass_server
     remote = RemoteComponent("mass", server.address)
     vr = {name: v.value_reference for name, v in remote.variables.items()}
     remote.instantiate()
@@ -91,8 +105,8 @@ def test_nothing_listening_fails_at_once():
     assert time.monotonic() - start < 3.0 + 2.0
 
 
-def test_a_second_master_is_refused_while_the_first_holds_the_session(c_fmu, servers):
-    server = servers.start("serve", str(c_fmu("Mass")))
+def test_a_second_master_is_refused_while_the_first_holds_the_session(mass_server):
+    server = mass_server
     first = RemoteComponent("mass", server.address)
     first.instantiate()
     second = RemoteComponent("mass", server.address)  # describing is always allowed
@@ -104,9 +118,9 @@ def test_a_second_master_is_refused_while_the_first_holds_the_session(c_fmu, ser
     third.free()
 
 
-def test_listening_beyond_loopback_needs_an_explicit_option(c_fmu):
+def test_listening_beyond_loopback_needs_an_explicit_option(c_fmu, capsys):
     with pytest.raises(ValueError, match="allow-remote"):
         ComponentServer(lambda: LocalFMU("mass", c_fmu("Mass")), host="0.0.0.0", port=0)
-    done, _ = run_cli("serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0")
+    done = cosim_main(capsys, "serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0")
     assert done.returncode == 2
     assert "allow-remote" in done.stderr and len(done.stderr.strip().splitlines()) == 1
