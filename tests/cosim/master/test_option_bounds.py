@@ -3,7 +3,7 @@
 The option checks come before anything is loaded (the --ssp of those cases
 does not exist); the plan bounds (steps, recorded rows) are tried on a small
 system of C FMUs, before any step is taken. The cases call the core's command
-line in this process (cosim_cli.py); one goes through the application's
+line in this process (tests/in_process.py); one goes through the application's
 ``flexlambda`` in a child process, which shares these checks.
 """
 import subprocess
@@ -11,7 +11,9 @@ import sys
 
 import pytest
 
-from cosim_cli import cosim_main
+from in_process import call_main
+
+from flexlambda.cosim.command_line import main
 from cosim_ssd import two_masses
 
 
@@ -39,7 +41,7 @@ RUN_OPTIONS = [
 
 @pytest.mark.parametrize("args, words", RUN_OPTIONS, ids=[" ".join(a) for a, _ in RUN_OPTIONS])
 def test_a_run_option_out_of_range_is_refused_before_loading(tmp_path, capsys, args, words):
-    _refused(cosim_main(capsys, "run", "--ssp", str(tmp_path / "nowhere"), *args, "--out", str(tmp_path / "out")),
+    _refused(call_main(capsys, main, "run", "--ssp", str(tmp_path / "nowhere"), *args, "--out", str(tmp_path / "out")),
              words)
     assert not (tmp_path / "out").exists()
 
@@ -63,7 +65,7 @@ def test_the_applications_run_refuses_the_same_way_in_its_own_process(tmp_path):
 ])
 def test_a_plan_above_its_bound_is_refused_before_a_step(tmp_path, capsys, c_fmu, args, env, words):
     ssd = two_masses(tmp_path, c_fmu)
-    _refused(cosim_main(capsys, "run", "--ssp", str(ssd), "--step", "1e-3", *args, "--out", str(tmp_path / "out"),
+    _refused(call_main(capsys, main, "run", "--ssp", str(ssd), "--step", "1e-3", *args, "--out", str(tmp_path / "out"),
                         env=env), words)
     assert not (tmp_path / "out" / "result.csv").exists()
 
@@ -77,4 +79,4 @@ def test_a_plan_above_its_bound_is_refused_before_a_step(tmp_path, capsys, c_fmu
 ])
 def test_a_serve_option_out_of_range_is_refused(capsys, c_fmu, args, words):
     port = [] if "--port" in args else ["--port", "0"]
-    _refused(cosim_main(capsys, "serve", str(c_fmu("Mass")), *port, *args), words)
+    _refused(call_main(capsys, main, "serve", str(c_fmu("Mass")), *port, *args), words)

@@ -14,7 +14,9 @@ from flexlambda.cosim.master.run import cosimulate
 from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.remote.keys import generate, key_hex, load_public
 
-from cosim_cli import cosim_main
+from in_process import call_main
+
+from flexlambda.cosim.command_line import main
 
 from .conftest import run_cli, write_oscillator
 
@@ -106,7 +108,7 @@ def test_allow_remote_without_usable_keys_is_refused_in_one_line(tmp_path, capsy
     (tmp_path / "empty").mkdir()
     (tmp_path / "garbage.key").write_text("public-key = 'nope'\n")
     extra = [e.format(keys=keys, empty=tmp_path / "empty", garbage=tmp_path / "garbage.key") for e in extra]
-    done = cosim_main(capsys, "serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0", "--allow-remote",
+    done = call_main(capsys, main, "serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0", "--allow-remote",
                       *extra)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
@@ -142,12 +144,12 @@ def test_a_bad_port_or_host_is_refused(address):
 
 
 def test_keygen_writes_a_private_secret_and_refuses_to_overwrite(tmp_path, capsys):
-    done = cosim_main(capsys, "keygen", str(tmp_path / "k"), "--name", "bench")
+    done = call_main(capsys, main, "keygen", str(tmp_path / "k"), "--name", "bench")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "k" / "bench.key_secret").stat().st_mode & 0o077 == 0
     assert f"serverkey={key_hex(load_public(tmp_path / 'k' / 'bench.key'))}" in done.stdout
-    again = cosim_main(capsys, "keygen", str(tmp_path / "k"), "--name", "bench")
+    again = call_main(capsys, main, "keygen", str(tmp_path / "k"), "--name", "bench")
     assert again.returncode == 2 and "exists already" in again.stderr
     assert len(again.stderr.strip().splitlines()) == 1
-    bad = cosim_main(capsys, "keygen", str(tmp_path / "k"), "--name", "../evil")
+    bad = call_main(capsys, main, "keygen", str(tmp_path / "k"), "--name", "../evil")
     assert bad.returncode == 2 and "key name" in bad.stderr

@@ -11,7 +11,9 @@ from flexlambda.cosim.remote.client import LinkError, RemoteComponent
 from flexlambda.cosim.remote.server import ComponentServer
 from flexlambda.cosim.master.run import cosimulate
 
-from cosim_cli import cosim_main
+from in_process import call_main
+
+from flexlambda.cosim.command_line import main
 
 from .conftest import write_oscillator
 
@@ -121,6 +123,6 @@ def test_a_second_master_is_refused_while_the_first_holds_the_session(mass_serve
 def test_listening_beyond_loopback_needs_an_explicit_option(c_fmu, capsys):
     with pytest.raises(ValueError, match="allow-remote"):
         ComponentServer(lambda: LocalFMU("mass", c_fmu("Mass")), host="0.0.0.0", port=0)
-    done = cosim_main(capsys, "serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0")
+    done = call_main(capsys, main, "serve", str(c_fmu("Mass")), "--host", "0.0.0.0", "--port", "0")
     assert done.returncode == 2
     assert "allow-remote" in done.stderr and len(done.stderr.strip().splitlines()) == 1

@@ -1,14 +1,12 @@
 """``flexlambda hil-emulator``'s numeric options: finite and in range, or one line and exit 2 before it listens."""
-import os
-import subprocess
-import sys
-
 import pytest
+from in_process import call_main
+
+from flexlambda.cli import main
 
 
-def _refused(args, words):
-    done = subprocess.run([sys.executable, "-m", "flexlambda.cli", "hil-emulator", "--plant", "mass", *args],
-                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+def _refused(capsys, args, words):
+    done = call_main(capsys, main, "hil-emulator", "--plant", "mass", *args)
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2, done.stderr
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in done.stderr, done.stderr
@@ -30,6 +28,6 @@ def _refused(args, words):
     (["--limit", "bogus:0:1"], "not an input or output"),
     (["--port", "65536"], "is not a TCP port"),
 ])
-def test_a_hil_emulator_option_out_of_range_is_refused(args, words):
+def test_a_hil_emulator_option_out_of_range_is_refused(capsys, args, words):
     port = [] if "--port" in args else ["--port", "0"]
-    _refused([*port, *args], words)
+    _refused(capsys, [*port, *args], words)
