@@ -1,11 +1,12 @@
 """Fixtures of the robot application's tests: a fresh cache, the robot FMUs built once per session.
 
 With pytest-xdist every worker is its own process with its own session
-fixtures: the cache below is one folder for all workers of a run, and the
-builds in it are made under a file lock, so the first worker builds and the
-others wait for it and use its build.
+fixtures: the cache below is one folder for all workers of a run (and of the
+next runs on the same sources), and the builds in it are made under a file
+lock, so the first worker builds and the others wait for it and use its build.
 """
-import os
+import hashlib
+import shutil
 from pathlib import Path
 
 import pytest
@@ -13,25 +14,23 @@ import pytest
 from flexlambda.robot import project
 
 
-def _run_dir(tmp_path_factory) -> Path:
-    """A folder of this test run shared by its xdist workers (each has its own basetemp below it)."""
-    base = tmp_path_factory.getbasetemp()
-    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
-
-
 @pytest.fixture(scope="session", autouse=True)
-def fresh_cache(tmp_path_factory, request):
-    """$FLEXLAMBDA_CACHE for the run: feedforward tables computed in this run (one cached by older
-    code must not hide a change), and nothing left in the user's cache. The built systems, keyed
-    by the content hash of everything they are built from, are kept in pytest's cache from run
-    to run: unchanged sources are not built again."""
-    cache = _run_dir(tmp_path_factory) / "flexlambda-cache"
+def fresh_cache(request):
+    """$FLEXLAMBDA_CACHE for the run, and nothing left in the user's cache. It is kept in pytest's
+    cache from run to run under the content hash of everything its entries are computed from (the
+    package with its C kernel, the SSP files, the FMU sources, the tools, numpy and scipy): a change
+    in any of them starts a new, empty cache (one computed by older code must not hide a change),
+    while unchanged sources neither build the system nor compute a feedforward table again. Its
+    entries are written whole (a temporary file, then a rename), so the xdist workers share it."""
+    from importlib.metadata import version
+
+    key = hashlib.sha256(f"{project.system_key()} numpy {version('numpy')} scipy {version('scipy')}".encode())
+    caches = Path(request.config.cache.mkdir("flexlambda_cache"))
+    cache = caches / key.hexdigest()[:20]
     cache.mkdir(exist_ok=True)
-    systems = Path(request.config.cache.mkdir("flexlambda_systems"))
-    try:
-        (cache / "systems").symlink_to(systems, target_is_directory=True)
-    except FileExistsError:  # another worker made it
-        pass
+    for stale in caches.iterdir():  # the caches of older sources
+        if stale != cache:
+            shutil.rmtree(stale, ignore_errors=True)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(project.CACHE_ENV, str(cache))
         yield cache
