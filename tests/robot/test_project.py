@@ -52,9 +52,18 @@ def test_a_missing_system_is_one_line(tmp_path, monkeypatch):
     assert "\n" not in str(info.value)
 
 
+def _cache_with_the_feedforwards(folder: Path, fresh_cache: Path) -> Path:
+    """An empty cache of built systems, with the session's feedforward tables in it (as a user's cache
+    after a change of the FMU sources: the build computes none of them again)."""
+    folder.mkdir()
+    for table in fresh_cache.glob("feedforward-*.npz"):
+        shutil.copy2(table, folder / table.name)
+    return folder
+
+
 @pytest.mark.slow
-def test_two_processes_at_once_build_it_once(tmp_path):
-    env = {**os.environ, project.CACHE_ENV: str(tmp_path / "cache")}
+def test_two_processes_at_once_build_it_once(tmp_path, robot_build, fresh_cache):
+    env = {**os.environ, project.CACHE_ENV: str(_cache_with_the_feedforwards(tmp_path / "cache", fresh_cache))}
     code = "from flexlambda.robot.project import default_system; print(default_system())"
     children = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
                                  stderr=subprocess.PIPE, text=True) for _ in range(2)]
@@ -85,7 +94,7 @@ def _fresh_venv(folder: Path) -> Path:
 
 
 @pytest.mark.slow
-def test_an_installed_copy_runs_from_anywhere(tmp_path):
+def test_an_installed_copy_runs_from_anywhere(tmp_path, robot_build, fresh_cache):
     source = tmp_path / "source"
     source.mkdir()
     for name in DISTRIBUTION:
@@ -102,7 +111,7 @@ def test_an_installed_copy_runs_from_anywhere(tmp_path):
                    capture_output=True, timeout=600)
     work = tmp_path / "elsewhere"
     work.mkdir()
-    cache = tmp_path / "cache"
+    cache = _cache_with_the_feedforwards(tmp_path / "cache", fresh_cache)
     env = {"PATH": os.pathsep.join([str(python.parent), "/usr/local/bin", "/usr/bin", "/bin"]), "HOME": str(tmp_path / "home"), project.CACHE_ENV: str(cache),
            "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     flexlambda = str(python.parent / "flexlambda")
