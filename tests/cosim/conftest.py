@@ -59,13 +59,32 @@ def c_fmu(request):
 
 
 @pytest.fixture(scope="session")
-def integrator_fmu(tmp_path_factory) -> Path:
-    """The Integrator test slave (slaves/Integrator.py) as a pythonfmu FMU, built once per session."""
+def integrator_fmu(request) -> Path:
+    """The Integrator test slave (slaves/Integrator.py) as a pythonfmu FMU, built once per content of what
+    it is built from (the package with its launcher's C source, the slave, pythonfmu, Python) and kept in
+    pytest's cache; the xdist workers take a lock, so the first builds and the others use its build."""
+    import fcntl
+    from importlib.metadata import version
+
     from fmu_helpers import SLAVES
 
+    from flexlambda.cosim.fmu.bundle import content_hash, package_root
     from flexlambda.cosim.fmu.builder import build_fmu
 
-    return build_fmu(SLAVES / "Integrator.py", tmp_path_factory.mktemp("integrator"))
+    source = SLAVES / "Integrator.py"
+    key = hashlib.sha256(f"{content_hash(package_root())} {version('pythonfmu')} {sys.version}".encode()
+                         + source.read_bytes()).hexdigest()[:16]
+    builds = Path(request.config.cache.mkdir("flexlambda_integrator"))
+    with open(builds / ".lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        done = builds / key
+        if not done.is_dir():
+            for old in builds.iterdir():  # builds of older sources, or one cut short
+                if old.is_dir():
+                    shutil.rmtree(old)
+            build_fmu(source, builds / f"{key}.tmp")
+            (builds / f"{key}.tmp").rename(done)
+        return next(done.glob("*.fmu"))
 
 
 @pytest.fixture(autouse=True)
