@@ -78,6 +78,33 @@ def module_servers(tmp_path_factory):
 
 
 
+# The longest modules first. The xdist workers (scripts/test) each take one half of the collection
+# in order and, once idle, the end of the other's queue: with the modules ordered by what their
+# selected tests took in the last runs (kept in pytest's cache), both start on the long end-to-end
+# modules and finish on short tests together, instead of one waiting for the other's last long
+# test. A module's tests stay together, so its module fixtures are set up once per worker.
+DURATIONS = "flexlambda/durations"
+UNKNOWN_SECONDS = {True: 5.0, False: 0.2}  # a test not timed yet: slow-marked or not
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.cache is None:
+        return
+    known = config.cache.get(DURATIONS, {})
+    totals: dict[str, float] = {}
+    for item in items:
+        seconds = known.get(item.nodeid, UNKNOWN_SECONDS[item.get_closest_marker("slow") is not None])
+        totals[item.nodeid.split("::")[0]] = totals.get(item.nodeid.split("::")[0], 0.0) + seconds
+    items.sort(key=lambda item: -totals[item.nodeid.split("::")[0]])  # stable: in-module order kept
+
+
+_timed: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    _timed[report.nodeid] = _timed.get(report.nodeid, 0.0) + report.duration  # setup, call and teardown
+
+
 def pytest_sessionfinish(session, exitstatus):
     # Tests that drive pythonfmu FMUs through fmpy directly leave the guard of the
     # never-unloaded first binary in place (cosim/pythonfmu_compat/wrapper_guard.py, point 4): release it,
@@ -85,3 +112,6 @@ def pytest_sessionfinish(session, exitstatus):
     from flexlambda.cosim.master.fmu_component import release_loaded_pythonfmu_binaries
 
     release_loaded_pythonfmu_binaries()
+    # The controller (or a run without xdist) keeps the durations; a worker's would be half of them.
+    if session.config.cache is not None and _timed and not os.environ.get("PYTEST_XDIST_WORKER"):
+        session.config.cache.set(DURATIONS, {**session.config.cache.get(DURATIONS, {}), **_timed})
