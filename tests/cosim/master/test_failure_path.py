@@ -4,7 +4,8 @@ on disk and a summary that says the run did not complete.
 
 The runs are of the core's command line (``python -m flexlambda.cosim run``) on the C test FMUs: two
 masses on a spring, one of them the FaultyMass FMU, which fails, segfaults, hangs, aborts or exits on
-command (tests/data/c_fmus/FaultyMass).
+command (tests/data/c_fmus/FaultyMass). Each run is a child process, but for the refusals before a
+run and the bug outside one, which the command line's main shows the same in this process.
 """
 import json
 import os
@@ -19,6 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cosim_ssd import two_masses
+from in_process import call_main
+
+from flexlambda.cosim.command_line import main
 
 H = 1e-3
 
@@ -179,11 +183,11 @@ def test_concurrent_runs_in_pairs_on_the_same_folders(tmp_path, c_fmu):
         assert summary["completed"] is True and len(rows) == summary["steps"] + 1 == 501
 
 
-def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run(tmp_path, faulty):
+def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run(tmp_path, faulty, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    code, _, err = _finish(_start("--ssp", str(faulty), "--stop", "0.1", "--out", str(blocker / "out")))
-    assert code == 2 and "cannot write results to" in _one_line(err)
+    done = call_main(capsys, main, "run", "--ssp", str(faulty), "--stop", "0.1", "--out", str(blocker / "out"))
+    assert done.returncode == 2 and "cannot write results to" in _one_line(done.stderr)
 
 
 def _file_size_limit(size: int):
@@ -205,12 +209,12 @@ def test_a_disk_that_fills_up_mid_run_ends_it_with_one_line_and_a_summary_that_s
     assert len(rows) == summary["rows"] > 100 and np.allclose(np.diff(rows[:, 0]), H)
 
 
-def test_a_full_disk_at_the_start_refuses_the_run(tmp_path, faulty):
+def test_a_full_disk_at_the_start_refuses_the_run(tmp_path, faulty, capsys):
     out = tmp_path / "out"
     out.mkdir()
     (out / "result.csv").symlink_to("/dev/full")  # every write: ENOSPC
-    code, _, err = _finish(_start("--ssp", str(faulty), "--stop", "1", "--out", str(out)))
-    assert code == 2 and "No space left on device" in _one_line(err)
+    done = call_main(capsys, main, "run", "--ssp", str(faulty), "--stop", "1", "--out", str(out))
+    assert done.returncode == 2 and "No space left on device" in _one_line(done.stderr)
     assert not (out / "summary.json").exists()
 
 
@@ -243,19 +247,14 @@ sys.exit(main(["run", "--ssp", {str(faulty)!r}, "--stop", "1", "--safe", "F=0", 
     assert summary["completed"] is False and summary["safe_stop"]["commanded"]
 
 
-def test_a_bug_outside_a_run_is_one_line_pointing_to_a_log(tmp_path):
-    script = """
-import sys
-import tempfile
-from flexlambda.cosim.master import run_command
-def broken(args):
-    raise KeyError("nobody foresaw this")
-run_command.run = broken
-from flexlambda.cosim.command_line import main
-sys.exit(main(["run", "--ssp", "x"]))
-"""
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
-                          env={**os.environ, "FLEXLAMBDA_LOG_DIR": str(tmp_path)})
+def test_a_bug_outside_a_run_is_one_line_pointing_to_a_log(tmp_path, capsys, monkeypatch):
+    from flexlambda.cosim.master import run_command
+
+    def broken(args):
+        raise KeyError("nobody foresaw this")
+
+    monkeypatch.setattr(run_command, "run", broken)
+    done = call_main(capsys, main, "run", "--ssp", "x", env={"FLEXLAMBDA_LOG_DIR": str(tmp_path)})
     assert done.returncode == 70
     line = _one_line(done.stderr)
     assert "internal error" in line and "KeyError" in line and str(tmp_path) in line
