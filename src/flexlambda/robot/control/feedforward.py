@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..model.robot import RobotModel
-from ..cache import cache_dir
+from ..cache import cache_dir, cached_arrays
 from .trajectory import Trajectory
 
 
@@ -222,17 +221,6 @@ def feedforward(model: RobotModel, traj: Trajectory, t_stop: float, *, kind: str
     key = cache_key(kind, model, traj, t_stop, grid)
     folder = cache_dir() if cache is True else (Path(cache) if cache else None)
     path = folder / f"feedforward-{kind}-{key}.npz" if folder else None
-    if path is not None and path.is_file():
-        with np.load(path) as data:
-            return FeedforwardTable(**{k: data[k] for k in data.files})
     build = flexible_feedforward if kind == "flexible" else rigid_feedforward
-    table = build(model, traj, t_stop, grid=grid)
-    if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
-            np.savez(tmp, **table.__dict__)
-            os.replace(tmp, path)
-        except OSError:
-            pass  # a read-only cache is not an error: the table was computed
-    return table
+    arrays = cached_arrays(path, lambda: build(model, traj, t_stop, grid=grid).__dict__)
+    return FeedforwardTable(**arrays)

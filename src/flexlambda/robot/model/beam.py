@@ -13,9 +13,15 @@ link's mass (strip plus point masses); :class:`ModalLink` carries them.
 from __future__ import annotations
 
 import functools
+import hashlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+
+from ..cache import cache_dir, cached_arrays
+
+_CODE = Path(__file__).read_bytes()  # part of the modes' cache key: changed code, new modes
 
 # Hermite cubic shape functions on a beam element, local coordinate z in [0, 1].
 
@@ -108,7 +114,19 @@ class StripFE:
         return np.array([i for i in range(self.K.shape[0]) if i not in pinned])
 
     def modes(self, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
-        """The first ``n_modes`` eigenpairs: (omega [rad/s], shapes [ndof, n]), tip-normalized."""
+        """The first ``n_modes`` eigenpairs: (omega [rad/s], shapes [ndof, n]), tip-normalized.
+
+        Kept in the user's cache (robot/cache.py) by the eigenproblem's matrices and this
+        module's code: a process that builds an unchanged strip reads its modes from there,
+        without the decomposition and without importing scipy.linalg.
+        """
+        key = hashlib.sha256(b"\0".join([_CODE, np.__version__.encode(), str(n_modes).encode(),
+                                          self.K.tobytes(), self.M.tobytes()])).hexdigest()[:20]
+        arrays = cached_arrays(cache_dir() / f"modes-{key}.npz",
+                               lambda: dict(zip(("omega", "shapes"), self._decompose(n_modes))))
+        return arrays["omega"], arrays["shapes"]
+
+    def _decompose(self, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
         free = self.free_dofs
         # Rotations scaled by the element length: the same eigenproblem, far
         # better conditioned (deflections and l*w' have the same magnitude).
@@ -118,7 +136,7 @@ class StripFE:
         # The flexibility form M v = mu K v, mu = 1/omega^2: the lowest modes are
         # its largest, best-separated eigenvalues, so round-off does not grow
         # with the element count as it does for K v = omega^2 M v.
-        from scipy.linalg import eigh  # here, where the decomposition runs: the module stays light
+        from scipy.linalg import eigh  # here, where the decomposition runs: a cache hit never imports it
 
         size = K.shape[0]
         mu, vec = eigh(M, K, subset_by_index=[size - n_modes, size - 1], driver="gvx")
