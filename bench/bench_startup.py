@@ -18,7 +18,8 @@ wrapping the functions that do them as their modules load:
 - imports: the command's own imports (the command line's, the master's,
   fmpy's); an import made inside one of the phases below (an FMU importing its
   library, numpy, scipy at instantiation) is that phase's;
-- unpack: extracting the .ssp (in ``read_system``) and each FMU (``fmpy.extract``);
+- unpack: extracting the .ssp (in ``read_system``) and getting each FMU's files
+  (``ExtractionCache.acquire``: the copy kept in the cache checked, or unpacked);
 - instantiate: loading each FMU's binary and fmi2Instantiate;
 - init: setup, the start values and parameters, initialization mode;
 - loop: the steps (``run_steps``);
@@ -32,7 +33,9 @@ Each phase is its median over the runs (so the phases need not add up to the
 median whole), as wall time and as CPU time (user + system; on a shared
 machine the CPU time moves less with the others' load than the wall time).
 The driver's wrapping costs a few ms; the whole-process figures come from the
-plain command. Plain and driven runs alternate.
+plain command. Plain and driven runs alternate. The children run without
+PYTHONDONTWRITEBYTECODE (as in a user's shell), so the package's own modules
+are read from their byte code as a user's are, not compiled anew every run.
 """
 from __future__ import annotations
 
@@ -98,11 +101,11 @@ def patch(owner, name, phase):
 
 
 PATCHES = {  # module -> what to time in it, once it has loaded
-    "fmpy": lambda m: patch(m, "extract", "unpack"),
     "flexlambda.cosim.master.run": lambda m: [patch(m, "read_system", "unpack"),
                                              patch(m, "run_steps", "loop"), patch(m, "write_results", "write")],
-    "flexlambda.cosim.master.fmu_component": lambda m: patch(getattr(m, "LocalFMU", None), "instantiate",
-                                                             "instantiate"),
+    "flexlambda.cosim.master.fmu_component": lambda m: [
+        patch(getattr(m, "LocalFMU", None), "instantiate", "instantiate"),
+        patch(getattr(m, "ExtractionCache", None), "acquire", "unpack")],
     "flexlambda.cosim.master.system": lambda m: patch(getattr(m, "System", None), "initialize", "init"),
 }
 
@@ -145,7 +148,8 @@ def flexlambda_script() -> str:
 
 
 def build(out: Path) -> Path:
-    subprocess.run([flexlambda_script(), "build", "--out", str(out)], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([flexlambda_script(), "build", "--out", str(out)], check=True, stdout=subprocess.DEVNULL,
+                   env=CHILD_ENV)
     return out / "LambdaRobot.ssp"
 
 
@@ -164,10 +168,14 @@ def fmu_files(ssp: Path) -> dict[str, int]:
     return counts
 
 
+# A user's environment: byte code written once and read by every later run.
+CHILD_ENV = {name: value for name, value in os.environ.items() if name != "PYTHONDONTWRITEBYTECODE"}
+
+
 def timed_process(argv: list[str]) -> tuple[float, float]:
     """(wall, CPU: user + system) of one child process, spawn to exit."""
     start = time.perf_counter()
-    child = subprocess.Popen(argv, stdout=subprocess.DEVNULL)
+    child = subprocess.Popen(argv, stdout=subprocess.DEVNULL, env=CHILD_ENV)
     _, status, usage = os.wait4(child.pid, 0)
     wall = time.perf_counter() - start
     child.returncode = os.waitstatus_to_exitcode(status)

@@ -11,9 +11,13 @@ The limits are ``limits.BOUNDS['archive_bytes']`` and ``['archive_members']``
 """
 from __future__ import annotations
 
+import json
 import lzma
+import os
 import shutil
 import stat
+import tempfile
+import threading
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -96,11 +100,114 @@ def extract_archive(path: str | Path, target: str | Path) -> Path:
 
 def extract_to_temporary(path: str | Path, prefix: str) -> Path:
     """Unpack into a new temporary folder (removed again if unpacking fails)."""
-    import tempfile
-
     folder = Path(tempfile.mkdtemp(prefix=prefix))
     try:
         return extract_archive(path, folder)
     except BaseException:
         shutil.rmtree(folder, ignore_errors=True)
         raise
+
+
+# -- what an unpacked folder holds --------------------------------------------------
+
+Snapshot = dict  # file relative to the folder -> (size, modification time in ns)
+_WRITTEN_BY_PYTHON = "__pycache__"  # the interpreter's byte code, which it checks and rewrites itself
+
+
+def snapshot(folder: str | Path) -> Snapshot:
+    """Every file below ``folder`` with its size and modification time, Python's byte code aside."""
+    found = {}
+    for parent, dirs, files in os.walk(folder):
+        dirs[:] = sorted(d for d in dirs if d != _WRITTEN_BY_PYTHON)
+        for name in sorted(files):
+            path = os.path.join(parent, name)
+            status = os.lstat(path)
+            found[os.path.relpath(path, folder)] = [status.st_size, status.st_mtime_ns]
+    return found
+
+
+def unchanged(folder: str | Path, before: Snapshot) -> bool:
+    """Whether ``folder`` holds the files of ``before`` as they were and no others (a file
+    written, removed or rewritten since: False)."""
+    return os.path.isdir(folder) and snapshot(folder) == before
+
+
+class ExtractionStore:
+    """Unpacked archives kept in a folder for later processes, by the hash of the archive's bytes.
+
+    ``<folder>/<digest>/files`` is the unpacked archive, ``<digest>/snapshot.json``
+    its files as unpacked. Safe with concurrent processes: an archive is unpacked
+    into a folder of its own and renamed into place whole, so a reader sees a
+    complete copy or none; two processes that unpack the same archive at once
+    keep the first copy. Safe against changes: a copy is used only while it holds
+    exactly the files it was unpacked with (sizes, modification times; Python's
+    byte code aside, which the interpreter writes itself), so a copy
+    that was edited, cut short or added to is set aside and unpacked anew. The folder is the user's own (mode 0700); the
+    ``keep`` most recently used copies stay, older ones are removed.
+    """
+
+    FILES, SNAPSHOT = "files", "snapshot.json"
+
+    def __init__(self, folder: str | Path, keep: int = 16):
+        self.folder, self.keep = Path(folder), keep
+
+    def acquire(self, archive: str | Path, digest: str) -> str:
+        """The folder of a checked copy of ``archive`` (whose hash is ``digest``), unpacked first if needed."""
+        entry = self.folder / digest
+        if self._intact(entry):
+            os.utime(entry)  # recently used: kept by the pruning
+            return str(entry / self.FILES)
+        try:
+            self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{digest[:16]}-", dir=self.folder))
+        except OSError as exc:
+            raise ArchiveError(f"cannot unpack {archive} into {self.folder}: {exc.strerror}") from None
+        try:
+            (staging / self.FILES).mkdir()
+            extract_archive(archive, staging / self.FILES)
+            (staging / self.SNAPSHOT).write_text(json.dumps(snapshot(staging / self.FILES)))
+            if entry.exists() and not self._intact(entry):
+                self.discard(entry)  # changed since it was unpacked: this copy takes its place
+            try:
+                os.rename(staging, entry)  # atomic; refused when another process put a copy there first
+            except OSError:
+                if not self._intact(entry):
+                    raise ArchiveError(f"cannot keep the unpacked {archive} in {entry}") from None
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+        self._prune(entry)
+        return str(entry / self.FILES)
+
+    def holds(self, folder: str | Path) -> bool:
+        return Path(folder).parent.parent == self.folder
+
+    def release(self, folder: str | Path) -> None:
+        """Done with ``folder``: a copy the archive's user changed is removed (the next use unpacks anew)."""
+        entry = Path(folder).parent
+        if not self._intact(entry):
+            self.discard(entry)
+
+    def _intact(self, entry: Path) -> bool:
+        try:
+            before = json.loads((entry / self.SNAPSHOT).read_text())
+        except (OSError, ValueError):
+            return False
+        return isinstance(before, dict) and unchanged(entry / self.FILES, before)
+
+    def discard(self, entry: Path) -> None:
+        """Remove a copy: renamed aside first, so no reader takes it for a whole one meanwhile."""
+        aside = entry.with_name(f".{entry.name[:16]}-old-{os.getpid()}-{threading.get_ident()}")
+        try:
+            os.rename(entry, aside)
+        except OSError:
+            return  # gone already, or set aside by another process
+        shutil.rmtree(aside, ignore_errors=True)
+
+    def _prune(self, keep: Path) -> None:
+        try:
+            entries = [p for p in self.folder.iterdir() if not p.name.startswith(".") and p != keep]
+            entries.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+        except OSError:
+            return
+        for old in entries[self.keep - 1:]:
+            self.discard(old)

@@ -79,12 +79,36 @@ def _build_inputs(ssp: Path, fmus: Path) -> list[tuple[str, Path]]:
 
 
 def system_key(ssp: Path | None = None, fmus: Path | None = None) -> str:
-    """The content hash of a build: the SSP sources, the adapters, the bundled package, the tools."""
+    """The content hash of a build: the SSP sources, the adapters, the bundled package, the tools.
+
+    Hashing reads every file of the package; the key of files whose names, sizes and
+    modification times were seen before is read from the cache's index instead (a
+    file changed in place keeps neither its modification time nor, mostly, its size).
+    """
+    ssp, fmus = ssp or ssp_dir(), fmus or fmus_dir()
+    index = cache_dir() / "systems" / ".keys" / _fingerprint(ssp, fmus)
+    try:
+        key = index.read_text()
+        if len(key) == 64 and all(c in "0123456789abcdef" for c in key):
+            return key
+    except OSError:
+        pass
+    key = _content_key(ssp, fmus)
+    try:
+        index.parent.mkdir(parents=True, exist_ok=True)
+        staging = index.with_name(f".{index.name}.{os.getpid()}")
+        staging.write_text(key)
+        os.replace(staging, index)
+    except OSError:
+        pass  # a read-only cache: the key is computed again next time
+    return key
+
+
+def _content_key(ssp: Path, fmus: Path) -> str:
     from importlib.metadata import version
 
     from ..cosim.fmu.bundle import content_hash, package_root
 
-    ssp, fmus = ssp or ssp_dir(), fmus or fmus_dir()
     digest = hashlib.sha256()
     tools = (sys.version, platform.machine(), platform.system(), version("pythonfmu"), version("fmpy"))
     digest.update(repr(tools).encode() + b"\0")
@@ -92,6 +116,28 @@ def system_key(ssp: Path | None = None, fmus: Path | None = None) -> str:
     for label, path in _build_inputs(ssp, fmus):
         digest.update(label.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
+
+
+def _fingerprint(ssp: Path, fmus: Path) -> str:
+    """A hash of the names, sizes and modification times of what ``_content_key`` reads: the build
+    inputs, every file of the package, the tools' installed modules."""
+    import importlib.util
+
+    files = [path for _, path in _build_inputs(ssp, fmus)]
+    for parent, dirs, names in os.walk(_PACKAGE_DIR):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        files += [Path(parent, name) for name in sorted(names)]
+    for tool in ("pythonfmu", "fmpy"):
+        spec = importlib.util.find_spec(tool)
+        files.append(Path(spec.origin if spec is not None and spec.origin else tool))
+    digest = hashlib.sha256(repr((sys.version, platform.machine(), platform.system())).encode())
+    for path in files:
+        try:
+            status = path.stat()
+            digest.update(f"{path}\0{status.st_size}\0{status.st_mtime_ns}\0".encode())
+        except OSError:
+            digest.update(f"{path}\0missing\0".encode())
+    return digest.hexdigest()[:32]
 
 
 @contextmanager

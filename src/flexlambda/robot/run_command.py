@@ -3,12 +3,14 @@
 The core's run command (cosim/master/run_command.py) with the robot's
 defaults: without ``--ssp`` the project's system, ``--controller C`` for
 ``--param controller.controller=C``, and the robot's result columns and
-metrics (study/cosim_profile.py) whenever the system is the robot's.
+metrics (study/cosim_profile.py) whenever the system is the robot's. The
+FMUs' extractions are kept in the user's cache (``fmus/``) for the next run.
 """
 from __future__ import annotations
 
 import argparse
 
+from ..cosim.master.fmu_component import EXTRACTIONS
 from ..cosim.master.run_command import add_options, check_numbers, run_with
 from .cache import cache_dir
 from .study.cosim_profile import robot_options
@@ -23,4 +25,5 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_numbers(args)  # before the project's system may be built
+    EXTRACTIONS.keep_in(cache_dir() / "fmus")
     return run_with(args, **robot_options(args.ssp, args.controller, args.param))

@@ -99,6 +99,26 @@ def declared_identifier(model_description: bytes) -> str:
     return etree.fromstring(model_description).find("CoSimulation").get("modelIdentifier")
 
 
+_BUILDER_IMPORT = b"from .builder import FmuBuilder\n"
+_LAZY_BUILDER = b'''
+
+def __getattr__(name):  # added by flexlambda's FMU builder: an FMU runs without the builder and its imports
+    if name == "FmuBuilder":
+        from .builder import FmuBuilder
+        return FmuBuilder
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+'''
+
+
+def _without_builder_import(entries: dict[str, bytes]) -> dict[str, bytes]:
+    """The pythonfmu copy in the resources imports its builder (logging, xml.dom) only if asked for it."""
+    name = "resources/pythonfmu/__init__.py"
+    source = entries.get(name, b"")
+    if _BUILDER_IMPORT not in source:
+        return entries
+    return {**entries, name: source.replace(_BUILDER_IMPORT, b"") + _LAZY_BUILDER}
+
+
 def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: Path) -> None:
     """Copy pythonfmu's archive to ``target`` with our modelDescription and byte-compiled resources."""
     try:
@@ -109,6 +129,7 @@ def _rewrite_archive(built: Path, target: Path, declared: Declarations, stage: P
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], declared)
     entries = _only_runnable_binaries(entries)
     entries = with_launcher(entries, declared_identifier(entries["modelDescription.xml"]))
+    entries = _without_builder_import(entries)
     # Byte-compile what pythonfmu put under resources/, from the archive's own copies.
     resources = stage / "compiled" / "resources"
     for name, data in entries.items():

@@ -7,7 +7,8 @@ call goes through fmpy's wrappers. A status worse than warning becomes a
 ``ComponentError`` naming the FMU, the call and the FMU's last log message.
 
 Extracted FMUs are reused by later instances in this process (``EXTRACTIONS``):
-the second run of a session unzips nothing.
+the second run of a session unzips nothing; with ``EXTRACTIONS.keep_in(folder)``
+neither does the next process.
 """
 from __future__ import annotations
 
@@ -15,7 +16,6 @@ import atexit
 import collections
 import ctypes
 import hashlib
-import os
 import shutil
 import threading
 from pathlib import Path
@@ -23,7 +23,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..extraction import ArchiveError, check_archive, extract_to_temporary
+from ..extraction import (ArchiveError, ExtractionStore, Snapshot, check_archive, extract_to_temporary, snapshot,
+                          unchanged)
 from ..pythonfmu_compat.wrapper_guard import reset_guard
 from .component import Capabilities, Component, ComponentError, NativeCalls, Variable
 
@@ -159,14 +160,16 @@ def release_loaded_pythonfmu_binaries() -> int:
 
 
 class ExtractionCache:
-    """Extracted FMUs by the hash of the archive's bytes, reused across the instances of this process.
+    """Extracted FMUs by the hash of the archive's bytes, reused across the instances of this process
+    and, once ``keep_in`` names a folder, across processes (``extraction.ExtractionStore``).
 
     A folder serves one instance at a time (a second instance of the same FMU
     alive at once gets a folder of its own), goes back to the cache when its
-    instance is freed, and is removed when the interpreter exits. It is taken
-    back only as it was extracted: a folder whose files the FMU changed (a
-    file written, removed or rewritten in its resources; Python's own
-    ``__pycache__`` aside) is removed, and the next instance gets a fresh one.
+    instance is freed, and is removed when the interpreter exits (a kept one
+    stays for the next process). It is taken back only as it was extracted: a
+    folder whose files the FMU changed (a file written, removed or rewritten in
+    its resources; Python's own ``__pycache__`` aside) is removed, and the next
+    instance gets a fresh one.
 
     Safe with pythonfmu 0.7.0's wrapper (cosim/pythonfmu_compat/wrapper_guard.py):
     the slave module is dropped from ``sys.modules`` at every instantiation
@@ -178,9 +181,15 @@ class ExtractionCache:
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._free: dict[str, list[tuple[str, tuple]]] = {}  # digest -> [(folder, its snapshot)]
-        self._snapshots: dict[str, tuple] = {}  # folder -> the files as extracted
+        self._free: dict[str, list[tuple[str, Snapshot]]] = {}  # digest -> [(folder, its snapshot)]
+        self._snapshots: dict[str, Snapshot] = {}  # folder -> the files as extracted
         self._exit_registered = False
+        self._store: ExtractionStore | None = None
+        self._stored_in_use: set[str] = set()  # digests whose kept folder an instance of this process has
+
+    def keep_in(self, folder: str | Path | None) -> None:
+        """Keep extractions in ``folder`` for later processes (None: in this process only)."""
+        self._store = ExtractionStore(folder) if folder is not None else None
 
     @staticmethod
     def digest(filename: str) -> str:
@@ -190,28 +199,28 @@ class ExtractionCache:
                 sha.update(block)
         return sha.hexdigest()
 
-    @staticmethod
-    def _snapshot(folder: str) -> tuple:
-        found = []
-        for parent, dirs, files in os.walk(folder):
-            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-            for name in sorted(files):
-                stat = os.stat(os.path.join(parent, name))
-                found.append((os.path.relpath(os.path.join(parent, name), folder), stat.st_size, stat.st_mtime_ns))
-        return tuple(found)
-
     def acquire(self, filename: str) -> tuple[str, str]:
         """(folder, digest): a cached extraction of ``filename``, or a new one (our own unpacking: sizes,
         names and integrity checked, cosim/extraction.py; ArchiveError when it is refused)."""
         digest = self.digest(filename)
+        store = self._store
         with self._lock:
             free = self._free.get(digest)
             if free:
                 return free.pop()[0], digest
+            kept = store is not None and digest not in self._stored_in_use
+            if kept:
+                self._stored_in_use.add(digest)
+        if kept:
+            try:
+                return store.acquire(filename, digest), digest
+            except BaseException:
+                with self._lock:
+                    self._stored_in_use.discard(digest)
+                raise
         folder = str(extract_to_temporary(filename, "flexlambda-fmu-"))
-        snapshot = self._snapshot(folder)
         with self._lock:
-            self._snapshots[folder] = snapshot
+            self._snapshots[folder] = snapshot(folder)
             if not self._exit_registered:
                 atexit.register(self.clear)
                 self._exit_registered = True
@@ -219,23 +228,29 @@ class ExtractionCache:
 
     def release(self, folder: str, digest: str) -> None:
         """Back to the cache once its instance is freed, or removed if the FMU changed it."""
-        with self._lock:
-            snapshot = self._snapshots.get(folder)
-        if snapshot is not None and os.path.isdir(folder) and self._snapshot(folder) == snapshot:
+        store = self._store
+        if store is not None and store.holds(folder):
+            store.release(folder)
             with self._lock:
-                self._free.setdefault(digest, []).append((folder, snapshot))
+                self._stored_in_use.discard(digest)
+            return
+        with self._lock:
+            before = self._snapshots.get(folder)
+        if before is not None and unchanged(folder, before):
+            with self._lock:
+                self._free.setdefault(digest, []).append((folder, before))
             return
         with self._lock:
             self._snapshots.pop(folder, None)
         shutil.rmtree(folder, ignore_errors=True)
 
     def cached(self) -> list[str]:
-        """The folders waiting in the cache."""
+        """The folders of this process waiting in the cache."""
         with self._lock:
             return [folder for entries in self._free.values() for folder, _ in entries]
 
     def clear(self) -> None:
-        """Remove every folder this cache extracted (at exit; in use or not)."""
+        """Remove every folder this cache extracted for this process alone (at exit; in use or not)."""
         with self._lock:
             folders, self._snapshots, self._free = list(self._snapshots), {}, {}
         for folder in folders:

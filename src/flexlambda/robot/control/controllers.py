@@ -43,7 +43,7 @@ from .design import DESIGN
 from .observers import MomentumObserver, PaperObserver
 from .trajectory import Trajectory, TrajectoryParameters
 
-KINDS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob")
+from .kinds import KINDS
 MEASUREMENTS = ("ideal", "sensors")
 
 

@@ -22,7 +22,7 @@ SYSTEM_FILE = "LambdaRobot.ssd"
 
 def controller_param(controller: str) -> str:
     """``--controller C`` as the --param it stands for."""
-    from ..control.controllers import KINDS
+    from ..control.kinds import KINDS  # the list alone: the control laws stay unimported
 
     if controller not in KINDS:
         raise UserError(f"unknown controller '{controller}' (choose from {', '.join(KINDS)})")
