@@ -23,11 +23,13 @@ wrapping the functions that do them as their modules load:
 - instantiate: loading each FMU's binary and fmi2Instantiate;
 - init: setup, the start values and parameters, initialization mode;
 - loop: the steps (``run_steps``);
-- write: result.csv and summary.json (``write_results``);
+- write: the end of the run (``report``): the last rows to result.csv, the
+  metrics (read back from it), summary.json; the rows written while the loop
+  runs are the loop's;
 - other: the rest of the command (reading model descriptions, building the
   system graph, freeing the FMUs, the metrics);
-- exit: from the command's return to the process's end (atexit handlers,
-  unloading, interpreter finalization).
+- exit: from the command's return to the process's end (``flexlambda.cli.end_process``:
+  the atexit handlers, and for ``run`` no interpreter teardown).
 
 Each phase is its median over the runs (so the phases need not add up to the
 median whole), as wall time and as CPU time (user + system; on a shared
@@ -102,7 +104,7 @@ def patch(owner, name, phase):
 
 PATCHES = {  # module -> what to time in it, once it has loaded
     "flexlambda.cosim.master.run": lambda m: [patch(m, "read_system", "unpack"),
-                                             patch(m, "run_steps", "loop"), patch(m, "write_results", "write")],
+                                             patch(m, "run_steps", "loop"), patch(m, "report", "write")],
     "flexlambda.cosim.master.fmu_component": lambda m: [
         patch(getattr(m, "LocalFMU", None), "instantiate", "instantiate"),
         patch(getattr(m, "ExtractionCache", None), "acquire", "unpack")],
@@ -130,13 +132,13 @@ builtins.__import__ = timed(builtins.__import__, "imports")
 importlib.import_module = timed(importlib.import_module, "imports")
 out, sys.argv = sys.argv[1], ["flexlambda", *sys.argv[2:]]
 enter("command")
-from flexlambda.cli import main
+from flexlambda.cli import end_process, main
 status = main()
 leave()
 T1, C1 = time.perf_counter(), time.process_time()
 with open(out, "w") as f:
     json.dump({"t0": T0, "c0": C0, "t1": T1, "c1": C1, "spent": spent, "status": status}, f)
-sys.exit(status)
+end_process(status)  # as the console script ends
 '''
 
 

@@ -6,6 +6,8 @@ when its command runs.
 """
 from __future__ import annotations
 
+import atexit
+import os
 import sys
 
 from .cosim import command_line
@@ -30,5 +32,27 @@ def main(argv: list[str] | None = None) -> int:
                              package=None)
 
 
+# Commands after which the process ends at once: the interpreter's teardown (every module
+# and object freed one by one, a tenth of a short run's time) does nothing a finished run
+# needs; its files are closed, and the atexit handlers still run.
+QUICK_EXIT = {"run"}
+
+
+def console() -> None:
+    """The ``flexlambda`` script: ``main``, then ``end_process``."""
+    end_process(main())
+
+
+def end_process(status: int) -> None:
+    """End the process with ``status``: at once after the QUICK_EXIT commands (the atexit handlers
+    run, the standard streams are flushed), else the ordinary way."""
+    if len(sys.argv) > 1 and sys.argv[1] in QUICK_EXIT:
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -178,15 +178,6 @@ class ExtractionStore:
         self._prune(entry)
         return str(entry / self.FILES)
 
-    def holds(self, folder: str | Path) -> bool:
-        return Path(folder).parent.parent == self.folder
-
-    def release(self, folder: str | Path) -> None:
-        """Done with ``folder``: a copy the archive's user changed is removed (the next use unpacks anew)."""
-        entry = Path(folder).parent
-        if not self._intact(entry):
-            self.discard(entry)
-
     def _intact(self, entry: Path) -> bool:
         try:
             before = json.loads((entry / self.SNAPSHOT).read_text())

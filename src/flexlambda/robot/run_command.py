@@ -25,5 +25,5 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_numbers(args)  # before the project's system may be built
-    EXTRACTIONS.keep_in(cache_dir() / "fmus")
-    return run_with(args, **robot_options(args.ssp, args.controller, args.param))
+    with EXTRACTIONS.kept_in(cache_dir() / "fmus"):
+        return run_with(args, **robot_options(args.ssp, args.controller, args.param))

@@ -7,13 +7,14 @@ call goes through fmpy's wrappers. A status worse than warning becomes a
 ``ComponentError`` naming the FMU, the call and the FMU's last log message.
 
 Extracted FMUs are reused by later instances in this process (``EXTRACTIONS``):
-the second run of a session unzips nothing; with ``EXTRACTIONS.keep_in(folder)``
+the second run of a session unzips nothing; inside ``EXTRACTIONS.kept_in(folder)``
 neither does the next process.
 """
 from __future__ import annotations
 
 import atexit
 import collections
+import contextlib
 import ctypes
 import hashlib
 import shutil
@@ -161,7 +162,7 @@ def release_loaded_pythonfmu_binaries() -> int:
 
 class ExtractionCache:
     """Extracted FMUs by the hash of the archive's bytes, reused across the instances of this process
-    and, once ``keep_in`` names a folder, across processes (``extraction.ExtractionStore``).
+    and, inside ``kept_in(folder)``, across processes (``extraction.ExtractionStore``).
 
     A folder serves one instance at a time (a second instance of the same FMU
     alive at once gets a folder of its own), goes back to the cache when its
@@ -185,11 +186,16 @@ class ExtractionCache:
         self._snapshots: dict[str, Snapshot] = {}  # folder -> the files as extracted
         self._exit_registered = False
         self._store: ExtractionStore | None = None
-        self._stored_in_use: set[str] = set()  # digests whose kept folder an instance of this process has
+        self._kept_in_use: dict[str, str | None] = {}  # digest -> the kept folder an instance of this process has
 
-    def keep_in(self, folder: str | Path | None) -> None:
-        """Keep extractions in ``folder`` for later processes (None: in this process only)."""
-        self._store = ExtractionStore(folder) if folder is not None else None
+    @contextlib.contextmanager
+    def kept_in(self, folder: str | Path):
+        """For the duration, FMUs are extracted into ``folder`` and kept there for later processes."""
+        previous, self._store = self._store, ExtractionStore(folder)
+        try:
+            yield
+        finally:
+            self._store = previous
 
     @staticmethod
     def digest(filename: str) -> str:
@@ -208,16 +214,19 @@ class ExtractionCache:
             free = self._free.get(digest)
             if free:
                 return free.pop()[0], digest
-            kept = store is not None and digest not in self._stored_in_use
+            kept = store is not None and digest not in self._kept_in_use
             if kept:
-                self._stored_in_use.add(digest)
+                self._kept_in_use[digest] = None
         if kept:
             try:
-                return store.acquire(filename, digest), digest
+                folder = store.acquire(filename, digest)
             except BaseException:
                 with self._lock:
-                    self._stored_in_use.discard(digest)
+                    del self._kept_in_use[digest]
                 raise
+            with self._lock:
+                self._kept_in_use[digest] = folder
+            return folder, digest
         folder = str(extract_to_temporary(filename, "flexlambda-fmu-"))
         with self._lock:
             self._snapshots[folder] = snapshot(folder)
@@ -228,13 +237,10 @@ class ExtractionCache:
 
     def release(self, folder: str, digest: str) -> None:
         """Back to the cache once its instance is freed, or removed if the FMU changed it."""
-        store = self._store
-        if store is not None and store.holds(folder):
-            store.release(folder)
-            with self._lock:
-                self._stored_in_use.discard(digest)
-            return
         with self._lock:
+            if self._kept_in_use.get(digest) == folder:  # checked when it is next taken, by any process
+                del self._kept_in_use[digest]
+                return
             before = self._snapshots.get(folder)
         if before is not None and unchanged(folder, before):
             with self._lock:
