@@ -86,7 +86,7 @@ def system_key(ssp: Path | None = None, fmus: Path | None = None) -> str:
     file changed in place keeps neither its modification time nor, mostly, its size).
     """
     ssp, fmus = ssp or ssp_dir(), fmus or fmus_dir()
-    index = cache_dir() / "systems" / ".keys" / _fingerprint(ssp, fmus)
+    index = cache_dir() / "system-keys" / _fingerprint(ssp, fmus)
     try:
         key = index.read_text()
         if len(key) == 64 and all(c in "0123456789abcdef" for c in key):
@@ -99,6 +99,7 @@ def system_key(ssp: Path | None = None, fmus: Path | None = None) -> str:
         staging = index.with_name(f".{index.name}.{os.getpid()}")
         staging.write_text(key)
         os.replace(staging, index)
+        _prune(index.parent, keep=index, kept=4 * KEPT_BUILDS)
     except OSError:
         pass  # a read-only cache: the key is computed again next time
     return key
@@ -198,9 +199,12 @@ def default_system() -> Path:
     return archive
 
 
-def _prune(systems: Path, keep: Path) -> None:
-    """Remove all but the newest KEPT_BUILDS builds (never ``keep``, never a build in progress)."""
-    builds = sorted((p for p in systems.iterdir() if p.is_dir() and not p.name.startswith(".") and p != keep),
-                    key=lambda p: p.stat().st_mtime, reverse=True)
-    for old in builds[KEPT_BUILDS - 1:]:
-        shutil.rmtree(old, ignore_errors=True)
+def _prune(folder: Path, keep: Path, kept: int = KEPT_BUILDS) -> None:
+    """Remove all but the newest ``kept`` builds or keys (never ``keep``, never one in progress)."""
+    entries = sorted((p for p in folder.iterdir() if not p.name.startswith(".") and p != keep),
+                     key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in entries[kept - 1:]:
+        if old.is_dir():
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            old.unlink(missing_ok=True)

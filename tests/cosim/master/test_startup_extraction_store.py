@@ -1,0 +1,160 @@
+"""Extractions kept for later processes (extraction.ExtractionStore, EXTRACTIONS.kept_in): reused as they
+were unpacked, a new copy for a changed archive, a changed copy set aside and unpacked anew, one whole
+copy when processes unpack at once."""
+import os
+import threading
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from flexlambda.cosim import extraction
+from flexlambda.cosim.extraction import ArchiveError, ExtractionStore
+from flexlambda.cosim.master.fmu_component import EXTRACTIONS, LocalFMU
+
+FILES = {"modelDescription.xml": b"<fmiModelDescription/>", "resources/data.txt": b"table",
+         "resources/pkg/module.py": b"X = 1\n"}
+
+
+def archive(path: Path, files: dict[str, bytes] = FILES) -> Path:
+    with zipfile.ZipFile(path, "w") as zout:
+        for name, data in files.items():
+            zout.writestr(name, data)
+    return path
+
+
+def contents(folder: str) -> dict[str, bytes]:
+    root = Path(folder)
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def unpacked(monkeypatch):
+    """The archives unpacked (our checked unpacking), in order."""
+    calls = []
+    real = extraction.extract_archive
+
+    def counting(path, target):
+        calls.append(Path(path).name)
+        return real(path, target)
+    monkeypatch.setattr(extraction, "extract_archive", counting)
+    return calls
+
+
+def acquire(store_dir: Path, fmu: Path) -> str:
+    """What a new process gets: a store of its own over the same folder."""
+    return ExtractionStore(store_dir).acquire(fmu, EXTRACTIONS.digest(str(fmu)))
+
+
+def test_the_next_process_uses_the_kept_copy_without_unpacking(tmp_path, unpacked):
+    fmu = archive(tmp_path / "a.fmu")
+    first = acquire(tmp_path / "store", fmu)
+    assert contents(first) == FILES and unpacked == ["a.fmu"]
+    # Python's byte code written beside a source is no change
+    (Path(first) / "resources" / "pkg" / "__pycache__").mkdir()
+    (Path(first) / "resources" / "pkg" / "__pycache__" / "module.cpython-311.pyc").write_bytes(b"code")
+    assert acquire(tmp_path / "store", fmu) == first
+    assert unpacked == ["a.fmu"]
+    assert (tmp_path / "store").stat().st_mode & 0o777 == 0o700  # the user's own
+
+
+def test_a_changed_archive_gets_a_copy_of_its_own(tmp_path, unpacked):
+    fmu = archive(tmp_path / "a.fmu")
+    old = acquire(tmp_path / "store", fmu)
+    archive(fmu, {**FILES, "resources/data.txt": b"another table"})
+    new = acquire(tmp_path / "store", fmu)
+    assert new != old and contents(new)["resources/data.txt"] == b"another table"
+    assert contents(old) == FILES  # the other archive's copy is untouched
+    assert unpacked == ["a.fmu", "a.fmu"]
+
+
+@pytest.mark.parametrize("change", ["edited", "cut short", "removed", "added"])
+def test_a_copy_changed_since_it_was_unpacked_is_replaced_by_a_fresh_one(tmp_path, unpacked, change):
+    fmu = archive(tmp_path / "a.fmu")
+    folder = Path(acquire(tmp_path / "store", fmu))
+    target = folder / "resources" / "data.txt"
+    if change == "edited":  # the same size and modification time as before: only the bytes differ...
+        status = target.stat()
+        target.write_bytes(b"TABLE")
+        os.utime(target, ns=(status.st_atime_ns, status.st_mtime_ns + 1))  # ...and the time, by 1 ns
+    elif change == "cut short":
+        target.write_bytes(b"")
+    elif change == "removed":
+        target.unlink()
+    else:
+        (folder / "resources" / "injected.py").write_bytes(b"import os\n")
+    again = acquire(tmp_path / "store", fmu)
+    assert contents(again) == FILES
+    assert unpacked == ["a.fmu", "a.fmu"]
+    assert [p.name for p in (tmp_path / "store").iterdir()] == [Path(again).parent.name]  # nothing left over
+
+
+def test_processes_unpacking_at_once_keep_one_whole_copy(tmp_path, unpacked):
+    fmu = archive(tmp_path / "a.fmu", {**FILES, **{f"resources/f{i}.bin": os.urandom(20_000) for i in range(40)}})
+    with zipfile.ZipFile(fmu) as zin:
+        expected = {name: zin.read(name) for name in zin.namelist()}
+    start = threading.Barrier(4)
+    folders, errors = [], []
+
+    def one_process():
+        start.wait()
+        try:
+            folders.append(acquire(tmp_path / "store", fmu))
+        except Exception as exc:  # collected: the assertion below names it
+            errors.append(exc)
+    threads = [threading.Thread(target=one_process) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors and len(set(folders)) == 1
+    assert contents(folders[0]) == expected
+    assert [p.name for p in (tmp_path / "store").iterdir()] == [Path(folders[0]).parent.name]
+
+
+def test_a_refused_archive_leaves_nothing_behind(tmp_path):
+    bad = archive(tmp_path / "bad.fmu", {"../outside.txt": b"x"})
+    with pytest.raises(ArchiveError, match="outside the folder"):
+        acquire(tmp_path / "store", bad)
+    assert list((tmp_path / "store").iterdir()) == []
+    assert not (tmp_path / "outside.txt").exists()
+
+
+def test_only_the_most_recently_used_copies_stay(tmp_path):
+    store = ExtractionStore(tmp_path / "store", keep=2)
+    folders = {}
+    for name in ("a", "b", "c"):
+        fmu = archive(tmp_path / f"{name}.fmu", {**FILES, "resources/data.txt": name.encode()})
+        folders[name] = store.acquire(fmu, EXTRACTIONS.digest(str(fmu)))
+    assert not os.path.exists(folders["a"]) and os.path.isdir(folders["b"]) and os.path.isdir(folders["c"])
+
+
+def run(fmu: LocalFMU, steps: int = 5) -> list[float]:
+    fmu.instantiate()
+    fmu.setup_experiment(0.0)
+    fmu.set_real([fmu.variables["u"].value_reference], [1.5])
+    fmu.enter_initialization_mode()
+    fmu.exit_initialization_mode()
+    for k in range(steps):
+        fmu.do_step(0.1 * k, 0.1)
+    values = fmu.get_real([fmu.variables["y"].value_reference])
+    fmu.terminate()
+    fmu.free()
+    return values
+
+
+def test_an_fmu_runs_from_its_kept_copy_and_the_next_instance_reuses_it(integrator_fmu, tmp_path, unpacked):
+    EXTRACTIONS.clear()
+    expected = run(LocalFMU("a", integrator_fmu))  # from a folder of this process only
+    EXTRACTIONS.clear()
+    with EXTRACTIONS.kept_in(tmp_path / "store"):
+        first = LocalFMU("a", integrator_fmu)
+        assert run(first) == expected
+        assert run(LocalFMU("a", integrator_fmu)) == expected
+    kept = list((tmp_path / "store").iterdir())
+    assert len(kept) == 1 and unpacked.count(integrator_fmu.name) == 2  # this process's folder, the kept one
+    assert EXTRACTIONS.cached() == []
+    EXTRACTIONS.clear()  # what the exit does: the kept copy stays for the next process
+    assert kept[0].is_dir()
+    assert run(LocalFMU("a", integrator_fmu)) == expected  # outside kept_in: this process's own folder again
+    EXTRACTIONS.clear()
