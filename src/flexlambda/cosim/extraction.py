@@ -116,13 +116,19 @@ _WRITTEN_BY_PYTHON = "__pycache__"  # the interpreter's byte code, which it chec
 
 def snapshot(folder: str | Path) -> Snapshot:
     """Every file below ``folder`` with its size and modification time, Python's byte code aside."""
-    found = {}
-    for parent, dirs, files in os.walk(folder):
-        dirs[:] = sorted(d for d in dirs if d != _WRITTEN_BY_PYTHON)
-        for name in sorted(files):
-            path = os.path.join(parent, name)
-            status = os.lstat(path)
-            found[os.path.relpath(path, folder)] = [status.st_size, status.st_mtime_ns]
+    found: Snapshot = {}
+
+    def visit(path: str, prefix: str) -> None:
+        with os.scandir(path) as scan:
+            entries = sorted(scan, key=lambda entry: entry.name)
+        for entry in entries:
+            if entry.is_dir(follow_symlinks=False):
+                if entry.name != _WRITTEN_BY_PYTHON:
+                    visit(entry.path, f"{prefix}{entry.name}/")
+            else:
+                status = entry.stat(follow_symlinks=False)
+                found[prefix + entry.name] = [status.st_size, status.st_mtime_ns]
+    visit(os.fspath(folder), "")
     return found
 
 

@@ -22,7 +22,6 @@ from typing import Callable
 import numpy as np
 
 from ..errors import UserError, write_bug_log
-from ..remote.protocol import is_remote_source
 from ..ssp import SystemStructure, read_system
 from ..ssp.parameters import add_scenario
 from .algorithms import (CouplingAlgorithm, LoopStatistics, Pacer, coupling, gauss_seidel_order, plan_steps,
@@ -216,6 +215,8 @@ def _replace(spec: SystemStructure, name: str, path: str, *, step: float, needs_
     if name not in spec.components:
         raise UserError(f"--replace {name}=...: no component {name!r} (components: "
                         f"{', '.join(spec.components)})")
+    from ..remote.protocol import is_remote_source  # here: the remote protocol (sockets) only for --replace
+
     remote = is_remote_source(path)
     if not remote and not Path(path).is_file():
         raise UserError(f"--replace {name}={path}: no such file")
