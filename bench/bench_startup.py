@@ -132,13 +132,13 @@ builtins.__import__ = timed(builtins.__import__, "imports")
 importlib.import_module = timed(importlib.import_module, "imports")
 out, sys.argv = sys.argv[1], ["flexlambda", *sys.argv[2:]]
 enter("command")
-from flexlambda.cli import end_process, main
-status = main()
+import flexlambda.cli as cli
+status = cli.main()
 leave()
 T1, C1 = time.perf_counter(), time.process_time()
 with open(out, "w") as f:
     json.dump({"t0": T0, "c0": C0, "t1": T1, "c1": C1, "spent": spent, "status": status}, f)
-end_process(status)  # as the console script ends
+getattr(cli, "end_process", sys.exit)(status)  # as the console script ends (an older checkout: sys.exit)
 '''
 
 
