@@ -7,6 +7,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from component_calls import initialize, vr
 
 from flexlambda.cosim import extraction
 from flexlambda.cosim.extraction import ArchiveError, ExtractionStore
@@ -129,15 +130,12 @@ def test_only_the_most_recently_used_copies_stay(tmp_path):
     assert not os.path.exists(folders["a"]) and os.path.isdir(folders["b"]) and os.path.isdir(folders["c"])
 
 
-def run(fmu: LocalFMU, steps: int = 5) -> list[float]:
-    fmu.instantiate()
-    fmu.setup_experiment(0.0)
-    fmu.set_real([fmu.variables["u"].value_reference], [1.5])
-    fmu.enter_initialization_mode()
-    fmu.exit_initialization_mode()
-    for k in range(steps):
+def run(fmu: LocalFMU) -> list[float]:
+    """A few steps of the Integrator from u = 1.5, then the FMU freed (its folder given back)."""
+    initialize(fmu, {"u": 1.5})
+    for k in range(5):
         fmu.do_step(0.1 * k, 0.1)
-    values = fmu.get_real([fmu.variables["y"].value_reference])
+    values = fmu.get_real(vr(fmu, "y"))
     fmu.terminate()
     fmu.free()
     return values
