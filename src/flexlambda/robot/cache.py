@@ -19,6 +19,15 @@ def cache_dir() -> Path:
     return Path(os.environ.get(CACHE_ENV, Path.home() / ".cache" / "flexlambda"))
 
 
+def user_cache_file(name: str) -> Path | None:
+    """``name`` in the user's cache, or None in a process without a home folder (what runs there, an FMU
+    in a service, computes instead of failing)."""
+    try:
+        return cache_dir() / name
+    except RuntimeError:  # Path.home(): no HOME and no password entry
+        return None
+
+
 def cached_arrays(path: Path | None, compute: Callable[[], dict]) -> dict:
     """The arrays stored in ``path`` (an .npz named by a key of everything they depend on), else
     ``compute()``'s, stored there for the next process; ``path`` None: computed, not stored.

@@ -2,8 +2,9 @@
 
 scipy.integrate (the feedforward's stable inversion) is needed only when the
 feedforward cache misses, scipy.optimize (the equilibrium under in-plane
-gravity) only when g_y != 0; scipy.linalg only where the modal reduction runs,
-not when the library's modules are imported. Bench: bench/bench_startup.py.
+gravity) only when g_y != 0; scipy.linalg only where the modal reduction runs
+(a miss of the modes' cache: tests/robot/test_quick_run.py), not when the
+library's modules are imported. Bench: bench/bench_startup.py.
 """
 import json
 import subprocess
@@ -36,7 +37,6 @@ def test_a_run_with_the_shipped_feedforward_imports_neither_scipy_integrate_nor_
                        "--scenario", "combined", "--controller", "nlc-dob", "--stop", "0.01",
                        "--out", str(tmp_path / "run"))
     assert (tmp_path / "run" / "result.csv").is_file()
-    assert "scipy.linalg" in modules  # the modal reduction ran, in the FMUs
     assert not modules & {"scipy.integrate", "scipy.optimize"}
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cache import cache_dir, cached_arrays
+from ..cache import cached_arrays, user_cache_file
 
 _CODE = Path(__file__).read_bytes()  # part of the modes' cache key: changed code, new modes
 
@@ -122,7 +122,7 @@ class StripFE:
         """
         key = hashlib.sha256(b"\0".join([_CODE, np.__version__.encode(), str(n_modes).encode(),
                                           self.K.tobytes(), self.M.tobytes()])).hexdigest()[:20]
-        arrays = cached_arrays(cache_dir() / f"modes-{key}.npz",
+        arrays = cached_arrays(user_cache_file(f"modes-{key}.npz"),
                                lambda: dict(zip(("omega", "shapes"), self._decompose(n_modes))))
         return arrays["omega"], arrays["shapes"]
 
