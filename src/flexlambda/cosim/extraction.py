@@ -18,6 +18,7 @@ import shutil
 import stat
 import tempfile
 import threading
+import time
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -111,7 +112,7 @@ def extract_to_temporary(path: str | Path, prefix: str) -> Path:
 # -- what an unpacked folder holds --------------------------------------------------
 
 Snapshot = dict  # file relative to the folder -> (size, modification time in ns)
-_WRITTEN_BY_PYTHON = "__pycache__"  # the interpreter's byte code, which it checks and rewrites itself
+_WRITTEN_BY_PYTHON = "__pycache__"  # the interpreter writes its byte code there beside the sources
 
 
 def snapshot(folder: str | Path) -> Snapshot:
@@ -146,10 +147,12 @@ class ExtractionStore:
     into a folder of its own and renamed into place whole, so a reader sees a
     complete copy or none; two processes that unpack the same archive at once
     keep the first copy. Safe against changes: a copy is used only while it holds
-    exactly the files it was unpacked with (sizes, modification times; Python's
-    byte code aside, which the interpreter writes itself), so a copy
-    that was edited, cut short or added to is set aside and unpacked anew. The folder is the user's own (mode 0700); the
-    ``keep`` most recently used copies stay, older ones are removed.
+    exactly the files it was unpacked with (sizes and modification times;
+    Python's byte code aside), so a copy that was edited, cut short, removed from
+    or added to is set aside and unpacked anew. The folder is the user's own
+    (mode 0700); the ``keep`` most recently used copies stay, older ones and
+    unpackings left half done for an hour are removed. A folder that cannot be
+    written is no error: ``acquire`` says so, and the caller unpacks elsewhere.
     """
 
     FILES, SNAPSHOT = "files", "snapshot.json"
@@ -157,17 +160,21 @@ class ExtractionStore:
     def __init__(self, folder: str | Path, keep: int = 16):
         self.folder, self.keep = Path(folder), keep
 
-    def acquire(self, archive: str | Path, digest: str) -> str:
-        """The folder of a checked copy of ``archive`` (whose hash is ``digest``), unpacked first if needed."""
+    def acquire(self, archive: str | Path, digest: str) -> str | None:
+        """The folder of a checked copy of ``archive`` (whose hash is ``digest``), unpacked first if
+        needed; None when the store cannot be written; ArchiveError for an archive refused."""
         entry = self.folder / digest
         if self._intact(entry):
-            os.utime(entry)  # recently used: kept by the pruning
+            try:
+                os.utime(entry)  # recently used: kept by the pruning
+            except OSError:
+                pass
             return str(entry / self.FILES)
         try:
             self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
             staging = Path(tempfile.mkdtemp(prefix=f".{digest[:16]}-", dir=self.folder))
-        except OSError as exc:
-            raise ArchiveError(f"cannot unpack {archive} into {self.folder}: {exc.strerror}") from None
+        except OSError:
+            return None
         try:
             (staging / self.FILES).mkdir()
             extract_archive(archive, staging / self.FILES)
@@ -178,7 +185,9 @@ class ExtractionStore:
                 os.rename(staging, entry)  # atomic; refused when another process put a copy there first
             except OSError:
                 if not self._intact(entry):
-                    raise ArchiveError(f"cannot keep the unpacked {archive} in {entry}") from None
+                    return None
+        except OSError:  # the snapshot not written: the store is not writable
+            return None
         finally:
             shutil.rmtree(staging, ignore_errors=True)
         self._prune(entry)
@@ -202,9 +211,12 @@ class ExtractionStore:
 
     def _prune(self, keep: Path) -> None:
         try:
-            entries = [p for p in self.folder.iterdir() if not p.name.startswith(".") and p != keep]
-            entries.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+            entries = [(p.stat().st_mtime, p) for p in self.folder.iterdir() if p != keep]
         except OSError:
             return
-        for old in entries[self.keep - 1:]:
+        copies = sorted((entry for entry in entries if not entry[1].name.startswith(".")), reverse=True)
+        for _, old in copies[self.keep - 1:]:
             self.discard(old)
+        for mtime, left in entries:  # an unpacking or a removal that a killed process left half done
+            if left.name.startswith(".") and mtime < time.time() - 3600:
+                shutil.rmtree(left, ignore_errors=True)

@@ -123,11 +123,15 @@ def test_a_refused_archive_leaves_nothing_behind(tmp_path):
 
 def test_only_the_most_recently_used_copies_stay(tmp_path):
     store = ExtractionStore(tmp_path / "store", keep=2)
+    left = tmp_path / "store" / ".0123456789abcdef-killed"  # an unpacking its process did not finish
+    (left / "files").mkdir(parents=True)
+    os.utime(left, (0, 0))
     folders = {}
     for name in ("a", "b", "c"):
         fmu = archive(tmp_path / f"{name}.fmu", {**FILES, "resources/data.txt": name.encode()})
         folders[name] = store.acquire(fmu, EXTRACTIONS.digest(str(fmu)))
     assert not os.path.exists(folders["a"]) and os.path.isdir(folders["b"]) and os.path.isdir(folders["c"])
+    assert not left.exists()
 
 
 def run(fmu: LocalFMU) -> list[float]:
@@ -155,4 +159,15 @@ def test_an_fmu_runs_from_its_kept_copy_and_the_next_instance_reuses_it(integrat
     EXTRACTIONS.clear()  # what the exit does: the kept copy stays for the next process
     assert kept[0].is_dir()
     assert run(LocalFMU("a", integrator_fmu)) == expected  # outside kept_in: this process's own folder again
+    EXTRACTIONS.clear()
+
+
+def test_a_store_that_cannot_be_written_is_no_error(integrator_fmu, tmp_path, unpacked):
+    blocked = tmp_path / "not-a-folder"
+    blocked.write_text("a file where the store would be")
+    assert ExtractionStore(blocked).acquire(integrator_fmu, EXTRACTIONS.digest(str(integrator_fmu))) is None
+    EXTRACTIONS.clear()
+    with EXTRACTIONS.kept_in(blocked):
+        assert run(LocalFMU("a", integrator_fmu)) == run(LocalFMU("a", integrator_fmu))
+    assert len(EXTRACTIONS.cached()) == 1  # this process's own folder, as without a store
     EXTRACTIONS.clear()

@@ -218,15 +218,17 @@ class ExtractionCache:
             if kept:
                 self._kept_in_use[digest] = None
         if kept:
+            folder = None
             try:
                 folder = store.acquire(filename, digest)
-            except BaseException:
+            finally:
                 with self._lock:
-                    del self._kept_in_use[digest]
-                raise
-            with self._lock:
-                self._kept_in_use[digest] = folder
-            return folder, digest
+                    if folder is None:  # refused (raised), or a store that cannot be written: unpacked below
+                        del self._kept_in_use[digest]
+                    else:
+                        self._kept_in_use[digest] = folder
+            if folder is not None:
+                return folder, digest
         folder = str(extract_to_temporary(filename, "flexlambda-fmu-"))
         with self._lock:
             self._snapshots[folder] = snapshot(folder)
