@@ -26,10 +26,13 @@ wrapping the functions that do them as their modules load:
 - write: the end of the run (``report``): the last rows to result.csv, the
   metrics (read back from it), summary.json; the rows written while the loop
   runs are the loop's;
-- other: the rest of the command (reading model descriptions, building the
-  system graph, freeing the FMUs, the metrics);
+- other: the rest of the command (the project's system and its key, reading
+  the model descriptions, building the system graph, freeing the FMUs);
 - exit: from the command's return to the process's end (``flexlambda.cli.end_process``:
   the atexit handlers, and for ``run`` no interpreter teardown).
+
+The driver starts and ends the process as the console script does
+(``flexlambda.cli.start_process`` and ``end_process``).
 
 Each phase is its median over the runs (so the phases need not add up to the
 median whole), as wall time and as CPU time (user + system; on a shared
@@ -133,6 +136,7 @@ importlib.import_module = timed(importlib.import_module, "imports")
 out, sys.argv = sys.argv[1], ["flexlambda", *sys.argv[2:]]
 enter("command")
 import flexlambda.cli as cli
+getattr(cli, "start_process", lambda: None)()  # as the console script starts (an older checkout: nothing)
 status = cli.main()
 leave()
 T1, C1 = time.perf_counter(), time.process_time()

@@ -7,6 +7,7 @@ when its command runs.
 from __future__ import annotations
 
 import atexit
+import gc
 import os
 import sys
 
@@ -32,21 +33,36 @@ def main(argv: list[str] | None = None) -> int:
                              package=None)
 
 
-# Commands after which the process ends at once: the interpreter's teardown (every module
-# and object freed one by one, a tenth of a short run's time) does nothing a finished run
-# needs; its files are closed, and the atexit handlers still run.
-QUICK_EXIT = {"run"}
+# Commands whose process is one run. Loading a run allocates many objects and makes little
+# garbage: at Python's default (a collection every 700 new objects) loading the robot's run
+# costs about a hundred collections that find almost nothing, at one every 100,000 none,
+# and a long run still collects. At its end the process ends at once: the interpreter's
+# teardown (every module and object freed one by one, a tenth of a short run's time) does
+# nothing a finished run needs; its files are closed, and the atexit handlers still run.
+ONE_RUN = {"run"}
+ONE_RUN_GC_THRESHOLDS = (100_000, 50, 100)
 
 
 def console() -> None:
-    """The ``flexlambda`` script: ``main``, then ``end_process``."""
+    """The ``flexlambda`` script: ``start_process``, ``main``, ``end_process``."""
+    start_process()
     end_process(main())
 
 
+def _one_run() -> bool:
+    return len(sys.argv) > 1 and sys.argv[1] in ONE_RUN
+
+
+def start_process() -> None:
+    """Before the command's imports: the garbage collector tuned for a ONE_RUN command."""
+    if _one_run():
+        gc.set_threshold(*ONE_RUN_GC_THRESHOLDS)
+
+
 def end_process(status: int) -> None:
-    """End the process with ``status``: at once after the QUICK_EXIT commands (the atexit handlers
+    """End the process with ``status``: at once after the ONE_RUN commands (the atexit handlers
     run, the standard streams are flushed), else the ordinary way."""
-    if len(sys.argv) > 1 and sys.argv[1] in QUICK_EXIT:
+    if _one_run():
         atexit._run_exitfuncs()
         sys.stdout.flush()
         sys.stderr.flush()
