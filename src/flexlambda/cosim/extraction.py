@@ -112,11 +112,11 @@ def extract_to_temporary(path: str | Path, prefix: str) -> Path:
 # -- what an unpacked folder holds --------------------------------------------------
 
 Snapshot = dict  # file relative to the folder -> (size, modification time in ns)
-_WRITTEN_BY_PYTHON = "__pycache__"  # the interpreter writes its byte code there beside the sources
+_WRITTEN_BY_PYTHON = "__pycache__"  # where the interpreter may add byte code beside the sources
 
 
 def snapshot(folder: str | Path) -> Snapshot:
-    """Every file below ``folder`` with its size and modification time, Python's byte code aside."""
+    """Every file below ``folder`` with its size and modification time."""
     found: Snapshot = {}
 
     def visit(path: str, prefix: str) -> None:
@@ -124,8 +124,7 @@ def snapshot(folder: str | Path) -> Snapshot:
             entries = sorted(scan, key=lambda entry: entry.name)
         for entry in entries:
             if entry.is_dir(follow_symlinks=False):
-                if entry.name != _WRITTEN_BY_PYTHON:
-                    visit(entry.path, f"{prefix}{entry.name}/")
+                visit(entry.path, f"{prefix}{entry.name}/")
             else:
                 status = entry.stat(follow_symlinks=False)
                 found[prefix + entry.name] = [status.st_size, status.st_mtime_ns]
@@ -134,9 +133,14 @@ def snapshot(folder: str | Path) -> Snapshot:
 
 
 def unchanged(folder: str | Path, before: Snapshot) -> bool:
-    """Whether ``folder`` holds the files of ``before`` as they were and no others (a file
-    written, removed or rewritten since: False)."""
-    return os.path.isdir(folder) and snapshot(folder) == before
+    """Whether ``folder`` holds the files of ``before`` as they were, and besides them only byte code
+    that Python added in a ``__pycache__`` (a file written, removed or rewritten since: False; so is
+    byte code of the archive's own that was rewritten, which is then unpacked anew)."""
+    if not os.path.isdir(folder):
+        return False
+    now = snapshot(folder)
+    return (all(now.get(name) == state for name, state in before.items())
+            and all(_WRITTEN_BY_PYTHON in name.split("/")[:-1] for name in now.keys() - before.keys()))
 
 
 class ExtractionStore:
@@ -147,9 +151,10 @@ class ExtractionStore:
     into a folder of its own and renamed into place whole, so a reader sees a
     complete copy or none; two processes that unpack the same archive at once
     keep the first copy. Safe against changes: a copy is used only while it holds
-    exactly the files it was unpacked with (sizes and modification times;
-    Python's byte code aside), so a copy that was edited, cut short, removed from
-    or added to is set aside and unpacked anew. The folder is the user's own
+    the files it was unpacked with as they were (sizes and modification times,
+    the archive's byte code included: it is what runs), and nothing else but byte
+    code Python added, so a copy that was edited, cut short, removed from or
+    added to is set aside and unpacked anew. The folder is the user's own
     (mode 0700); the ``keep`` most recently used copies stay, older ones and
     unpackings left half done for an hour are removed. A folder that cannot be
     written is no error: ``acquire`` says so, and the caller unpacks elsewhere.

@@ -14,7 +14,7 @@ from flexlambda.cosim.extraction import ArchiveError, ExtractionStore
 from flexlambda.cosim.master.fmu_component import EXTRACTIONS, LocalFMU
 
 FILES = {"modelDescription.xml": b"<fmiModelDescription/>", "resources/data.txt": b"table",
-         "resources/pkg/module.py": b"X = 1\n"}
+         "resources/pkg/module.py": b"X = 1\n", "resources/pkg/__pycache__/module.cpython-311.pyc": b"code"}
 
 
 def archive(path: Path, files: dict[str, bytes] = FILES) -> Path:
@@ -51,9 +51,9 @@ def test_the_next_process_uses_the_kept_copy_without_unpacking(tmp_path, unpacke
     fmu = archive(tmp_path / "a.fmu")
     first = acquire(tmp_path / "store", fmu)
     assert contents(first) == FILES and unpacked == ["a.fmu"]
-    # Python's byte code written beside a source is no change
-    (Path(first) / "resources" / "pkg" / "__pycache__").mkdir()
-    (Path(first) / "resources" / "pkg" / "__pycache__" / "module.cpython-311.pyc").write_bytes(b"code")
+    # byte code Python adds beside a source is no change
+    (Path(first) / "resources" / "__pycache__").mkdir()
+    (Path(first) / "resources" / "__pycache__" / "adapter.cpython-311.pyc").write_bytes(b"code")
     assert acquire(tmp_path / "store", fmu) == first
     assert unpacked == ["a.fmu"]
     assert (tmp_path / "store").stat().st_mode & 0o777 == 0o700  # the user's own
@@ -69,7 +69,7 @@ def test_a_changed_archive_gets_a_copy_of_its_own(tmp_path, unpacked):
     assert unpacked == ["a.fmu", "a.fmu"]
 
 
-@pytest.mark.parametrize("change", ["edited", "cut short", "removed", "added"])
+@pytest.mark.parametrize("change", ["edited", "cut short", "removed", "added", "byte code rewritten"])
 def test_a_copy_changed_since_it_was_unpacked_is_replaced_by_a_fresh_one(tmp_path, unpacked, change):
     fmu = archive(tmp_path / "a.fmu")
     folder = Path(acquire(tmp_path / "store", fmu))
@@ -82,8 +82,10 @@ def test_a_copy_changed_since_it_was_unpacked_is_replaced_by_a_fresh_one(tmp_pat
         target.write_bytes(b"")
     elif change == "removed":
         target.unlink()
-    else:
+    elif change == "added":
         (folder / "resources" / "injected.py").write_bytes(b"import os\n")
+    else:  # the archive's own byte code is what runs: it is checked like any file
+        (folder / "resources" / "pkg" / "__pycache__" / "module.cpython-311.pyc").write_bytes(b"other code")
     again = acquire(tmp_path / "store", fmu)
     assert contents(again) == FILES
     assert unpacked == ["a.fmu", "a.fmu"]

@@ -169,8 +169,8 @@ class ExtractionCache:
     instance is freed, and is removed when the interpreter exits (a kept one
     stays for the next process). It is taken back only as it was extracted: a
     folder whose files the FMU changed (a file written, removed or rewritten in
-    its resources; Python's own ``__pycache__`` aside) is removed, and the next
-    instance gets a fresh one.
+    its resources; byte code Python adds in a ``__pycache__`` aside) is removed,
+    and the next instance gets a fresh one.
 
     Safe with pythonfmu 0.7.0's wrapper (cosim/pythonfmu_compat/wrapper_guard.py):
     the slave module is dropped from ``sys.modules`` at every instantiation
