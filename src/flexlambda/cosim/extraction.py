@@ -11,9 +11,14 @@ The limits are ``limits.BOUNDS['archive_bytes']`` and ``['archive_members']``
 """
 from __future__ import annotations
 
+import json
 import lzma
+import os
 import shutil
 import stat
+import tempfile
+import threading
+import time
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -96,11 +101,127 @@ def extract_archive(path: str | Path, target: str | Path) -> Path:
 
 def extract_to_temporary(path: str | Path, prefix: str) -> Path:
     """Unpack into a new temporary folder (removed again if unpacking fails)."""
-    import tempfile
-
     folder = Path(tempfile.mkdtemp(prefix=prefix))
     try:
         return extract_archive(path, folder)
     except BaseException:
         shutil.rmtree(folder, ignore_errors=True)
         raise
+
+
+# -- what an unpacked folder holds --------------------------------------------------
+
+Snapshot = dict  # file relative to the folder -> (size, modification time in ns)
+_WRITTEN_BY_PYTHON = "__pycache__"  # where the interpreter may add byte code beside the sources
+
+
+def snapshot(folder: str | Path) -> Snapshot:
+    """Every file below ``folder`` with its size and modification time."""
+    found: Snapshot = {}
+
+    def visit(path: str, prefix: str) -> None:
+        with os.scandir(path) as scan:
+            entries = sorted(scan, key=lambda entry: entry.name)
+        for entry in entries:
+            if entry.is_dir(follow_symlinks=False):
+                visit(entry.path, f"{prefix}{entry.name}/")
+            else:
+                status = entry.stat(follow_symlinks=False)
+                found[prefix + entry.name] = [status.st_size, status.st_mtime_ns]
+    visit(os.fspath(folder), "")
+    return found
+
+
+def unchanged(folder: str | Path, before: Snapshot) -> bool:
+    """Whether ``folder`` holds the files of ``before`` as they were, and besides them only byte code
+    that Python added in a ``__pycache__`` (a file written, removed or rewritten since: False; so is
+    byte code of the archive's own that was rewritten, which is then unpacked anew)."""
+    if not os.path.isdir(folder):
+        return False
+    now = snapshot(folder)
+    return (all(now.get(name) == state for name, state in before.items())
+            and all(_WRITTEN_BY_PYTHON in name.split("/")[:-1] for name in now.keys() - before.keys()))
+
+
+class ExtractionStore:
+    """Unpacked archives kept in a folder for later processes, by the hash of the archive's bytes.
+
+    ``<folder>/<digest>/files`` is the unpacked archive, ``<digest>/snapshot.json``
+    its files as unpacked. Safe with concurrent processes: an archive is unpacked
+    into a folder of its own and renamed into place whole, so a reader sees a
+    complete copy or none; two processes that unpack the same archive at once
+    keep the first copy. Safe against changes: a copy is used only while it holds
+    the files it was unpacked with as they were (sizes and modification times,
+    the archive's byte code included: it is what runs), and nothing else but byte
+    code Python added, so a copy that was edited, cut short, removed from or
+    added to is set aside and unpacked anew. The folder is the user's own
+    (mode 0700); the ``keep`` most recently used copies stay, older ones and
+    unpackings left half done for an hour are removed. A folder that cannot be
+    written is no error: ``acquire`` says so, and the caller unpacks elsewhere.
+    """
+
+    FILES, SNAPSHOT = "files", "snapshot.json"
+
+    def __init__(self, folder: str | Path, keep: int = 16):
+        self.folder, self.keep = Path(folder), keep
+
+    def acquire(self, archive: str | Path, digest: str) -> str | None:
+        """The folder of a checked copy of ``archive`` (whose hash is ``digest``), unpacked first if
+        needed; None when the store cannot be written; ArchiveError for an archive refused."""
+        entry = self.folder / digest
+        if self._intact(entry):
+            try:
+                os.utime(entry)  # recently used: kept by the pruning
+            except OSError:
+                pass
+            return str(entry / self.FILES)
+        try:
+            self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{digest[:16]}-", dir=self.folder))
+        except OSError:
+            return None
+        try:
+            (staging / self.FILES).mkdir()
+            extract_archive(archive, staging / self.FILES)
+            (staging / self.SNAPSHOT).write_text(json.dumps(snapshot(staging / self.FILES)))
+            if entry.exists() and not self._intact(entry):
+                self.discard(entry)  # changed since it was unpacked: this copy takes its place
+            try:
+                os.rename(staging, entry)  # atomic; refused when another process put a copy there first
+            except OSError:
+                if not self._intact(entry):
+                    return None
+        except OSError:  # the snapshot not written: the store is not writable
+            return None
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+        self._prune(entry)
+        return str(entry / self.FILES)
+
+    def _intact(self, entry: Path) -> bool:
+        try:
+            before = json.loads((entry / self.SNAPSHOT).read_text())
+        except (OSError, ValueError):
+            return False
+        return isinstance(before, dict) and unchanged(entry / self.FILES, before)
+
+    def discard(self, entry: Path) -> None:
+        """Remove a copy: renamed aside first, so no reader takes it for a whole one meanwhile."""
+        aside = entry.with_name(f".{entry.name[:16]}-old-{os.getpid()}-{threading.get_ident()}")
+        try:
+            os.rename(entry, aside)
+        except OSError:
+            return  # gone already, or set aside by another process
+        shutil.rmtree(aside, ignore_errors=True)
+
+    def _prune(self, keep: Path) -> None:
+        try:
+            entries = [(p.stat().st_mtime, p) for p in self.folder.iterdir() if p != keep]
+        except OSError:
+            return
+        copies = sorted((entry for entry in entries if not entry[1].name.startswith(".")), reverse=True)
+        for _, old in copies[self.keep - 1:]:
+            self.discard(old)
+        for mtime, left in entries:  # an unpacking or a removal that a killed process left half done
+            if left.name.startswith(".") and mtime < time.time() - 3600:
+                shutil.rmtree(left, ignore_errors=True)
