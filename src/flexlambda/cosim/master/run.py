@@ -110,7 +110,7 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
             multiples: dict | list = None, record: list[str] | None = None, profile: ColumnProfile | None = None,
             pacer: Pacer | None = None, safe: list[str] | None = None, out: str | Path | None = None,
             keep: bool = True, progress: Callable[[float, float], None] | None = None,
-            summary_extra: dict | None = None, isolate=()) -> Prepared:
+            summary_extra: dict | None = None, isolate=(), warm=None) -> Prepared:
     """Everything before the first FMU call: UserError (one line) for what does not fit.
 
     With ``out`` the folder is claimed first (created, proven writable, locked
@@ -118,7 +118,8 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
     ``keep=False`` keeps no rows in memory (the Result then has none).
     ``progress(t, stop)`` is called whenever rows reach the disk. The components
     named in ``isolate`` (``all``: every FMU of the system) run in child
-    processes of their own (remote/isolation.py).
+    processes of their own (remote/isolation.py). With ``warm`` (a
+    warm.WarmSystem) the system and its loaded FMUs come from there.
     """
     started = time.perf_counter()
     output = OutputDir.claim(out) if out is not None else None
@@ -126,7 +127,7 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
         return _prepare(ssp, started, output, scenario=scenario, params=params, step=step, stop=stop,
                         start=start, algorithm=algorithm, replace=replace, multiples=multiples, record=record,
                         profile=profile, pacer=pacer, safe=safe, keep=keep, progress=progress,
-                        summary_extra=summary_extra, isolate=list(isolate or ()))
+                        summary_extra=summary_extra, isolate=list(isolate or ()), warm=warm)
     except BaseException:
         if output is not None:
             output.release()
@@ -134,7 +135,7 @@ def prepare(ssp: str | Path, *, scenario: str | None = None, params=(), step: fl
 
 
 def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algorithm, replace, multiples, record,
-             profile, pacer, safe, keep, progress, summary_extra, isolate) -> Prepared:
+             profile, pacer, safe, keep, progress, summary_extra, isolate, warm) -> Prepared:
     algorithm = coupling(algorithm) if isinstance(algorithm, str) else algorithm
     replace = _parse_pairs(replace, "--replace")
     try:
@@ -144,7 +145,7 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
     multiples = {k: _int(v, k) for k, v in _parse_pairs(multiples, "--multiple").items()}
     params = list(params)
     profile = profile or KeepAll()
-    spec = read_system(ssp)
+    spec = warm.spec() if warm is not None else read_system(ssp)
     system = None
     try:
         if scenario:
@@ -159,7 +160,8 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
         t_end = float(t_end)
         for name, path in replace.items():
             _replace(spec, name, path, step=h * multiples.get(name, 1), needs_state=algorithm.needs_state)
-        system = build_system(spec, params=params, record=record, factory=_factory(spec, isolate))
+        system = build_system(spec, params=params, record=record,
+                              factory=warm.factory if warm is not None else _factory(spec, isolate))
         steps = plan_steps(system, h, t0, t_end, multiples, algorithm)
         capacity = min(steps + 1, max(1, int(FLUSH_SIMULATED / h + 1e-9)))
         recorder = Recorder(system.output_names, record if record is not None else system.connected_outputs,
