@@ -163,9 +163,9 @@ def deferred_interrupt(grace: float = DEFAULT_GRACE, on_hang: Callable[[StopRequ
         signal.set_wakeup_fd(previous_fd)
         for signum, previous in taken.items():
             signal.signal(signum, previous)
+        os.close(writer)  # ends either watchdog's read at once (the C one would wait out its 50 ms poll)
         if watchdog is None:
             native.fx_watchdog_stop()
-        os.close(writer)  # ends the Python watchdog's read
         if watchdog is not None:
             watchdog.join(timeout=1.0)
         os.close(reader)

@@ -85,8 +85,14 @@ def robot_options(ssp=None, controller: str | None = None, params=(), summary_ex
 
 
 def robot_cosimulate(ssp=None, *, controller: str | None = None, params=(), summary_extra: dict | None = None,
-                     **options):
-    """``cosimulate`` (options: those of ``cosim.master.run.prepare``) with the robot's defaults."""
+                     warm: bool = False, **options):
+    """``cosimulate`` (options: those of ``cosim.master.run.prepare``) with the robot's defaults; ``warm``:
+    on this process's loaded FMUs of the system (cosim/master/warm.py), the same result."""
+    options = {**robot_options(ssp, controller, params, summary_extra), **options}
+    if warm:
+        from ...cosim.master.warm import warm_system
+
+        return warm_system(options.pop("ssp")).cosimulate(**options)
     from ...cosim.master.run import cosimulate
 
-    return cosimulate(**robot_options(ssp, controller, params, summary_extra), **options)
+    return cosimulate(**options)

@@ -8,17 +8,14 @@ returns the columns the figures and the table need. The grid runs with
 the paper: the claims and figures are decided on these); with both
 measurement modes (the default) the same grid runs again on the sensors
 (``measurement = sensors``: encoders and strain gauges through the state
-estimator, docs/control.md), into ``OUT/runs/sensors/SCENARIO/CONTROLLER``. Runs go to a pool of
-worker processes; each worker does one run at a time because the Python FMUs
-of a process share its interpreter.
+estimator, docs/control.md), into ``OUT/runs/sensors/SCENARIO/CONTROLLER``. Runs go to the
+sweep's warm worker processes (sweep/pool.py), one run at a time each because
+the Python FMUs of a process share its interpreter; a worker keeps the
+system's FMUs loaded from one co-simulation to the next (cosim/master/warm.py).
 """
 from __future__ import annotations
 
-import multiprocessing
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -101,7 +98,7 @@ def run_task(task: Task) -> Outcome:
         result = robot_cosimulate(task.ssp, controller=task.controller, params=task.overrides,
                                   scenario=task.scenario, step=task.step, stop=task.stop,
                                   algorithm="gauss-seidel", out=task.out / "cosim",
-                                  summary_extra={"scenario": task.scenario})
+                                  summary_extra={"scenario": task.scenario}, warm=True)
     except CosimulationError as exc:  # the rows up to the failure are in cosim/result.csv
         outcome.cosim_error = str(exc)
         return outcome
@@ -153,32 +150,31 @@ def _offset_start() -> float:
     return float(component_parameters("undisturbed")["plant"]["x_ee_start"]) + LYAPUNOV_OFFSET
 
 
-def _worker_init() -> None:
-    # One process per run already uses the cores: keep BLAS from oversubscribing them.
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-
 def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list[Outcome]:
-    """All tasks over ``workers`` processes, in the order given (a failing run raises)."""
+    """All tasks over ``workers`` warm processes, in the order given (a failing run raises)."""
     from tqdm import tqdm
+
+    from ..sweep.pool import WorkerPool
 
     if workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}")
     outcomes: dict[int, Outcome] = {}
-    context = multiprocessing.get_context("spawn")  # fresh interpreters: nothing inherited by the FMUs
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context,
-                             initializer=_worker_init) as pool:
-        futures = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
-        with tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
-            for future in as_completed(futures):
-                i = futures[future]
-                try:
-                    outcomes[i] = future.result()
-                except BrokenProcessPool:  # a crash inside an FMU takes its worker down
-                    raise UserError(f"the worker process of {tasks[i].scenario}/{tasks[i].controller} died "
-                                    "(a crash in native code, e.g. an FMU)") from None
-                bar.set_postfix_str(f"{tasks[i].scenario}/{tasks[i].controller}", refresh=False)
-                bar.update()
+    index = {id(task): i for i, task in enumerate(tasks)}
+    with WorkerPool(min(workers, len(tasks)) or 1, retries=0) as pool, \
+            tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
+        for done in pool.run(run_task, tasks):
+            task = done.item
+            where = f"{task.scenario}/{task.controller}"
+            if done.interrupted:
+                raise KeyboardInterrupt
+            if done.crashed is not None:  # a crash inside an FMU takes its worker down
+                raise UserError(f"the worker process of {where} died (a crash in native code, e.g. an FMU): "
+                                f"{done.crashed}")
+            if done.error is not None:
+                raise UserError(f"{where}: {done.error}")
+            outcomes[index[id(task)]] = done.value  # the pool hands back the very item given
+            bar.set_postfix_str(where, refresh=False)
+            bar.update()
     return [outcomes[i] for i in range(len(tasks))]
 
 

@@ -2,7 +2,7 @@
 
     flexlambda sweep --scenario S --controller C[,C...]
         (--grid COMPONENT.PARAM=LO:HI:N ... | --sample COMPONENT.PARAM=DIST ... --samples N [--seed K])
-        [--scheduler tcp://HOST:PORT | --workers N] [--out DIR] [--ssp PATH] [--step H] [--stop T]
+        [--scheduler tcp://HOST:PORT | --workers N [--run-timeout S]] [--out DIR] [--ssp PATH] [--step H] [--stop T]
 
 Writes DIR/runs/<run id>.json per finished run, DIR/runs.csv, DIR/summary.md
 and DIR/figures/*.png. The same command into the same DIR runs only what is
@@ -35,7 +35,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on an existing Dask cluster (tcp://HOST:PORT of its `dask scheduler`)")
     parser.add_argument("--workers", type=int,
-                        help="worker processes of the embedded cluster (default: one per core)")
+                        help="local worker processes (default: one per core)")
+    parser.add_argument("--run-timeout", type=float, metavar="S",
+                        help="local workers: a run not back after S seconds hangs its worker, which is replaced "
+                             "(default: 60 s + 10 ms per step)")
     parser.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
     parser.add_argument("--ssp", help="the system (default: the project's, built first if needed)")
     parser.add_argument("--step", type=float, help="communication step [s] (default 0.001)")
@@ -55,7 +58,7 @@ def config_from(args: argparse.Namespace) -> SweepConfig:
     return SweepConfig(space=space, controllers=controllers, out=Path(args.out),
                        ssp=Path(args.ssp) if args.ssp else None, scenario=args.scenario, step=args.step,
                        stop=args.stop, algorithm=args.algorithm, scheduler=args.scheduler, workers=args.workers,
-                       command=command)
+                       command=command, run_timeout=args.run_timeout)
 
 
 def run(args: argparse.Namespace) -> int:

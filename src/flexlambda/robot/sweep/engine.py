@@ -1,12 +1,20 @@
-"""Dask for a sweep: the embedded LocalCluster or an existing scheduler, and the submit/collect loop.
+"""Where a sweep's runs go: this machine's warm worker processes, or a Dask cluster; and the collect loop.
 
-Worker *processes* with one thread each: Python FMUs share the interpreter of
-the process that loads them, so two runs never share a process at once. A
-worker that dies mid-run (killed, out of memory) is restarted by its nanny and
-the scheduler hands its task to another worker; a task whose workers died
-``ALLOWED_FAILURES + 1`` times is given up (``KilledWorker``) and recorded as a
-failed run. The embedded cluster listens on loopback addresses only (free
-ports), and starts no dashboard.
+On this machine (the default) the runs go to a ``pool.WorkerPool``: worker
+processes that keep the system's FMUs loaded from run to run, started in
+well under a second. A worker that dies or hangs with a run in hand is
+replaced and the run goes once more to a fresh worker, then is recorded as
+failed with the reason.
+
+On a Dask cluster (``--scheduler``; ``dask_client`` can also make a
+LocalCluster, which the tests use) each run is a task in a worker *process*
+with one thread (Python FMUs share the interpreter of the process that loads
+them, so two runs never share a process at once), on that worker's warm
+system too. A worker that dies mid-run is restarted by its nanny and the
+scheduler hands its task to another worker; a task whose workers died
+``allowed-failures + 1`` times is given up (``KilledWorker``) and recorded as
+a failed run. A LocalCluster made here allows ``ALLOWED_FAILURES``, listens on
+loopback addresses only (free ports) and starts no dashboard.
 """
 from __future__ import annotations
 
@@ -19,9 +27,9 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 from ...cosim.errors import UserError
-from .runs import RunSpec, execute, failed_row
+from .runs import RunSpec, execute, failed_row, pooled
 
-ALLOWED_FAILURES = 3  # worker deaths a task survives (the scheduler's allowed-failures)
+ALLOWED_FAILURES = 1  # worker deaths a task survives (the scheduler's allowed-failures): retried once
 RETRIES = 2  # Dask retries of a task that raised (execute itself only raises when its worker is broken)
 CONNECT_TIMEOUT_S = 10
 
@@ -77,41 +85,85 @@ class Collected:
     lost: list[tuple[str, str]] = field(default_factory=list)  # (run id, reason) of runs with no row
 
 
+class _Collector:
+    """Each arriving row stored at once, counted, and shown on the progress bar."""
+
+    def __init__(self, total: int, store, progress: bool, on_row, handle):
+        from tqdm import tqdm
+
+        self.collected = Collected(submitted=total)
+        self.store, self.on_row, self.handle, self.failures = store, on_row, handle, 0
+        self.bar = tqdm(total=total, desc="sweep", unit="run", file=sys.stderr, disable=not progress,
+                        dynamic_ncols=True)
+
+    def row(self, row: dict) -> None:
+        self.store.write(row)
+        self.collected.rows.append(row)
+        if row["status"] != "ok":
+            self.failures += 1
+            self.bar.set_postfix(failed=self.failures)
+        self.bar.update()
+        if self.on_row is not None:
+            self.on_row(row, self.handle)
+
+    def lost(self, spec: RunSpec, reason: str) -> None:
+        self.collected.lost.append((spec.run_id, reason))
+        self.bar.update()
+
+    def close(self) -> Collected:
+        self.bar.close()
+        return self.collected
+
+
+def run_local(workers: int, specs: list[RunSpec], store, *, progress: bool = True, timeout: float | None = None,
+              on_row: Callable[[dict, object], None] | None = None) -> Collected:
+    """``specs`` on a WorkerPool of ``workers`` processes; each row stored as it arrives.
+    ``on_row(row, pool)`` is called after each stored row."""
+    from .pool import WorkerPool
+
+    with WorkerPool(min(workers, len(specs)) or 1, timeout=timeout) as pool:
+        collector = _Collector(len(specs), store, progress, on_row, pool)
+        try:
+            for done in pool.run(pooled, specs):
+                if done.ok:
+                    collector.row(done.value)
+                elif done.crashed is not None:
+                    row = failed_row(done.item, done.crashed)
+                    collector.row(row)
+                elif done.interrupted:
+                    collector.lost(done.item, "interrupted (Ctrl-C)")
+                else:  # pooled() itself failed: the run could not start in the worker
+                    collector.lost(done.item, done.error)
+        finally:
+            collected = collector.close()
+    return collected
+
+
 def run_on(client, specs: list[RunSpec], store, *, progress: bool = True,
            on_row: Callable[[dict, object], None] | None = None) -> Collected:
-    """Submit ``specs``, store each row as it arrives, and return what came back."""
+    """Submit ``specs`` to a Dask ``client``, store each row as it arrives, and return what came back."""
     from dask.distributed import as_completed
     from distributed.scheduler import KilledWorker
-    from tqdm import tqdm
 
-    collected = Collected()
     futures = {}
     for spec in specs:
         future = client.submit(execute, spec, key=f"flexlambda-run-{spec.run_id}", retries=RETRIES)
         futures[future] = spec
-    collected.submitted = len(futures)
-    failures = 0
-    with tqdm(total=len(futures), desc="sweep", unit="run", file=sys.stderr, disable=not progress,
-              dynamic_ncols=True) as bar:
+    collector = _Collector(len(futures), store, progress, on_row, client)
+    try:
         for future in as_completed(list(futures), loop=client.loop):
             spec = futures.pop(future)
             try:
                 row = future.result()
             except KilledWorker:
-                row = failed_row(spec, f"the worker process died each of the {ALLOWED_FAILURES + 1} "
-                                       "times it ran this run")
+                row = failed_row(spec, "the worker process died each time it ran this run "
+                                       "(as often as the scheduler's allowed-failures permit)")
             except Exception as exc:  # the task itself could not run (e.g. the package is missing on a worker)
-                collected.lost.append((spec.run_id, " ".join(f"{type(exc).__name__}: {exc}".split())))
-                bar.update()
+                collector.lost(spec, " ".join(f"{type(exc).__name__}: {exc}".split()))
                 continue
             finally:
                 future.release()
-            store.write(row)
-            collected.rows.append(row)
-            if row["status"] != "ok":
-                failures += 1
-                bar.set_postfix(failed=failures)
-            bar.update()
-            if on_row is not None:
-                on_row(row, client)
+            collector.row(row)
+    finally:
+        collected = collector.close()
     return collected

@@ -19,6 +19,9 @@ from .store import RunStore, write_table
 from .system_info import SystemInfo, inspect_system
 
 DEFAULT_ALGORITHM = "gauss-seidel"  # reproduces the sampled loop (a controller stepped before what it drives)
+# A run that has not come back after this long hangs its worker (local workers only): generous, as the
+# loop costs about 20 µs a step (a loaded machine, a first run loading the FMUs: far less than this).
+HANG_BASE_S, HANG_PER_STEP_S = 60.0, 0.01
 
 
 @dataclass
@@ -34,6 +37,7 @@ class SweepConfig:
     scheduler: str | None = None
     workers: int | None = None
     command: str = ""  # the command line, for the summary
+    run_timeout: float | None = None  # [s] local workers: a run not back by then hangs (None: from its steps)
 
 
 @dataclass
@@ -73,6 +77,9 @@ def plan(config: SweepConfig) -> tuple[SystemInfo, list[RunSpec]]:
 
     _positive(config.step, "--step")
     _positive(config.stop, "--stop")
+    _positive(config.run_timeout, "--run-timeout")
+    if config.run_timeout is not None and config.scheduler:
+        raise UserError("--run-timeout belongs to the local workers; an existing cluster runs without it")
     if config.workers is not None:
         if config.scheduler:
             raise UserError("--workers sizes the embedded cluster; an existing cluster (--scheduler) has its own")
@@ -116,10 +123,17 @@ def plan(config: SweepConfig) -> tuple[SystemInfo, list[RunSpec]]:
     return info, list(unique.values())
 
 
+def hang_timeout(spec: RunSpec) -> float:
+    """[s] after which a run of this length counts as hanging its worker."""
+    return HANG_BASE_S + HANG_PER_STEP_S * spec.stop / spec.step
+
+
 def run_sweep(config: SweepConfig, *, client=None, progress: bool = True, report: bool = True,
               on_row: Callable[[dict, object], None] | None = None) -> SweepOutcome:
-    """Run the sweep; ``client``: an existing dask Client to use instead of config.scheduler/workers."""
-    from .engine import dask_client, run_on
+    """Run the sweep: on ``client`` (a dask Client), on config.scheduler, or on local warm workers."""
+    import os
+
+    from .engine import dask_client, run_local, run_on
 
     info, specs = plan(config)
     store = RunStore(config.out)
@@ -134,10 +148,14 @@ def run_sweep(config: SweepConfig, *, client=None, progress: bool = True, report
         if client is not None:
             store.create()
             collected = run_on(client, pending, store, progress=progress, on_row=on_row)
-        else:
-            with dask_client(config.scheduler, config.workers) as own:
+        elif config.scheduler:
+            with dask_client(config.scheduler) as own:
                 store.create()
                 collected = run_on(own, pending, store, progress=progress, on_row=on_row)
+        else:
+            store.create()
+            collected = run_local(config.workers or os.cpu_count() or 1, pending, store, progress=progress,
+                                  timeout=config.run_timeout or hang_timeout(pending[0]), on_row=on_row)
         for row in collected.rows:
             done[row["run_id"]] = row
     store.create()

@@ -1,13 +1,14 @@
-"""One run of a sweep: its description, its id, and its execution in a Dask worker.
+"""One run of a sweep: its description, its id, and its execution in a worker process.
 
-``execute`` is what the workers call: it runs the co-simulation in a child
-process (``child.py`` says why) and never raises for a run that fails — an
-FMU error, a loop that does not settle, a diverging case, a crashing FMU —
-but returns the row with status ``failed`` and the one-line reason, so the
-sweep goes on. Only the loss of the worker process itself reaches the
-scheduler, which then retries the task elsewhere, and a run stopped by
-Ctrl-C raises ``RunInterrupted``: it is no result, so nothing is stored and
-the next invocation of the sweep runs it again.
+A worker runs its runs on the system it keeps loaded (cosim/master/warm.py:
+the FMUs are loaded once per worker and reset between runs), with the same
+result as ``flexlambda run`` of the same point. ``run_in_this_process`` never
+raises for a run that fails — an FMU error, a loop that does not settle, a
+diverging case — but returns the row with status ``failed`` and the one-line
+reason, so the sweep goes on. A run that crashes its worker is the pool's to
+handle (pool.py: the run once more on a fresh worker, then a failed row); a
+run stopped by Ctrl-C is no result: nothing is stored, and the next
+invocation of the sweep runs it again.
 """
 from __future__ import annotations
 
@@ -15,12 +16,9 @@ import hashlib
 import json
 import math
 import os
-import signal
 import socket
-import subprocess
-import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 METRICS = ("e_abs_max", "e_abs_rms", "strain_residual")
 REASON_LENGTH = 300
@@ -82,44 +80,33 @@ def failed_row(spec: RunSpec, reason: str, wall_time: float = math.nan) -> dict:
     return row
 
 
-# How a run's child process ends when Ctrl-C (SIGINT) stopped it (child.py).
-INTERRUPTED_STATUS = 130
-
-
 class RunInterrupted(RuntimeError):
     """The run was stopped by Ctrl-C: neither a result nor a failure of the run."""
 
 
 def execute(spec: RunSpec) -> dict:
-    """Run ``spec`` in a child process; the row of the table (never raises for a failed run)."""
-    from .child import PARENT_ENV, ROW_MARK
+    """A Dask task: ``run_in_this_process`` in the Dask worker (a crash there is its nanny's to handle)."""
+    from ...cosim.master.system import Interrupted
 
-    start = time.perf_counter()
-    env = dict(os.environ, **{PARENT_ENV: str(os.getpid())})
-    done = subprocess.run([sys.executable, "-m", f"{__package__}.child"], input=json.dumps(asdict(spec)),
-                          capture_output=True, text=True, env=env)
-    for line in reversed(done.stdout.splitlines()):
-        if line.startswith(ROW_MARK):
-            row = json.loads(line[len(ROW_MARK):])
-            row["wall_time_s"] = time.perf_counter() - start  # what the run cost, its process included
-            row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
-            return row
-    if done.returncode in (INTERRUPTED_STATUS, -signal.SIGINT):
-        raise RunInterrupted(f"run {spec.run_id} was interrupted (Ctrl-C)")
-    if done.returncode < 0:
-        number = -done.returncode
-        name = signal.Signals(number).name if number in signal.valid_signals() else f"signal {number}"
-        how = f"the run's process died of {name}"
-    else:
-        how = f"the run's process ended with status {done.returncode}"
-    last = [line for line in done.stderr.splitlines() if line.strip()][-1:]
-    row = failed_row(spec, how + (f" ({last[0].strip()})" if last else ""), time.perf_counter() - start)
-    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
-    return row
+    try:
+        return run_in_this_process(spec)
+    except (Interrupted, KeyboardInterrupt):
+        raise RunInterrupted(f"run {spec.run_id} was interrupted (Ctrl-C)") from None
+
+
+def pooled(spec: RunSpec) -> dict:
+    """A WorkerPool task: ``run_in_this_process``; Ctrl-C as KeyboardInterrupt, which the pool reports."""
+    from ...cosim.master.system import Interrupted
+
+    try:
+        return run_in_this_process(spec)
+    except Interrupted:
+        raise KeyboardInterrupt from None
 
 
 def run_in_this_process(spec: RunSpec) -> dict:
-    """Run ``spec`` here; the row of the table (never raises for a failed run)."""
+    """Run ``spec`` here, on this process's loaded system; the row of the table (never raises for a failed
+    run; raises ``Interrupted`` for Ctrl-C)."""
     start = time.perf_counter()
     from ...cosim.errors import UserError
     from ...cosim.master.system import Interrupted
@@ -129,9 +116,9 @@ def run_in_this_process(spec: RunSpec) -> dict:
     try:
         result = robot_cosimulate(spec.ssp, scenario=spec.scenario, controller=spec.controller,
                                   params=spec.param_texts(), step=spec.step, stop=spec.stop,
-                                  algorithm=spec.algorithm)
+                                  algorithm=spec.algorithm, warm=True)
     except Interrupted:
-        raise  # no row: the child exits with INTERRUPTED_STATUS
+        raise  # no row
     except UserError as exc:  # CosimulationError included: an FMU error, a loop that does not settle
         row = failed_row(spec, str(exc), time.perf_counter() - start)
         row["worker"] = where
