@@ -1,9 +1,10 @@
-"""flexlambda sweep on Dask: rows equal to runs done alone, worker loss, resume, seeds, faults, bad input.
+"""flexlambda sweep on warm workers: rows equal to runs done alone, worker loss, resume, seeds, faults, bad input.
 
 The FMUs are built once into a temporary folder and every sweep gets that
 archive with --ssp. Runs are short (--stop 0.1 to 0.3 s). Tests marked
-``slow`` start clusters and run 8+ co-simulations; the whole file takes about
-a minute on 2 cores.
+``slow`` start worker processes (or a Dask cluster) and run several
+co-simulations. The pool's own faults (a worker that dies, hangs or is
+killed) are in test_pool.py.
 """
 from __future__ import annotations
 
@@ -36,15 +37,6 @@ def system(robot_fmus) -> Path:
     return robot_fmus["ssp"]
 
 
-@pytest.fixture(scope="module")
-def client():
-    """A LocalCluster of 2 worker processes on loopback, as the embedded default makes it."""
-    from flexlambda.robot.sweep.engine import dask_client
-
-    with dask_client(workers=2) as c:
-        yield c
-
-
 def sweep_cli(capsys, *args) -> tuple[int, str, str]:
     capsys.readouterr()
     status = main(["sweep", "--no-progress", *args])
@@ -52,8 +44,9 @@ def sweep_cli(capsys, *args) -> tuple[int, str, str]:
     return status, out, err
 
 
-def same_number(a: float, b: float, tol: float = 1e-12) -> bool:
-    return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol
+def same_number(a: float, b: float) -> bool:
+    """To the bit (both NaN counts as the same)."""
+    return (math.isnan(a) and math.isnan(b)) or a == b
 
 
 def solo_run(system: Path, row: dict, parameter_names: list[str], out: Path) -> dict:
@@ -66,7 +59,7 @@ def solo_run(system: Path, row: dict, parameter_names: list[str], out: Path) -> 
 
 
 @pytest.mark.slow
-def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(system, client, tmp_path, capsys):
+def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(system, tmp_path, capsys):
     out = tmp_path / "grid"
     args = ["--ssp", str(system), "--scenario", "combined", "--controller", "nlc-dob,nlc-mdob",
             "--grid", "friction.Fc=4:12:2", "--grid", "plant.m_ee=-50%:50%:2", "--stop", "0.3",
@@ -76,6 +69,7 @@ def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(syste
     rows = read_table(out / "runs.csv")
     names = ["friction.Fc", "plant.m_ee"]
     assert len(rows) == 8 and all(row["status"] == "ok" for row in rows)
+    assert len({row["worker"] for row in rows}) == 2  # each warm worker ran several, on its loaded FMUs
     points = sorted((row["friction.Fc"], round(row["plant.m_ee"], 12)) for row in rows)
     assert points == sorted(2 * [(4.0, 0.1), (4.0, 0.3), (12.0, 0.1), (12.0, 0.3)])  # m_ee nominal 0.2 kg
     with ThreadPoolExecutor(2) as pool:
@@ -85,12 +79,12 @@ def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(syste
             assert same_number(row[metric], solo[metric]), (row, metric, solo[metric])
         assert row["steps"] == solo["steps"] == 300
 
-    # The same command again: nothing is submitted, the table is the same.
+    # The same command again: nothing runs, the table is the same.
     table = (out / "runs.csv").read_text()
-    counting = CountingClient(client)
-    outcome = run_sweep(config_for(system, out, grid=["friction.Fc=4:12:2", "plant.m_ee=-50%:50%:2"],
-                                   controllers=["nlc-dob", "nlc-mdob"], stop=0.3), client=counting, progress=False)
-    assert counting.submitted == 0 and outcome.submitted == 0 and outcome.reused == 8
+    config = config_for(system, out, grid=["friction.Fc=4:12:2", "plant.m_ee=-50%:50%:2"],
+                        controllers=["nlc-dob", "nlc-mdob"], stop=0.3)
+    outcome = run_sweep(config, progress=False)
+    assert outcome.submitted == 0 and outcome.reused == 8
     assert (out / "runs.csv").read_text() == table
     status, stdout, _ = sweep_cli(capsys, *args)
     assert status == 0 and "(0 run now, 8 reused, 0 failed)" in stdout
@@ -99,27 +93,10 @@ def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(syste
     missing = [rows[1]["run_id"], rows[6]["run_id"]]
     for run_id in missing:
         (out / "runs" / f"{run_id}.json").unlink()
-    outcome = run_sweep(config_for(system, out, grid=["friction.Fc=4:12:2", "plant.m_ee=-50%:50%:2"],
-                                   controllers=["nlc-dob", "nlc-mdob"], stop=0.3), client=counting, progress=False)
-    assert counting.submitted == 2 and sorted(counting.keys) == sorted(f"flexlambda-run-{r}" for r in missing)
+    ran = []
+    outcome = run_sweep(config, progress=False, on_row=lambda row, pool: ran.append(row["run_id"]))
+    assert outcome.submitted == 2 and sorted(ran) == sorted(missing)
     assert drop_environment(read_table(out / "runs.csv")) == drop_environment(rows)
-
-
-class CountingClient:
-    """A dask Client that counts what is submitted through it."""
-
-    def __init__(self, client):
-        self._client = client
-        self.submitted = 0
-        self.keys = []
-
-    def submit(self, *args, **kwargs):
-        self.submitted += 1
-        self.keys.append(kwargs.get("key"))
-        return self._client.submit(*args, **kwargs)
-
-    def __getattr__(self, name):
-        return getattr(self._client, name)
 
 
 def config_for(system: Path, out: Path, *, controllers=("nlc-dob",), grid=(), sample=(), samples=None, seed=None,
@@ -134,38 +111,32 @@ def drop_environment(rows: list[dict]) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_a_worker_killed_mid_sweep_has_its_run_retried_and_the_sweep_completes(system, client, tmp_path):
+def test_a_worker_killed_mid_sweep_has_its_run_retried_and_the_sweep_completes(system, tmp_path):
     killed = []
 
-    def kill_one_worker(row, dask_client):
-        if not killed:  # after the first row: a worker that has a run in hand, else any
-            pids = dask_client.run(os.getpid)
-            busy = [address for address, keys in dask_client.processing().items() if keys and address in pids]
-            pid = pids[(busy or sorted(pids))[0]]
-            os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
+    def kill_a_busy_worker(row, pool):
+        if not killed and pool.busy_pids():  # after the first row: a worker with a run in hand
+            killed.append(pool.busy_pids()[0])
+            os.kill(killed[0], signal.SIGKILL)
 
     config = config_for(system, tmp_path / "killed", sample=["friction.Fc=uniform%:50"], samples=6, seed=3)
-    outcome = run_sweep(config, client=client, progress=False, on_row=kill_one_worker)
-    assert killed
+    config.workers = 2
+    outcome = run_sweep(config, progress=False, report=False, on_row=kill_a_busy_worker)
+    assert killed and not outcome.lost and outcome.submitted == 6
     rows = read_table(tmp_path / "killed" / "runs.csv")
-    assert len(rows) == 6 and not outcome.lost
-    assert all(row["status"] == "ok" for row in rows), [row["reason"] for row in rows]
-    assert sorted(row["sample"] for row in rows) == list(range(6))
-    # The nanny replaced the killed worker; the cluster is whole again.
-    deadline = time.monotonic() + 30
-    while len(client.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert killed[0] not in client.run(os.getpid).values()
+    assert len(rows) == 6 and all(row["status"] == "ok" for row in rows), [row["reason"] for row in rows]
+    assert sorted(row["sample"] for row in rows) == list(range(6))  # none lost, none twice
+    assert len({row["run_id"] for row in rows}) == 6 == len(list((tmp_path / "killed" / "runs").glob("*.json")))
+    assert (tmp_path / "killed" / "runs.csv").read_text().count("\n") == 7  # the header and six rows
 
 
 @pytest.mark.slow
-def test_the_same_seed_gives_the_identical_table(system, client, tmp_path):
+def test_the_same_seed_gives_the_identical_table(system, tmp_path):
     sample = ["friction.Fc=uniform%:50", "load.A_step=normal:1:0.2"]
     tables = []
     for name in ("first", "second"):
-        run_sweep(config_for(system, tmp_path / name, sample=sample, samples=3, seed=11), client=client,
-                  progress=False)
+        run_sweep(config_for(system, tmp_path / name, sample=sample, samples=3, seed=11), progress=False,
+                  report=False)
         tables.append(read_table(tmp_path / name / "runs.csv"))
     assert len(tables[0]) == 3 and all(row["status"] == "ok" for row in tables[0])
     assert drop_environment(tables[0]) == drop_environment(tables[1])
@@ -194,10 +165,12 @@ def space_texts(space) -> list[str]:
 
 
 @pytest.mark.slow
-def test_a_failing_run_is_recorded_with_its_reason_and_the_sweep_goes_on(system, client, tmp_path):
-    # vs = 0 makes the Stribeck curve undefined: the friction FMU discards its first step.
-    outcome = run_sweep(config_for(system, tmp_path / "faults", grid=["friction.vs=0:0.01:2"]), client=client,
-                        progress=False)
+def test_a_failing_run_is_recorded_with_its_reason_and_the_sweep_goes_on(system, tmp_path):
+    # vs = 0 makes the Stribeck curve undefined: the friction FMU discards its first step. One worker:
+    # the good run after the failed one runs on FMUs instantiated anew.
+    config = config_for(system, tmp_path / "faults", grid=["friction.vs=0:0.01:2"])
+    config.workers = 1
+    outcome = run_sweep(config, progress=False)
     rows = {row["friction.vs"]: row for row in read_table(tmp_path / "faults" / "runs.csv")}
     assert rows[0.01]["status"] == "ok" and rows[0.01]["reason"] == ""
     assert rows[0.0]["status"] == "failed" and "friction" in rows[0.0]["reason"]
@@ -314,36 +287,28 @@ def test_an_unreachable_scheduler_is_refused_before_any_run(system, tmp_path, ca
     assert not (tmp_path / "unreachable").exists()
 
 
-def _children_of(pid: int) -> list[int]:
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as stat:
-                    fields = stat.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                found.append(int(entry))
-    return found
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_a_run_stopped_by_ctrl_c_is_no_result(system):
-    """SIGINT to a run's process: execute() raises RunInterrupted (nothing stored, the next sweep reruns it)."""
-    from flexlambda.robot.sweep.runs import RunInterrupted, RunSpec, execute
+def test_a_run_stopped_by_ctrl_c_is_no_result(system, tmp_path):
+    """SIGINT to a worker mid-run: the run is not stored (the next sweep reruns it), the sweep ends."""
+    from flexlambda.robot.sweep.engine import run_local
+    from flexlambda.robot.sweep.runs import RunSpec
+    from flexlambda.robot.sweep.store import RunStore
 
-    spec = RunSpec(run_id="interrupted", sample=0, ssp=str(system), scenario="combined", controller="nlc-dob",
-                   params=(), step=1e-4, stop=60.0, algorithm="gauss-seidel")
-    before = set(_children_of(os.getpid()))  # e.g. the module's Dask workers: not to be touched
-    with ThreadPoolExecutor(1) as pool:
-        future = pool.submit(execute, spec)
-        deadline = time.monotonic() + 60
-        while not set(_children_of(os.getpid())) - before and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(5.0)  # into the step loop (imports and FMU loading take about a second)
-        for child in set(_children_of(os.getpid())) - before:
-            os.kill(child, signal.SIGINT)
-        with pytest.raises(RunInterrupted, match="interrupted"):
-            future.result(timeout=120)
+    specs = [RunSpec(run_id=name, sample=k, ssp=str(system), scenario="combined", controller="nlc-dob", params=(),
+                     step=step, stop=stop, algorithm="gauss-seidel")
+             for k, (name, step, stop) in enumerate([("short0", 1e-3, 0.05), ("short1", 1e-3, 0.05),
+                                                     ("long", 1e-4, 60.0)])]
+    store = RunStore(tmp_path / "interrupted")
+    store.create()
+    sent = []
+
+    def interrupt_the_long_run(row, pool):
+        if len(list(store.folder.glob("*.json"))) == 2:  # both short runs done: the long one is in the
+            time.sleep(1.0)  # other (warm) worker's step loop by now
+            for pid in pool.busy_pids():
+                os.kill(pid, signal.SIGINT)
+                sent.append(pid)
+    collected = run_local(2, specs, store, progress=False, timeout=60, on_row=interrupt_the_long_run)
+    assert len(sent) == 1 and sorted(row["run_id"] for row in collected.rows) == ["short0", "short1"]
+    assert collected.lost == [("long", "interrupted (Ctrl-C)")]
+    assert store.load("long") is None and store.load("short0")["status"] == "ok"

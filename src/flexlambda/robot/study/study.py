@@ -15,6 +15,7 @@ system's FMUs loaded from one co-simulation to the next (cosim/master/warm.py).
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,7 @@ CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob")
 LYAPUNOV_OFFSET = 1e-3
 LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
 MEASUREMENTS = ("ideal", "sensors")
+BLAS_THREADS = ("OMP_NUM_THREADS", "1")  # the study's workers' BLAS, unless the environment says
 SENSORS = ("controller.measurement=sensors",)
 
 
@@ -160,7 +162,9 @@ def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list
         raise UserError(f"--workers must be at least 1, got {workers}")
     outcomes: dict[int, Outcome] = {}
     index = {id(task): i for i, task in enumerate(tasks)}
-    with WorkerPool(min(workers, len(tasks)) or 1, retries=0) as pool, \
+    # One process per run already uses the cores: BLAS single-threaded, so it does not oversubscribe them
+    # (which also decides the last bits of its decompositions: the study's figures were made so).
+    with WorkerPool(min(workers, len(tasks)) or 1, retries=0, env=dict([(BLAS_THREADS[0], os.environ.get(*BLAS_THREADS))])) as pool, \
             tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
         for done in pool.run(run_task, tasks):
             task = done.item

@@ -26,6 +26,7 @@ Linux), so a killed sweep leaves no worker behind.
 from __future__ import annotations
 
 import collections
+import contextlib
 import os
 import signal
 import time
@@ -70,6 +71,7 @@ def _die_with_parent(parent: int) -> None:
 def _worker_main(connection, parent: int) -> None:
     """A worker's life: items in, outcomes out, until the pool closes the pipe."""
     _die_with_parent(parent)
+    connection.send(("ready", None))  # a task's time limit starts now, not while the interpreter started
     while True:
         try:
             message = connection.recv()
@@ -101,15 +103,32 @@ def _death(process) -> str:
     return f"the worker process ended with status {code}"
 
 
+@contextlib.contextmanager
+def _environment(values: dict[str, str]):
+    """``values`` in os.environ for the duration: a spawned process starts with them (before any import)."""
+    before = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 class _Worker:
-    def __init__(self, context):
+    def __init__(self, context, env: dict[str, str]):
         self.connection, theirs = context.Pipe()
         self.process = context.Process(target=_worker_main, args=(theirs, os.getpid()), daemon=True,
                                        name="flexlambda-worker")
-        self.process.start()
+        with _environment(env):
+            self.process.start()
         theirs.close()
         self.task = None  # (item, attempts) in hand
         self.started = 0.0
+        self.ready = False  # the process has started and said so
 
     @property
     def pid(self) -> int:
@@ -137,16 +156,19 @@ class _Worker:
 
 
 class WorkerPool:
-    """``workers`` warm processes (started at once, replaced when one dies); a context manager."""
+    """``workers`` warm processes (started at once, replaced when one dies); a context manager.
+    ``env``: variables the workers start with (beside this process's environment)."""
 
-    def __init__(self, workers: int, *, retries: int = DEFAULT_RETRIES, timeout: float | None = None):
+    def __init__(self, workers: int, *, retries: int = DEFAULT_RETRIES, timeout: float | None = None,
+                 env: dict[str, str] | None = None):
         import multiprocessing
 
         if workers < 1:
             raise ValueError(f"need at least one worker, got {workers}")
         self.size, self.retries, self.timeout = workers, retries, timeout
         self._context = multiprocessing.get_context("spawn")
-        self._workers = [_Worker(self._context) for _ in range(workers)]
+        self._env = dict(env or {})
+        self._workers = [_Worker(self._context, self._env) for _ in range(workers)]
         self.replaced = 0  # workers that died or hung and were replaced
 
     def pids(self) -> list[int]:
@@ -177,7 +199,7 @@ class WorkerPool:
                     done = self._collect(worker, queue)
                     if done is not None:
                         yield done
-                elif self.timeout and time.monotonic() - worker.started > self.timeout:
+                elif self.timeout and worker.ready and time.monotonic() - worker.started > self.timeout:
                     done = self._lost(worker, queue, f"no result within {self.timeout:g} s (it hung)")
                     if done is not None:
                         yield done
@@ -189,6 +211,9 @@ class WorkerPool:
         except (EOFError, OSError):
             worker.process.join(5)
             return self._lost(worker, queue, _death(worker.process))
+        if kind == "ready":  # its task waited in the pipe until now
+            worker.ready, worker.started = True, time.monotonic()
+            return None
         worker.task = None
         if kind == "ok":
             return Done(item, value=value, worker=worker.pid)
@@ -209,7 +234,7 @@ class WorkerPool:
 
     def _replace(self, worker: _Worker) -> None:
         worker.kill()
-        self._workers[self._workers.index(worker)] = _Worker(self._context)
+        self._workers[self._workers.index(worker)] = _Worker(self._context, self._env)
         self.replaced += 1
 
     def close(self) -> None:
