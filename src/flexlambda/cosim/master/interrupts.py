@@ -163,7 +163,7 @@ def deferred_interrupt(grace: float = DEFAULT_GRACE, on_hang: Callable[[StopRequ
         signal.set_wakeup_fd(previous_fd)
         for signum, previous in taken.items():
             signal.signal(signum, previous)
-        os.close(writer)  # ends either watchdog's read at once (the C one would wait out its 50 ms poll)
+        os.close(writer)  # ends the watchdog's read (Python's, or the C thread's poll: no waiting out its timeout)
         if watchdog is None:
             native.fx_watchdog_stop()
         if watchdog is not None:
