@@ -1,8 +1,11 @@
-"""Wall time of `flexlambda paper`: all 16 co-simulations with their references, figures and table.
+"""Wall time of `flexlambda paper`: its co-simulations with their references, figures and table.
 
 Builds the FMUs first (timed apart: `flexlambda paper` reuses an up-to-date
 build), then runs the command as a user would, in a fresh process, and prints
-the end-to-end time against the 60 s target with the sums of the runs' own
+the time of its runs (the study's own clock: the warm workers' start to the
+last run back) against the target of 5 s per 16 runs, the end-to-end time
+(figures and tables included), the CPU time of the whole process tree (which
+moves less with the machine's other load), and the sums of the runs' own
 wall times (how well the worker processes share the cores).
 
     .venv/bin/python bench/bench_paper.py [--workers N] [--reference-only]
@@ -11,13 +14,30 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
+import re
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-TARGET_S = 60.0
+TARGET_PER_16_S = 5.0  # the runs' wall time per 16 co-simulations and their references (issue 17)
+
+
+def _children_cpu() -> float:
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _sensor_rows(folder: Path) -> list[dict]:
+    path = folder / "paper" / "summary_sensors.csv"
+    if not path.is_file():
+        return []
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
 
 
 def main() -> int:
@@ -37,21 +57,30 @@ def main() -> int:
             subprocess.run([*flexlambda, "build", "--out", str(tmp / "build")], check=True, capture_output=True)
             print(f"flexlambda build (not part of the target): {time.perf_counter() - start:.1f} s")
             command += ["--ssp", str(tmp / "build" / "LambdaRobot.ssp")]
-        start = time.perf_counter()
-        done = subprocess.run(command, capture_output=True, text=True)
+        start, cpu_before = time.perf_counter(), _children_cpu()
+        child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout, stderr = child.communicate()
         wall = time.perf_counter() - start
-        if done.returncode != 0:
-            print(done.stderr, file=sys.stderr)
-            return done.returncode
+        cpu = _children_cpu() - cpu_before  # the workers were joined by the command: their time is in
+        if child.returncode != 0:
+            print(stderr, file=sys.stderr)
+            return child.returncode
         with open(tmp / "paper" / "summary.csv", newline="") as handle:
             rows = list(csv.DictReader(handle))
         cosims = [r for r in rows if r["wall_time_cosim_s"] not in ("not run", "failed")]
         ref_sum = sum(float(r["wall_time_reference_s"]) for r in rows)
         cosim_sum = sum(float(r["wall_time_cosim_s"]) for r in cosims)
-        print(f"runs: {len(rows)} references, {len(cosims)} co-simulations, {args.workers} workers")
-        print(f"sum of the runs' wall times: references {ref_sum:.1f} s, co-simulations {cosim_sum:.1f} s")
-        print(f"flexlambda paper end to end: {wall:.1f} s (target <= {TARGET_S:.0f} s: "
-              f"{'met' if wall <= TARGET_S else 'NOT met'})")
+        found = re.search(r"^(\d+) runs in ([0-9.]+) s", stdout, re.MULTILINE)
+        tasks, runs_s = (int(found.group(1)), float(found.group(2))) if found else (0, float("nan"))
+        target = TARGET_PER_16_S * max(len(cosims), 1) / 16
+        print(f"load average {os.getloadavg()[0]:.1f}, {os.cpu_count()} cores, {args.workers} workers")
+        print(f"runs: {tasks} tasks: {len(rows)} + {tasks - len(rows)} references, of them "
+              f"{len(cosims) + sum(1 for r in _sensor_rows(tmp) if r['cosim_e_abs_max_mm'] != 'not run')} "
+              "with their co-simulation")
+        print(f"sum of the runs' wall times (the grid's): references {ref_sum:.1f} s, co-simulations {cosim_sum:.1f} s")
+        print(f"the study's runs: {runs_s:.1f} s (target <= {target:.1f} s, 5 s per 16 co-simulations: "
+              f"{'met' if runs_s <= target else 'NOT met'})")
+        print(f"flexlambda paper end to end: {wall:.1f} s wall, {cpu:.1f} s CPU (the process and its workers)")
     return 0
 
 

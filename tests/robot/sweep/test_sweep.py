@@ -29,7 +29,7 @@ from flexlambda.robot.sweep.store import read_table
 
 VENV_BIN = Path(sys.executable).parent
 METRICS = ("e_abs_max", "e_abs_rms", "strain_residual")
-ENVIRONMENT_COLUMNS = ("wall_time_s", "worker")  # how long and where a run took: not part of its result
+ENVIRONMENT_COLUMNS = ("wall_time_s", "cpu_time_s", "worker")  # how long and where a run took: not its result
 
 
 @pytest.fixture(scope="module")

@@ -73,9 +73,9 @@ def base_row(spec: RunSpec) -> dict:
     return row
 
 
-def failed_row(spec: RunSpec, reason: str, wall_time: float = math.nan) -> dict:
+def failed_row(spec: RunSpec, reason: str, wall_time: float = math.nan, cpu_time: float = math.nan) -> dict:
     row = base_row(spec)
-    row.update(status="failed", reason=one_line(reason), steps=0, wall_time_s=wall_time,
+    row.update(status="failed", reason=one_line(reason), steps=0, wall_time_s=wall_time, cpu_time_s=cpu_time,
                **{metric: math.nan for metric in METRICS}, worker="")
     return row
 
@@ -107,7 +107,7 @@ def pooled(spec: RunSpec) -> dict:
 def run_in_this_process(spec: RunSpec) -> dict:
     """Run ``spec`` here, on this process's loaded system; the row of the table (never raises for a failed
     run; raises ``Interrupted`` for Ctrl-C)."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     from ...cosim.errors import UserError
     from ...cosim.master.system import Interrupted
     from ..study.cosim_profile import robot_cosimulate
@@ -120,11 +120,12 @@ def run_in_this_process(spec: RunSpec) -> dict:
     except Interrupted:
         raise  # no row
     except UserError as exc:  # CosimulationError included: an FMU error, a loop that does not settle
-        row = failed_row(spec, str(exc), time.perf_counter() - start)
+        row = failed_row(spec, str(exc), time.perf_counter() - start, time.process_time() - cpu)
         row["worker"] = where
         return row
     except Exception as exc:  # anything else a run can raise is still this run's failure, not the sweep's
-        row = failed_row(spec, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+        row = failed_row(spec, f"{type(exc).__name__}: {exc}", time.perf_counter() - start,
+                         time.process_time() - cpu)
         row["worker"] = where
         return row
     summary = result.summary
@@ -134,5 +135,6 @@ def run_in_this_process(spec: RunSpec) -> dict:
     if not math.isfinite(metrics["e_abs_max"]):
         status, reason = "failed", "diverged: the tracking error is not finite"
     row.update(status=status, reason=reason, steps=int(summary.get("steps", 0)),
-               wall_time_s=time.perf_counter() - start, **metrics, worker=where)
+               wall_time_s=time.perf_counter() - start, cpu_time_s=time.process_time() - cpu, **metrics,
+               worker=where)
     return row

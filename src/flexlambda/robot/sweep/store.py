@@ -19,7 +19,7 @@ from .runs import METRICS
 
 # Columns around the varied parameters, in table order.
 LEADING = ("run_id", "sample", "controller")
-TRAILING = ("status", *METRICS, "steps", "wall_time_s", "worker", "reason")
+TRAILING = ("status", *METRICS, "steps", "wall_time_s", "cpu_time_s", "worker", "reason")
 
 
 class RunStore:
