@@ -72,11 +72,11 @@ def main() -> int:
         cosim_sum = sum(float(r["wall_time_cosim_s"]) for r in cosims)
         found = re.search(r"^(\d+) runs in ([0-9.]+) s", stdout, re.MULTILINE)
         tasks, runs_s = (int(found.group(1)), float(found.group(2))) if found else (0, float("nan"))
-        target = TARGET_PER_16_S * max(len(cosims), 1) / 16
+        sensor_cosims = sum(1 for r in _sensor_rows(tmp) if r["cosim_e_abs_max_mm"] not in ("not run", "failed"))
+        cosim_count = len(cosims) + sensor_cosims
+        target = TARGET_PER_16_S * max(cosim_count, 1) / 16
         print(f"load average {os.getloadavg()[0]:.1f}, {os.cpu_count()} cores, {args.workers} workers")
-        print(f"runs: {tasks} tasks: {len(rows)} + {tasks - len(rows)} references, of them "
-              f"{len(cosims) + sum(1 for r in _sensor_rows(tmp) if r['cosim_e_abs_max_mm'] != 'not run')} "
-              "with their co-simulation")
+        print(f"runs: {tasks} tasks, each a reference, {cosim_count} of them with their co-simulation")
         print(f"sum of the runs' wall times (the grid's): references {ref_sum:.1f} s, co-simulations {cosim_sum:.1f} s")
         print(f"the study's runs: {runs_s:.1f} s (target <= {target:.1f} s, 5 s per 16 co-simulations: "
               f"{'met' if runs_s <= target else 'NOT met'})")
