@@ -162,7 +162,7 @@ def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list
         raise UserError(f"--workers must be at least 1, got {workers}")
     outcomes: dict[int, Outcome] = {}
     index = {id(task): i for i, task in enumerate(tasks)}
-    # One process per run already uses the cores: BLAS single-threaded, so it does not oversubscribe them
+    # A worker per core already uses the cores: BLAS single-threaded, so it does not oversubscribe them
     # (which also decides the last bits of its decompositions: the study's figures were made so).
     with WorkerPool(min(workers, len(tasks)) or 1, retries=0, env=dict([(BLAS_THREADS[0], os.environ.get(*BLAS_THREADS))])) as pool, \
             tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:

@@ -6,20 +6,16 @@ well under a second. A worker that dies or hangs with a run in hand is
 replaced and the run goes once more to a fresh worker, then is recorded as
 failed with the reason.
 
-On a Dask cluster (``--scheduler``; ``dask_client`` can also make a
-LocalCluster, which the tests use) each run is a task in a worker *process*
-with one thread (Python FMUs share the interpreter of the process that loads
-them, so two runs never share a process at once), on that worker's warm
-system too. A worker that dies mid-run is restarted by its nanny and the
-scheduler hands its task to another worker; a task whose workers died
-``allowed-failures + 1`` times is given up (``KilledWorker``) and recorded as
-a failed run. A LocalCluster made here allows ``ALLOWED_FAILURES``, listens on
-loopback addresses only (free ports) and starts no dashboard.
+On an existing Dask cluster (``--scheduler``) each run is a task in a worker
+*process* with one thread (Python FMUs share the interpreter of the process
+that loads them, so two runs never share a process at once), on that
+worker's warm system too. A worker that dies mid-run is restarted by its
+nanny and the scheduler hands its task to another worker; a task whose
+workers died ``allowed-failures + 1`` times is given up (``KilledWorker``) and
+recorded as a failed run.
 """
 from __future__ import annotations
 
-import logging
-import os
 import socket
 import sys
 from contextlib import contextmanager
@@ -29,41 +25,25 @@ from typing import Callable, Iterator
 from ...cosim.errors import UserError
 from .runs import RunSpec, execute, failed_row, pooled
 
-ALLOWED_FAILURES = 1  # worker deaths a task survives (the scheduler's allowed-failures): retried once
 RETRIES = 2  # Dask retries of a task that raised (execute itself only raises when its worker is broken)
 CONNECT_TIMEOUT_S = 10
 
 
 @contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator:
-    """A dask.distributed Client: connected to ``scheduler``, or to a new LocalCluster of ``workers``."""
-    import dask
-    from dask.distributed import Client, LocalCluster
+def dask_client(scheduler: str) -> Iterator:
+    """A dask.distributed Client connected to ``scheduler`` (one line of reason when it cannot connect)."""
+    from dask.distributed import Client
 
-    if scheduler:
-        _check_reachable(scheduler)
-        try:
-            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
-        except Exception as exc:  # OSError, TimeoutError, ValueError for a malformed address
-            reason = " ".join(str(exc).split()) or type(exc).__name__
-            raise UserError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    n = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
-        # No dashboard; the scheduler's HTTP endpoint (health, metrics) Dask always starts goes to a
-        # free loopback port instead of 8787, which another cluster on this machine may hold.
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=logging.ERROR,
-                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+    _check_reachable(scheduler)
     try:
-        with Client(cluster, set_as_default=False) as client:
-            yield client
+        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
+    except Exception as exc:  # OSError, TimeoutError, ValueError for a malformed address
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
+    try:
+        yield client
     finally:
-        cluster.close()
+        client.close()
 
 
 def _check_reachable(address: str) -> None:
