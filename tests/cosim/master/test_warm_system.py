@@ -23,7 +23,7 @@ POINTS = [  # --param texts of successive runs: each changes what the last one s
     ["mass1.x0=0.25"],
     [],
 ]
-METRIC_FREE = ("wall_time_s", "loop_wall_time_s", "real_time_factor", "timing", "ssp")
+METRIC_FREE = ("wall_time_s", "loop_wall_time_s", "real_time_factor", "timing")
 
 
 @pytest.fixture
@@ -44,14 +44,14 @@ def same_run(first_dir, second_dir) -> None:
     first, second = (json.loads((d / "summary.json").read_text()) for d in (first_dir, second_dir))
     for key in METRIC_FREE:
         first.pop(key, None), second.pop(key, None)
-    assert first == second
+    assert json.dumps(first, sort_keys=True) == json.dumps(second, sort_keys=True)
 
 
 def test_every_warm_run_equals_a_fresh_run_of_the_same_options(system, tmp_path):
     with WarmSystem(system) as warm_one:
         for i, params in enumerate(POINTS):
             options = dict(step=1e-3, params=params, algorithm="gauss-seidel")
-            warm_result = warm_one.cosimulate(out=tmp_path / f"warm{i}", **options)
+            warm_result = warm_one.cosimulate(system, out=tmp_path / f"warm{i}", **options)
             fresh_result = cosimulate(system, out=tmp_path / f"fresh{i}", **options)
             same_run(tmp_path / f"warm{i}", tmp_path / f"fresh{i}")
             assert np.array_equal(warm_result.data, fresh_result.data)
@@ -67,7 +67,7 @@ def test_a_failed_run_frees_the_fmus_and_the_next_run_is_a_fresh_one(system, tmp
         with pytest.raises(CosimulationError, match="fault_at reached"):
             warm_one.cosimulate(step=1e-3, params=["mass1.fault=1", "mass1.fault_at=0.05"])
         assert not any(fmu.live for fmu in warm_one._fmus.values())
-        warm_one.cosimulate(step=1e-3, params=["integrator.gain=3.0"], out=tmp_path / "after")
+        warm_one.cosimulate(system, step=1e-3, params=["integrator.gain=3.0"], out=tmp_path / "after")
     cosimulate(system, step=1e-3, params=["integrator.gain=3.0"], out=tmp_path / "fresh")
     same_run(tmp_path / "after", tmp_path / "fresh")
 
@@ -77,7 +77,7 @@ def test_bad_input_leaves_the_warm_system_usable(system, tmp_path):
         warm_one.cosimulate(step=1e-3, stop=0.05)
         with pytest.raises(Exception, match="no variable 'nope'"):
             warm_one.cosimulate(step=1e-3, params=["spring.nope=1"])
-        warm_one.cosimulate(step=1e-3, out=tmp_path / "warm")
+        warm_one.cosimulate(system, step=1e-3, out=tmp_path / "warm")
     cosimulate(system, step=1e-3, out=tmp_path / "fresh")
     same_run(tmp_path / "warm", tmp_path / "fresh")
 

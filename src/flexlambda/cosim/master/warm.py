@@ -34,7 +34,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..ssp import SystemStructure, read_system
 from .component import ComponentError
-from .fmu_component import LocalFMU
+from .fmu_component import _LOG_ROUTES, LocalFMU
 from .run import Result, execute, prepare, report
 
 
@@ -52,6 +52,8 @@ class WarmFMU(LocalFMU):
             else:
                 self._keepalive.clear()  # the last run's batch buffers: its readers are gone
                 self._messages.clear()
+                if not self._fmi3:  # its messages to it again (a fresh instance of that name in between took them)
+                    _LOG_ROUTES[self.name] = self
                 return
         super().instantiate()
         self.live = True
@@ -101,11 +103,12 @@ class WarmSystem:
             self._fmus[key] = fmu
         return fmu
 
-    def cosimulate(self, **options) -> Result:
-        """``run.cosimulate(self.ssp, **options)`` on the loaded FMUs."""
+    def cosimulate(self, ssp: str | Path | None = None, **options) -> Result:
+        """``run.cosimulate(self.ssp, **options)`` on the loaded FMUs (``ssp``: the name the summary gives
+        the system, e.g. the path as the caller wrote it; the system is this one whatever it says)."""
         if options.get("isolate"):
             raise UserError("--isolate runs components in processes of their own; a warm system keeps them here")
-        prepared = prepare(self.ssp, warm=self, **options)
+        prepared = prepare(ssp if ssp is not None else self.ssp, warm=self, **options)
         execution = execute(prepared)
         if execution.error is not None:
             self.cool()

@@ -92,7 +92,7 @@ def robot_cosimulate(ssp=None, *, controller: str | None = None, params=(), summ
     if warm:
         from ...cosim.master.warm import warm_system
 
-        return warm_system(options.pop("ssp")).cosimulate(**options)
+        return warm_system(options["ssp"]).cosimulate(**options)
     from ...cosim.master.run import cosimulate
 
     return cosimulate(**options)
