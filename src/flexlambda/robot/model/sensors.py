@@ -31,7 +31,6 @@ controller, whose estimator needs to know its sensors).
 """
 from __future__ import annotations
 
-import functools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -92,15 +91,8 @@ def gauge_coefficients(params: Mapping, n_modes: int | None = None) -> np.ndarra
     for xi in positions:
         if not 0.0 < xi < length:
             raise UserError(f"sensors: a gauge at {xi} m is not on the long link (0 < xi < {length} m)")
-    return _gauge_coefficients(strip, int(params["n_elements"]), n, positions).copy()
-
-
-@functools.lru_cache(maxsize=32)
-def _gauge_coefficients(strip: Strip, n_elements: int, n_modes: int, positions: tuple[float, ...]) -> np.ndarray:
-    # Cached like beam.reduce_link: every plant built from the same strip (each run of a sweep that
-    # varies friction or load, in one process) needs the same eigendecomposition.
-    fe = StripFE(strip, n_elements)
-    _, shapes = fe.modes(n_modes)
+    fe = StripFE(strip, int(params["n_elements"]))
+    _, shapes = fe.modes(n)
     return np.vstack([0.5 * strip.thickness * fe.curvature(shapes, xi) for xi in positions])
 
 
