@@ -7,6 +7,10 @@ every FMU must rebuild its model from what the next run sets.
 import json
 
 import pytest
+# The installed pythonfmu in this process before the FMUs run here: each FMU bundles a copy without the
+# binaries, which an FMU's first import would make this process's `pythonfmu` (a later FMU build in the
+# same test worker then finds no binary to build with).
+import pythonfmu.builder  # noqa: F401
 
 from flexlambda.cosim.master.system import CosimulationError
 from flexlambda.robot.study.cosim_profile import robot_cosimulate
