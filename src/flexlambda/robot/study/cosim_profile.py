@@ -87,8 +87,14 @@ def robot_options(ssp=None, controller: str | None = None, params=(), summary_ex
 
 
 def robot_cosimulate(ssp=None, *, controller: str | None = None, params=(), summary_extra: dict | None = None,
-                     flavour: str = "python", **options):
-    """``cosimulate`` (options: those of ``cosim.master.run.prepare``) with the robot's defaults."""
+                     flavour: str = "python", warm: bool = False, **options):
+    """``cosimulate`` (options: those of ``cosim.master.run.prepare``) with the robot's defaults; ``warm``:
+    on this process's loaded FMUs of the system (cosim/master/warm.py), the same result."""
+    options = {**robot_options(ssp, controller, params, summary_extra, flavour), **options}
+    if warm:
+        from ...cosim.master.warm import warm_system
+
+        return warm_system(options["ssp"]).cosimulate(**options)
     from ...cosim.master.run import cosimulate
 
-    return cosimulate(**robot_options(ssp, controller, params, summary_extra, flavour), **options)
+    return cosimulate(**options)

@@ -1,17 +1,21 @@
-"""Dask for a sweep: the embedded LocalCluster or an existing scheduler, and the submit/collect loop.
+"""Where a sweep's runs go: this machine's warm worker processes, or a Dask cluster; and the collect loop.
 
-Worker *processes* with one thread each: Python FMUs share the interpreter of
-the process that loads them, so two runs never share a process at once. A
-worker that dies mid-run (killed, out of memory) is restarted by its nanny and
-the scheduler hands its task to another worker; a task whose workers died
-``ALLOWED_FAILURES + 1`` times is given up (``KilledWorker``) and recorded as a
-failed run. The embedded cluster listens on loopback addresses only (free
-ports), and starts no dashboard.
+On this machine (the default) the runs go to a ``pool.WorkerPool``: worker
+processes that keep the system's FMUs loaded from run to run, started in
+well under a second. A worker that dies or hangs with a run in hand is
+replaced and the run goes once more to a fresh worker, then is recorded as
+failed with the reason.
+
+On an existing Dask cluster (``--scheduler``) each run is a task in a worker
+*process* with one thread (Python FMUs share the interpreter of the process
+that loads them, so two runs never share a process at once), on that
+worker's warm system too. A worker that dies mid-run is restarted by its
+nanny and the scheduler hands its task to another worker; a task whose
+workers died ``allowed-failures + 1`` times is given up (``KilledWorker``) and
+recorded as a failed run.
 """
 from __future__ import annotations
 
-import logging
-import os
 import socket
 import sys
 from contextlib import contextmanager
@@ -19,43 +23,27 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 from ...cosim.errors import UserError
-from .runs import RunSpec, execute, failed_row
+from .runs import RunSpec, execute, failed_row, pooled
 
-ALLOWED_FAILURES = 3  # worker deaths a task survives (the scheduler's allowed-failures)
 RETRIES = 2  # Dask retries of a task that raised (execute itself only raises when its worker is broken)
 CONNECT_TIMEOUT_S = 10
 
 
 @contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator:
-    """A dask.distributed Client: connected to ``scheduler``, or to a new LocalCluster of ``workers``."""
-    import dask
-    from dask.distributed import Client, LocalCluster
+def dask_client(scheduler: str) -> Iterator:
+    """A dask.distributed Client connected to ``scheduler`` (one line of reason when it cannot connect)."""
+    from dask.distributed import Client
 
-    if scheduler:
-        _check_reachable(scheduler)
-        try:
-            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
-        except Exception as exc:  # OSError, TimeoutError, ValueError for a malformed address
-            reason = " ".join(str(exc).split()) or type(exc).__name__
-            raise UserError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    n = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
-        # No dashboard; the scheduler's HTTP endpoint (health, metrics) Dask always starts goes to a
-        # free loopback port instead of 8787, which another cluster on this machine may hold.
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=logging.ERROR,
-                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+    _check_reachable(scheduler)
     try:
-        with Client(cluster, set_as_default=False) as client:
-            yield client
+        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
+    except Exception as exc:  # OSError, TimeoutError, ValueError for a malformed address
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
+    try:
+        yield client
     finally:
-        cluster.close()
+        client.close()
 
 
 def _check_reachable(address: str) -> None:
@@ -77,41 +65,85 @@ class Collected:
     lost: list[tuple[str, str]] = field(default_factory=list)  # (run id, reason) of runs with no row
 
 
+class _Collector:
+    """Each arriving row stored at once, counted, and shown on the progress bar."""
+
+    def __init__(self, total: int, store, progress: bool, on_row, handle):
+        from tqdm import tqdm
+
+        self.collected = Collected(submitted=total)
+        self.store, self.on_row, self.handle, self.failures = store, on_row, handle, 0
+        self.bar = tqdm(total=total, desc="sweep", unit="run", file=sys.stderr, disable=not progress,
+                        dynamic_ncols=True)
+
+    def row(self, row: dict) -> None:
+        self.store.write(row)
+        self.collected.rows.append(row)
+        if row["status"] != "ok":
+            self.failures += 1
+            self.bar.set_postfix(failed=self.failures)
+        self.bar.update()
+        if self.on_row is not None:
+            self.on_row(row, self.handle)
+
+    def lost(self, spec: RunSpec, reason: str) -> None:
+        self.collected.lost.append((spec.run_id, reason))
+        self.bar.update()
+
+    def close(self) -> Collected:
+        self.bar.close()
+        return self.collected
+
+
+def run_local(workers: int, specs: list[RunSpec], store, *, progress: bool = True, timeout: float | None = None,
+              on_row: Callable[[dict, object], None] | None = None) -> Collected:
+    """``specs`` on a WorkerPool of ``workers`` processes; each row stored as it arrives.
+    ``on_row(row, pool)`` is called after each stored row."""
+    from .pool import WorkerPool
+
+    with WorkerPool(min(workers, len(specs)) or 1, timeout=timeout) as pool:
+        collector = _Collector(len(specs), store, progress, on_row, pool)
+        try:
+            for done in pool.run(pooled, specs):
+                if done.ok:
+                    collector.row(done.value)
+                elif done.crashed is not None:
+                    row = failed_row(done.item, done.crashed)
+                    collector.row(row)
+                elif done.interrupted:
+                    collector.lost(done.item, "interrupted (Ctrl-C)")
+                else:  # pooled() itself failed: the run could not start in the worker
+                    collector.lost(done.item, done.error)
+        finally:
+            collected = collector.close()
+    return collected
+
+
 def run_on(client, specs: list[RunSpec], store, *, progress: bool = True,
            on_row: Callable[[dict, object], None] | None = None) -> Collected:
-    """Submit ``specs``, store each row as it arrives, and return what came back."""
+    """Submit ``specs`` to a Dask ``client``, store each row as it arrives, and return what came back."""
     from dask.distributed import as_completed
     from distributed.scheduler import KilledWorker
-    from tqdm import tqdm
 
-    collected = Collected()
     futures = {}
     for spec in specs:
         future = client.submit(execute, spec, key=f"flexlambda-run-{spec.run_id}", retries=RETRIES)
         futures[future] = spec
-    collected.submitted = len(futures)
-    failures = 0
-    with tqdm(total=len(futures), desc="sweep", unit="run", file=sys.stderr, disable=not progress,
-              dynamic_ncols=True) as bar:
+    collector = _Collector(len(futures), store, progress, on_row, client)
+    try:
         for future in as_completed(list(futures), loop=client.loop):
             spec = futures.pop(future)
             try:
                 row = future.result()
             except KilledWorker:
-                row = failed_row(spec, f"the worker process died each of the {ALLOWED_FAILURES + 1} "
-                                       "times it ran this run")
+                row = failed_row(spec, "the worker process died each time it ran this run "
+                                       "(as often as the scheduler's allowed-failures permit)")
             except Exception as exc:  # the task itself could not run (e.g. the package is missing on a worker)
-                collected.lost.append((spec.run_id, " ".join(f"{type(exc).__name__}: {exc}".split())))
-                bar.update()
+                collector.lost(spec, " ".join(f"{type(exc).__name__}: {exc}".split()))
                 continue
             finally:
                 future.release()
-            store.write(row)
-            collected.rows.append(row)
-            if row["status"] != "ok":
-                failures += 1
-                bar.set_postfix(failed=failures)
-            bar.update()
-            if on_row is not None:
-                on_row(row, client)
+            collector.row(row)
+    finally:
+        collected = collector.close()
     return collected
