@@ -82,28 +82,33 @@ def test_it_steps_with_its_parameters_and_start_values(fmu):
     assert frozen["y"][-1] == 0.0
 
 
-def test_a_bad_parameter_fails_initialization_with_its_line(fmu):
-    from fmpy import simulate_fmu
-
-    _, path = fmu
-    lines = []
-    with pytest.raises(Exception):
-        simulate_fmu(str(path), stop_time=0.5, start_values={"mode": "sideways"},
-                     logger=lambda *args: lines.append(str(args)), debug_logging=True)
-    assert any("mode must be reset or keep, not 'sideways'" in line for line in lines), lines
-
-
-def test_a_rolled_back_state_replays_the_same_steps(fmu, tmp_path):
+def _slave(version, path, folder):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     from fmpy.fmi3 import FMU3Slave
 
-    version, path = fmu
     md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzipped = extract(str(path), str(tmp_path / "x"))
-    slave = (FMU3Slave if version == "3.0" else FMU2Slave)(guid=md.guid, unzipDirectory=unzipped,
+    slave = (FMU3Slave if version == "3.0" else FMU2Slave)(guid=md.guid, unzipDirectory=extract(str(path), str(folder)),
                                                            modelIdentifier="Integrator", instanceName="i")
+    return slave, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_a_bad_parameter_fails_initialization_with_its_line(fmu, tmp_path):
+    """Through our master, which reads the FMU's log (a Python logger given to fmpy's simulate_fmu would
+    stay registered in fmpy's log proxy after the test, for the next FMU of the process to call)."""
+    from cosim_ssd import write_ssd
+
+    from flexlambda.cosim.master.run import cosimulate
+
+    _, path = fmu
+    ssd = write_ssd(tmp_path / "sys", {"g": (path, [("u", "input", None), ("y", "output", None)], {})}, [])
+    with pytest.raises(UserError, match="mode must be reset or keep, not 'sideways'"):
+        cosimulate(ssd, step=0.1, stop=0.2, params=["g.mode=sideways"])
+
+
+def test_a_rolled_back_state_replays_the_same_steps(fmu, tmp_path):
+    version, path = fmu
+    slave, vr = _slave(version, path, tmp_path / "x")
     slave.instantiate()
     if version == "3.0":
         slave.enterInitializationMode(startTime=0.0)
@@ -130,6 +135,7 @@ def test_a_rolled_back_state_replays_the_same_steps(fmu, tmp_path):
     assert run(4, 0.3) == first
     slave.terminate()
     slave.freeInstance()
+    slave.freeLibrary()
 
 
 def test_a_table_the_c_side_cannot_hold_is_refused(tmp_path):
