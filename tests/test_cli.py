@@ -62,3 +62,17 @@ def test_a_command_imports_its_own_module_and_no_other_commands(command):
     # another command's module only when the command's own module uses it (hil-emulator serves as serve does)
     others = {module for name, (module, _) in COMMANDS.items() if name != command} - imported_with(own)
     assert not modules & others, f"flexlambda {command} imports {sorted(modules & others)}"
+
+
+def test_every_command_starts_with_one_blas_thread_unless_the_user_chose(monkeypatch):
+    from flexlambda import cli
+
+    monkeypatch.setattr(sys, "argv", ["flexlambda", "paper"])
+    for variable in cli.BLAS_THREADS:
+        monkeypatch.delenv(variable, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "4")
+    cli.start_process()
+    import os
+
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1" and os.environ["OMP_NUM_THREADS"] == "1"
+    assert os.environ["MKL_NUM_THREADS"] == "4"
