@@ -1,5 +1,6 @@
 """The command line imports only what the command that runs uses."""
 import json
+import os
 import subprocess
 import sys
 
@@ -72,7 +73,5 @@ def test_every_command_starts_with_one_blas_thread_unless_the_user_chose(monkeyp
         monkeypatch.delenv(variable, raising=False)
     monkeypatch.setenv("MKL_NUM_THREADS", "4")
     cli.start_process()
-    import os
-
     assert os.environ["OPENBLAS_NUM_THREADS"] == "1" and os.environ["OMP_NUM_THREADS"] == "1"
     assert os.environ["MKL_NUM_THREADS"] == "4"
