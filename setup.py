@@ -47,7 +47,8 @@ setup(
     ext_modules=[
         Extension(
             "flexlambda.robot.model._robot_kernel",
-            sources=["src/flexlambda/robot/model/kernel/robot_kernel.c"],
+            sources=["src/flexlambda/robot/model/kernel/robot_kernel.c",
+                     "src/flexlambda/robot/model/kernel/disturbance_filter.c"],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
         ),
         Extension(

@@ -43,7 +43,7 @@ from .design import DESIGN
 from .observers import MomentumObserver, PaperObserver
 from .trajectory import Trajectory, TrajectoryParameters
 
-KINDS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob")
+KINDS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf")
 MEASUREMENTS = ("ideal", "sensors")
 
 
@@ -381,6 +381,16 @@ class RigidComputedTorque(SampledController):
 
 _CLASSES = {c.kind: c for c in (FeedforwardOnly, RigidComputedTorque, NonlinearController, NlcPaperObserver,
                                 NlcMomentumObserver)}
+
+
+def _register_nlc_kf() -> None:
+    """nlc-kf (control/nlc_kf.py) builds on nlc-mdob's class, so it registers after it."""
+    from .nlc_kf import NlcKalman
+
+    _CLASSES[NlcKalman.kind] = NlcKalman
+
+
+_register_nlc_kf()
 
 
 def trajectory_from(params: dict) -> Trajectory:

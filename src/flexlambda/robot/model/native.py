@@ -1,4 +1,4 @@
-"""Loading the compiled kernel (model/kernel/robot_kernel.c) with ctypes.
+"""Loading the compiled kernel (model/kernel/robot_kernel.c, disturbance_filter.c) with ctypes.
 
 The kernel is built when the package is installed (setup.py) and travels as a
 plain shared object inside the FMUs, so a host Python without flexlambda can
@@ -51,6 +51,7 @@ def load() -> ctypes.CDLL:
             "lr_momentum_correct": ([P, P, P], I),
             "lr_momentum_commit": ([P, P, P], I),
             "lr_load_reference": ([P, P, P, P, P, P], I),
+            "lr_kf_correct": ([P, P, P], I),  # kernel/disturbance_filter.c
         }
         for name, (args, res) in signatures.items():
             fn = getattr(lib, name)

@@ -96,7 +96,7 @@ class ClosedLoop:
                            float(plant_p.get("internal_step", 5e-4)))
         self.controller = build_controller(ctrl_p, model=model if ctrl_p is plant_p else RobotModel(ctrl_p))
         # the plant's sensors, read only when the controller reads them
-        self.sensors = SensorModel(plant_p) if self.controller.estimator is not None else None
+        self.sensors = SensorModel(plant_p) if self.controller.measurement == "sensors" else None
         self.friction_p = LuGreParameters.from_mapping(parameters["friction"])
         self.load_p = EEForceParameters.from_mapping(parameters["load"])
         self.friction = LuGre(self.friction_p)
