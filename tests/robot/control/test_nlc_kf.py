@@ -56,8 +56,9 @@ def test_the_modal_input_is_the_generalized_force_it_stands_for(controller, mode
     f = controller.filter
     q = model.expand(equilibrium_state(model, -0.7, -0.4))[0]
     f.z[f.nx:] = [2.0, -3.0, 0.7, 0.2, -0.1, 0.0, 0.0]
-    F, f_ee = f.applied(q, np.array([1.0, 4.0]))
-    JTt = f.ee_and_map(q)
+    f.map = f.ee_and_map(q)
+    F, f_ee = f.applied(np.array([1.0, 4.0]))
+    JTt = f.map
     generalized = JTt @ np.array(f_ee)
     generalized[:2] += F
     expected = JTt @ np.array([0.2, -0.1])

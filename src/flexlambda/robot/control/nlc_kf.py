@@ -63,6 +63,7 @@ class DisturbanceFilter:
         self._lib = model._lib
         self._addresses = (address(self.block), address(self.y), address(self.z))
         self.started = False
+        self.map = self.ee_and_map(model.expand(x0)[0])  # (J T)^T at the last estimate
 
     @property
     def disturbance(self) -> np.ndarray:
@@ -74,16 +75,17 @@ class DisturbanceFilter:
         _, J, _ = self.model.ee(q)
         return (J @ self._coordinate_map(q)).T
 
-    def applied(self, q, u) -> tuple[tuple[float, float], tuple[float, float]]:
-        """The cart forces and the EE force that apply u, d, e and the sine to the model at q.
+    def applied(self, u) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The cart forces and the EE force that apply u, d, e and the sine to the model.
 
         The plant takes forces on the carts and at the EE only: the modal force e
         is applied by the EE force of least norm that has it as its modal part,
-        its cart part taken off the carts' forces.
+        its cart part taken off the carts' forces. The map is the last estimate's
+        (:attr:`map`, one sample old: it varies with the pose, slowly).
         """
-        n, w = self.model.n, self.disturbance
-        JTt = self.ee_and_map(q)
-        f = np.linalg.pinv(JTt[2:]) @ w[2:2 + n] + w[2 + n:4 + n]
+        n, w, JTt = self.model.n, self.disturbance, self.map
+        A = JTt[2:]  # n x 2: modal force per EE force
+        f = A.T @ np.linalg.solve(A @ A.T, w[2:2 + n]) + w[2 + n:4 + n]
         F = u + w[:2] - JTt[:2] @ (f - w[2 + n:4 + n])
         return (F[0], F[1]), (f[0], f[1])
 
@@ -100,21 +102,23 @@ class DisturbanceFilter:
         else:
             plant, w = self._plant, self.disturbance
             plant.x[:] = z[:nx]
-            plant.update_outputs()  # q of the estimate, where the disturbance is applied
-            F, f = self.applied(plant.q, np.asarray(u_last, float))
+            F, f = self.applied(np.asarray(u_last, float))
             plant.advance(self.h, F, f)
             z[:nx] = plant.x
             w[-4:] = self._sine @ w[-4:]
             if self._lib.lr_kf_correct(*self._addresses):
                 raise UserError("controller: the nlc-kf filter does not fit the kernel's sizes")
-        return self.model.expand(z[:nx])
+        q, qd = self.model.expand(z[:nx])
+        self.map = self.ee_and_map(q)
+        return q, qd
 
     def get_state(self) -> dict:
-        return {"z": self.z.copy(), "started": self.started}
+        return {"z": self.z.copy(), "started": self.started, "map": self.map.copy()}
 
     def set_state(self, state: dict) -> None:
         self.z[:] = state["z"]
         self.started = bool(state["started"])
+        self.map[:] = state["map"]
 
 
 class NlcKalman(NlcMomentumObserver):
@@ -157,7 +161,7 @@ class NlcKalman(NlcMomentumObserver):
         # the law's known force: d, the modal load as low-passed, the sine as estimated
         known = self.d_load.copy()
         known[:2] += w[:2]
-        known += self.filter.ee_and_map(q) @ w[2 + n:4 + n]
+        known += self.filter.map @ w[2 + n:4 + n]
         self._force[self._select] = known
         u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=self.observer.force_address)[:2]
         h1, h2 = self._hold(k)
@@ -168,7 +172,8 @@ class NlcKalman(NlcMomentumObserver):
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate's load and sine (least squares, friction aside)."""
         n, w = self.model.n, self.filter.disturbance
-        return np.linalg.pinv(self.filter.ee_and_map(q)[2:]) @ w[2:2 + n] + w[2 + n:4 + n]
+        A = self.filter.ee_and_map(q)[2:]
+        return A.T @ np.linalg.solve(A @ A.T, w[2:2 + n]) + w[2 + n:4 + n]
 
     def get_state(self):
         return {"u": self.u.copy(), "d_hat": self.d_hat.copy(), "d_load": self.d_load.copy(),
