@@ -53,10 +53,19 @@ def test_a_delayed_measurement_runs_in_both(robot_build):
     assert ref.summary["e_abs_max"] < 10e-3
 
 
-@pytest.mark.parametrize("controller, bound_mm", [("nlc", 10.0), ("nlc-dob", 10.0), ("nlc-mdob", 5.0)])
+@pytest.mark.parametrize("controller, bound_mm", [("nlc", 10.0), ("nlc-dob", 10.0), ("nlc-mdob", 5.0),
+                                                 ("nlc-kf", 5.0)])
 def test_on_the_sensors_the_laws_stay_in_the_millimetre_range(controller, bound_mm):
     summary = run_reference(component_parameters("combined", controller, overrides=SENSORS),
                             lyapunov=False).summary
     assert summary["e_abs_max"] < bound_mm * 1e-3
     assert summary["u_peak"] <= 150.0
     assert summary["time_at_limit_s"] < 0.05
+
+
+@pytest.mark.slow
+def test_nlc_kf_rejects_the_ee_force_better_than_nlc_mdob_on_the_sensors():
+    """The filter that models the load (docs/control.md §8) against the momentum observer on estimates."""
+    e = {c: run_reference(component_parameters("ee_force", c, overrides=SENSORS), lyapunov=False).summary["e_abs_max"]
+         for c in ("nlc-mdob", "nlc-kf")}
+    assert e["nlc-kf"] < 0.9 * e["nlc-mdob"]

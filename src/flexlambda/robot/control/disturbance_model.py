@@ -29,7 +29,7 @@ from ...cosim.errors import UserError
 from ..model.linearize import linearize
 from ..model.robot import RobotModel
 from ..model.sensors import SensorParameters, gauge_coefficients
-from .estimators import _FLOOR, _discretize, measurement_matrix
+from .estimators import _FLOOR, _discretize
 
 PARAMETERS = {"drift": "kf_cart_drift", "force_noise": "estimator_force_noise",
               "ee_force_noise": "estimator_ee_force_noise", "load_drift": "kf_load_drift",
