@@ -19,7 +19,7 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +38,7 @@ CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf")
 # desired start, with no disturbance, the case where eq. (6)/(16) promise a non-increasing V.
 LYAPUNOV_OFFSET = 1e-3
 LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
+DECOUPLED_CONTROLLERS = ("nlc", "nlc-dob", "nlc-mdob")  # the claims' laws on K_P, K_D (fl has its own gains)
 MEASUREMENTS = ("ideal", "sensors")
 SENSORS = ("controller.measurement=sensors",)
 
@@ -51,7 +52,8 @@ class Task:
     step: float = 1e-3
     stop: float = 0.9
     overrides: tuple[str, ...] = ()
-    kind: str = "grid"             # "grid", "sensors" (the grid on the sensors) or "lyapunov" (the initial-error check)
+    kind: str = "grid"             # "grid", "sensors" (the grid on the sensors), "lyapunov" (the initial-error
+    #                                check), "decoupled" / "decoupled-lyapunov" (both with the decoupled gains)
 
 
 @dataclass
@@ -136,7 +138,7 @@ def cosim_system(ssp: Path | None = None) -> tuple[Path | None, str]:
 # -- the grid -------------------------------------------------------------------------------
 
 def grid_tasks(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, ssp: Path | None = None,
-               lyapunov: bool = True, measurements=MEASUREMENTS) -> list[Task]:
+               lyapunov: bool = True, measurements=MEASUREMENTS, gain_designs: bool = True) -> list[Task]:
     tasks = [Task(s, c, out / "runs" / s / c, ssp) for s in scenarios for c in controllers]
     if "sensors" in measurements:
         tasks += [Task(s, c, out / "runs" / "sensors" / s / c, ssp, overrides=SENSORS, kind="sensors")
@@ -146,6 +148,29 @@ def grid_tasks(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, ssp: Pat
             if c in controllers:
                 tasks.append(Task("undisturbed", c, out / "runs" / "lyapunov" / c, None,
                                   overrides=(f"plant.x_ee_start={_offset_start():.17g}",), kind="lyapunov"))
+    if gain_designs:
+        tasks += decoupled_tasks(out, scenarios, controllers, lyapunov)
+    return tasks
+
+
+def decoupled_gains() -> tuple[str, ...]:
+    """The paper-style decoupled gains as overrides: K_P = w^2 I, K_D = 2 zeta w I on the actuated
+    coordinates s1, s2 and nothing on the others (w, zeta: fl's, gains.ssv)."""
+    ctrl = component_parameters("undisturbed")["controller"]
+    w, zeta, nq = float(ctrl["fl_omega"]), float(ctrl["fl_zeta"]), 4 + int(ctrl["n_modes"])
+    return tuple(f"controller.{name}_{i + 1}_{j + 1}={(value if i == j and i < 2 else 0.0)!r}"
+                 for name, value in (("KP", w * w), ("KD", 2.0 * zeta * w)) for i in range(nq) for j in range(nq))
+
+
+def decoupled_tasks(out: Path, scenarios, controllers, lyapunov: bool) -> list[Task]:
+    """The references of the claims again with the decoupled gains (the controllers that use K_P, K_D)."""
+    gains = decoupled_gains()
+    tasks = [Task(s, c, out / "runs" / "decoupled" / s / c, None, overrides=gains, kind="decoupled")
+             for s in scenarios for c in controllers if c in DECOUPLED_CONTROLLERS]
+    if lyapunov:
+        tasks += [Task("undisturbed", c, out / "runs" / "decoupled" / "lyapunov" / c, None,
+                       overrides=(f"plant.x_ee_start={_offset_start():.17g}", *gains), kind="decoupled-lyapunov")
+                  for c in LYAPUNOV_CONTROLLERS if c in controllers]
     return tasks
 
 
@@ -201,6 +226,16 @@ class Study:
     @property
     def lyapunov_runs(self) -> list[Outcome]:
         return [o for o in self.outcomes if o.task.kind == "lyapunov"]
+
+    @property
+    def decoupled_runs(self) -> list[Outcome]:
+        """The claims' runs with the decoupled gains, as the claims read them (kind grid / lyapunov):
+        their references, and the grid's own runs of the controllers the gains do not concern (fl)."""
+        runs = [replace(o, task=replace(o.task, kind=o.task.kind.replace("decoupled-", "").replace("decoupled", "grid")))
+                for o in self.outcomes if o.task.kind.startswith("decoupled")]
+        if not runs:
+            return []
+        return runs + [o for o in self.grid if o.task.controller not in DECOUPLED_CONTROLLERS]
 
 
 def run_study(out: Path, scenarios=SCENARIOS, controllers=CONTROLLERS, reference_only: bool = False,

@@ -126,6 +126,36 @@ def summary_markdown(study) -> str:
             + f"\nWall time of the whole study: {study.wall_time_s:.1f} s.\n")
 
 
+def decoupled_claims(study) -> list | None:
+    """The claims decided again on the references with the paper-style decoupled gains (None without them)."""
+    from .claims import evaluate
+
+    runs = study.decoupled_runs
+    if not runs:
+        return None
+    scenarios = tuple(dict.fromkeys(o.task.scenario for o in study.grid))
+    return evaluate(runs, scenarios, "reference")
+
+
+def decoupled_markdown(claims, decoupled) -> str:
+    """Each claim under both gain designs, the flips first named."""
+    if not decoupled:
+        return ""
+    by_title = {c.title: c for c in claims}
+    flips = [c.title for c in decoupled if c.title in by_title and by_title[c.title].verdict != c.verdict]
+    lines = ["## Under the paper-style decoupled gains\n",
+             "The same claims decided on the references with K_P = ω² I, K_D = 2ζω I on the actuated coordinates "
+             "s1, s2 only (fl's ω and ζ, gains.ssv; no feedback of the passive and elastic coordinates) instead "
+             "of the LQR gains. " + (f"Verdicts that flip: {len(flips)} ({'; '.join(flips)})." if flips
+                                     else "No verdict flips.") + "\n"]
+    for claim in decoupled:
+        lqr = by_title.get(claim.title)
+        lines.append(f"### {lqr.verdict if lqr else '?'} with the LQR, {claim.verdict} decoupled: {claim.title}\n")
+        lines.extend(f"- {line}" for line in claim.details)
+        lines.append("")
+    return "\n".join(lines)
+
+
 def claims_markdown(claims, cosim_claims=None, study=None) -> str:
     lines = ["# flexlambda paper: the claims\n"]
     if study is not None:
@@ -161,5 +191,6 @@ def write_tables(study, claims, cosim_claims, out: Path) -> dict[str, Path]:
     if study.sensor_runs:
         paths["summary_sensors.csv"] = out / "summary_sensors.csv"
         paths["summary_sensors.csv"].write_text(csv_table(summary_rows(study.sensor_runs, "sensors"), SENSOR_FIELDS))
-    paths["claims.md"].write_text(claims_markdown(claims, cosim_claims, study))
+    paths["claims.md"].write_text(claims_markdown(claims, cosim_claims, study)
+                                  + decoupled_markdown(claims, decoupled_claims(study)))
     return paths
