@@ -1,4 +1,4 @@
-"""``nlc-kf``: the nonlinear law of nlc-mdob on a Kalman filter that models the EE force.
+"""``nlc-kf``: the nonlinear law of nlc-mdob on a Kalman filter whose model holds the disturbance.
 
 nlc-mdob (controllers.py) estimates the disturbance from the momentum balance
 of the velocities it is given; on the sensors those are themselves estimates
@@ -6,21 +6,22 @@ of a filter that does not know of any EE force, so the load is seen late and
 twice filtered. ``nlc-kf`` replaces both by one filter
 (:class:`DisturbanceFilter`): the state estimator of control/estimators.py
 (the nonlinear model as predictor, a constant gain) augmented with the
-disturbance model of control/output_feedback.py, a force on each cart (a
-random walk) and the EE force as a vector, a random walk (the step) plus an
-oscillator at the load's frequency (the sine):
+disturbance model of control/disturbance_model.py, a force on each cart and
+a modal force on the elastic coordinates (random walks), and the EE force's
+sine as a vector at the EE (an oscillator at the load's frequency):
 
-    z = [x, d, f_c, f_s, f_s'/omega]
-    z_k^- = [Phi(x, u + d, f_c + f_s), d, S w]     one RK4 step of the plant model
-    z_k = z_k^- + K (y_k - C x_k^-)                the gain of output_feedback.design_at
+    z = [x, d, e, s, s'/omega]
+    z_k^- = [Phi(x; u + d, e, s), d, e, R(omega h) [s, s'/omega]]   one RK4 step of the plant model
+    z_k = z_k^- + K (y_k - C x_k^-)                                  K: disturbance_model.filter_gain
 
-The estimate enters the law of nlc-mdob as it enters there: its generalized
-force (the carts' d plus J^T f_ee, projected on the independent coordinates)
-as a known force in eq. (5), and its slowly varying part (d and the step f_c,
-low-passed with ``kf_load_tau``) in the desired configuration re-solved so
-that the deflected link keeps the EE on the path. The per-sample correction
-is one kernel call (``lr_kf_correct``, kernel/output_feedback.c); the
-prediction is the plant's kernel stepper; the law is nlc-mdob's kernel calls.
+The estimate enters nlc-mdob's law as its observer's does: as a known force
+in eq. (5) (d, the modal load low-passed with ``kf_load_tau``, the sine's
+generalized force), and the modal load, low-passed, in the desired
+configuration re-solved so that the deflected link keeps the EE on the path.
+The per-sample correction is one kernel call (``lr_kf_correct``,
+kernel/disturbance_filter.c); the prediction is the plant's kernel stepper;
+the law is nlc-mdob's kernel calls (lr_load_reference, lr_nlc_law).
+docs/control.md §8 derives it.
 """
 from __future__ import annotations
 
