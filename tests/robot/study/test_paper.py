@@ -11,6 +11,7 @@ import pytest
 
 from flexlambda.cli import main
 from flexlambda.robot.study.claims import Run, lyapunov_rise, recovery_time, settling_time
+from flexlambda.robot.study.study import CONTROLLERS, DECOUPLED_CONTROLLERS
 
 CLAIM_HEADING = re.compile(r"^## (HOLDS|FAILS|NOT EVALUATED): (.+)$", re.M)
 
@@ -54,6 +55,10 @@ def test_reference_only_writes_every_file(reference_study):
             sensors = json.loads((out / "runs" / "sensors" / scenario / controller / "reference" / "summary.json")
                                  .read_text())
             assert summary["u_max"] == sensors["u_max"] == 150.0 and sensors["u_peak"] <= 150.0
+    claims = (out / "claims.md").read_text()
+    assert "## Under the paper-style decoupled gains" in claims  # the second gain design's verdicts
+    for controller in DECOUPLED_CONTROLLERS:
+        assert (out / "runs" / "decoupled" / "ee_force" / controller / "reference" / "summary.json").is_file()
     figures = {p.name for p in (out / "figures").glob("*.png")}
     assert {"fig06_e_abs_undisturbed.png", "fig07_strain_undisturbed.png", "fig10_e_abs_ee_force.png",
             "fig11_strain_ee_force.png", "lyapunov_initial_error.png"} <= figures
@@ -64,7 +69,7 @@ def test_reference_only_writes_every_file(reference_study):
 def test_reference_only_table_says_so_loudly(reference_study):
     rows = _rows(reference_study)
     assert [(r["scenario"], r["controller"]) for r in rows] == [
-        (s, c) for s in ("undisturbed", "ee_force") for c in ("fl", "nlc", "nlc-dob", "nlc-mdob")]
+        (s, c) for s in ("undisturbed", "ee_force") for c in CONTROLLERS]
     for row in rows:
         assert float(row["e_abs_max_mm"]) >= float(row["e_abs_rms_mm"]) >= 0
         assert row["cosim_deviation_mm"] == "not run"
