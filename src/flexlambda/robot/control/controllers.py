@@ -34,7 +34,7 @@ Where it is computed: a sample is one call of the kernel's controller block
 (model/kernel/controller_block.c: the reference row, the law, the hold
 correction, the limit, the anti-windup, the observers, the estimator); the
 classes here design what it reads (the tables, the gains, the Kalman gain),
-hand it over as settings and one blob (control/blob.py, docs/control.md §8)
+hand it over as settings and one blob (control/blob.py, docs/control.md §9)
 and state the laws in Python for the tests.
 """
 from __future__ import annotations
@@ -367,6 +367,16 @@ class RigidComputedTorque(SampledController):
 
 _CLASSES = {c.kind: c for c in (FeedforwardOnly, RigidComputedTorque, NonlinearController, NlcPaperObserver,
                                 NlcMomentumObserver)}
+
+
+def _register_nlc_kf() -> None:
+    """nlc-kf (control/nlc_kf.py) builds on nlc-mdob's class, so it registers after it."""
+    from .nlc_kf import NlcKalman
+
+    _CLASSES[NlcKalman.kind] = NlcKalman
+
+
+_register_nlc_kf()
 
 
 def trajectory_from(params: dict) -> Trajectory:
