@@ -48,9 +48,10 @@ def test_each_robot_fmu_runs_and_exits_cleanly(host, unpacked, name):
     assert all("host: done" in r.stdout for r in runs)
 
 
-def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked):
-    """The finalization crash the launcher avoids (the plant imports scipy for its modal reduction)."""
+def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked, tmp_path):
+    """The finalization crash the launcher avoids (the plant imports scipy for its modal reduction:
+    an empty cache makes it compute the modes instead of reading them)."""
     run = host.run(unpacked["LambdaRobot"], steps=1, binary="LambdaRobot.pythonfmu.so",
-                   env={"LD_PRELOAD": str(LIBPYTHON)})
+                   env={"LD_PRELOAD": str(LIBPYTHON), "FLEXLAMBDA_CACHE": str(tmp_path / "cache")})
     assert "host: done" in run.stdout  # every FMI call succeeded ...
     assert run.returncode in (-11, -6)  # ... and the exit crashed in Py_FinalizeEx (a segfault, or glibc aborting on the heap it corrupted)
