@@ -20,9 +20,8 @@ from flexlambda.robot.control.controllers import KINDS, NlcMomentumObserver, bui
 from flexlambda.robot.model.block_structs import KIND_CODES
 from flexlambda.robot.model import native
 from flexlambda.robot.model.plant import Plant, equilibrium_state
-from flexlambda.robot.model.robot import RobotModel
 from flexlambda.robot.model.sensors import SensorModel
-from flexlambda.robot.parameters import load_parameter_set
+from parameter_sets import controller_parameters
 
 KERNEL = Path(native.__file__).resolve().parent / "kernel"
 SOURCES = ("robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c")
@@ -70,13 +69,7 @@ int main(int argc, char **argv) {
 
 @pytest.fixture(scope="module")
 def params():
-    return {**load_parameter_set("robot"), **load_parameter_set("sensors"), **load_parameter_set("controller"),
-            **load_parameter_set("gains")}
-
-
-@pytest.fixture(scope="module")
-def model(params):
-    return RobotModel(params)
+    return controller_parameters()
 
 
 def test_the_blob_round_trips(params, model):

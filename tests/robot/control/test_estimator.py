@@ -13,22 +13,15 @@ import pytest
 from flexlambda.cosim.errors import UserError
 from flexlambda.robot.control.controllers import build_controller
 from flexlambda.robot.model.plant import Plant, equilibrium_state
-from flexlambda.robot.model.robot import RobotModel
 from flexlambda.robot.model.sensors import SensorModel
-from flexlambda.robot.parameters import load_parameter_set
+from parameter_sets import controller_parameters
 
 H = 1e-3
 
 
 @pytest.fixture(scope="module")
 def params():
-    return {**load_parameter_set("robot"), **load_parameter_set("sensors"), **load_parameter_set("controller"),
-            **load_parameter_set("gains"), "controller": "ff", "measurement": "sensors"}
-
-
-@pytest.fixture(scope="module")
-def model(params):
-    return RobotModel(params)
+    return controller_parameters(controller="ff", measurement="sensors")
 
 
 def open_loop(params, model, stop=0.8):

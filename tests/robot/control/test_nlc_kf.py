@@ -15,22 +15,15 @@ from flexlambda.robot.control.controllers import build_controller
 from flexlambda.robot.control.disturbance_model import weights_from
 from flexlambda.robot.model.native import address, load
 from flexlambda.robot.model.plant import Plant, equilibrium_state
-from flexlambda.robot.model.robot import RobotModel
 from flexlambda.robot.model.sensors import SensorModel
-from flexlambda.robot.parameters import load_parameter_set
+from parameter_sets import controller_parameters
 
 H = 1e-3
 
 
 @pytest.fixture(scope="module")
 def params():
-    return {**load_parameter_set("robot"), **load_parameter_set("sensors"), **load_parameter_set("controller"),
-            **load_parameter_set("gains"), "controller": "nlc-kf", "measurement": "sensors"}
-
-
-@pytest.fixture(scope="module")
-def model(params):
-    return RobotModel(params)
+    return controller_parameters(controller="nlc-kf", measurement="sensors")
 
 
 @pytest.fixture(scope="module")
