@@ -7,6 +7,7 @@ with libpython preloaded, starts the interpreter itself and finalizes it at
 exit, which segfaults in scipy's module teardown (Py_FinalizeEx, every run
 here); the launcher starts it and never finalizes it.
 """
+import shutil
 import sys
 import sysconfig
 from pathlib import Path
@@ -49,9 +50,17 @@ def test_each_robot_fmu_runs_and_exits_cleanly(host, unpacked, name):
 
 
 def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked, tmp_path):
-    """The finalization crash the launcher avoids (the plant imports scipy for its modal reduction:
-    an empty cache makes it compute the modes instead of reading them)."""
-    run = host.run(unpacked["LambdaRobot"], steps=1, binary="LambdaRobot.pythonfmu.so",
-                   env={"LD_PRELOAD": str(LIBPYTHON), "FLEXLAMBDA_CACHE": str(tmp_path / "cache")})
-    assert "host: done" in run.stdout  # every FMI call succeeded ...
-    assert run.returncode in (-11, -6)  # ... and the exit crashed in Py_FinalizeEx (a segfault, or glibc aborting on the heap it corrupted)
+    """The finalization crash the launcher avoids. Whether pythonfmu's own binary crashes depends on
+    the heap's layout (the folder's name, what Python compiles and caches), so it runs from eight
+    folders of different name lengths, each with an empty cache (the plant then imports scipy for its
+    modal reduction): every run makes all its FMI calls, and the exit crashes in Py_FinalizeEx in
+    some of them (a segfault, or glibc aborting on the heap it corrupted)."""
+    codes = []
+    for k in range(8):
+        copy = tmp_path / ("d" * (7 * k + 1))
+        shutil.copytree(unpacked["LambdaRobot"], copy)
+        run = host.run(copy, steps=1, binary="LambdaRobot.pythonfmu.so",
+                       env={"LD_PRELOAD": str(LIBPYTHON), "FLEXLAMBDA_CACHE": str(tmp_path / f"cache{k}")})
+        assert "host: done" in run.stdout  # every FMI call succeeded ...
+        codes.append(run.returncode)
+    assert set(codes) <= {0, -11, -6} and set(codes) & {-11, -6}, codes  # ... and exits crashed
