@@ -30,9 +30,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.beam import CODE as MODAL_REDUCTION_CODE
 from ..model.robot import RobotModel
 from ..cache import cache_dir, cached_arrays
 from .trajectory import Trajectory
+
+# Part of the cache key: the code of the modal reduction. Its output's last bits vary with the BLAS
+# (threads, CPU), so the key names the code and the parameters, not those bits: a table computed
+# from the same parameters by the same code fits on any machine (the one a build ships too).
+_MODEL_CODE = hashlib.sha256(MODAL_REDUCTION_CODE).hexdigest()
 
 
 @dataclass
@@ -207,9 +213,8 @@ def rigid_inverse_dynamics(model: RobotModel, q, qd, ee_acc):
 
 def cache_key(kind: str, model: RobotModel, traj: Trajectory, t_stop: float, grid: float) -> str:
     p = traj.parameters
-    # The kernel's parameter vector too: a change in the modal reduction changes the table.
-    payload = {"kind": kind, "version": 2, "robot": {k: model.params[k] for k in sorted(model.params)},
-               "kernel": hashlib.sha256(model.p.tobytes()).hexdigest(),
+    payload = {"kind": kind, "version": 3, "robot": {k: model.params[k] for k in sorted(model.params)},
+               "model_code": _MODEL_CODE,
                "n": model.n, "traj": [p.x_start, p.y_start, p.x_end, p.y_end, p.t_m, p.T],
                "t_stop": t_stop, "grid": grid}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=float).encode()).hexdigest()[:20]

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..cache import cached_arrays, user_cache_file
 
-_CODE = Path(__file__).read_bytes()  # part of the modes' cache key: changed code, new modes
+CODE = Path(__file__).read_bytes()  # part of the modes' (and the feedforward's) cache key: changed code, new modes
 
 # Hermite cubic shape functions on a beam element, local coordinate z in [0, 1].
 
@@ -120,7 +120,7 @@ class StripFE:
         module's code: a process that builds an unchanged strip reads its modes from there,
         without the decomposition and without importing scipy.linalg.
         """
-        key = hashlib.sha256(b"\0".join([_CODE, np.__version__.encode(), str(n_modes).encode(),
+        key = hashlib.sha256(b"\0".join([CODE, np.__version__.encode(), str(n_modes).encode(),
                                           self.K.tobytes(), self.M.tobytes()])).hexdigest()[:20]
         arrays = cached_arrays(user_cache_file(f"modes-{key}.npz"),
                                lambda: dict(zip(("omega", "shapes"), self._decompose(n_modes))))
