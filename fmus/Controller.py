@@ -36,6 +36,7 @@ from flexlambda.robot.control.controllers import build_controller
 from flexlambda.cosim.fmu.parameter_variables import (adapter_resource, declared_parameters, parameter_units,
                                                 register_parameter_set, resource)
 from flexlambda.robot.fmus.interface import CONTROLLER_OUTPUTS, controller_inputs
+from flexlambda.robot.fmus.start_values import controller_start_values
 from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
 from flexlambda.robot.model.robot import RobotModel
 
@@ -69,14 +70,16 @@ class Controller(StatefulSlave):
                 self._robot_names = [item.name for item in declared]
         self.n_modes = BUILD_MODES
         names = [name for name, _ in controller_inputs(BUILD_MODES)]
-        # q, q', then the sensor channels, in flat lists (one slice per batched get/set, see StatefulSlave)
-        self.measured = [0.0] * len(names)
+        # q, q', then the sensor channels, in flat lists (one slice per batched get/set, see StatefulSlave);
+        # before a master sets them: the robot at rest in its start pose (the bundled parameters)
+        at_rest = controller_start_values({**self.parameters, "n_modes": BUILD_MODES}, BUILD_MODES)
+        self.measured = list(at_rest)
         self._sampled = np.zeros(len(names))  # the inputs as do_step samples them
         nq = self.n_modes + 4
         self._sampled_q, self._sampled_qd = self._sampled[:nq], self._sampled[nq:2 * nq]
         self._sampled_y = self._sampled[2 * nq:]
-        self.register_real_slots("measured", [Real(name, causality=Fmi2Causality.input, start=0.0)
-                                              for name in names], writable=True)
+        self.register_real_slots("measured", [Real(name, causality=Fmi2Causality.input, start=value)
+                                              for name, value in zip(names, at_rest)], writable=True)
         # u1, u2, d_hat1, d_hat2 (held over the last step); x_ee_d, y_ee_d, strain_d (at its end)
         self.held = [0.0] * 4
         self.desired = [0.0] * 3
