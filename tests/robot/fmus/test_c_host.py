@@ -13,6 +13,7 @@ import sysconfig
 from pathlib import Path
 
 import pytest
+from fmpy import read_model_description
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "cosim"))
 
@@ -23,9 +24,8 @@ if not sys.platform.startswith("linux"):
 
 RUNS = 5
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "/") / (sysconfig.get_config_var("INSTSONAME") or "-")
-# file -> steps of 1 ms; the Controller alone, at its input start values, stops in a singular
-# configuration at its first step, so it is instantiated, initialized and freed only
-FMUS = {"LambdaRobot": 100, "LuGreFriction": 100, "EndEffectorLoad": 100, "Controller": 0}
+# file -> steps of 1 ms (the Controller alone: on its input start values, the robot at rest)
+FMUS = {"LambdaRobot": 100, "LuGreFriction": 100, "EndEffectorLoad": 100, "Controller": 100}
 
 pytestmark = pytest.mark.skipif(not LIBPYTHON.is_file(), reason="this Python has no shared libpython")
 
@@ -47,6 +47,18 @@ def test_each_robot_fmu_runs_and_exits_cleanly(host, unpacked, name):
     runs = [host.run(unpacked[name], steps=FMUS[name], step=1e-3) for _ in range(RUNS)]
     assert [r.returncode for r in runs] == [0] * RUNS, runs[0].stderr[-800:]
     assert all("host: done" in r.stdout for r in runs)
+
+
+def test_the_controller_alone_commands_what_the_robot_at_rest_needs(host, unpacked):
+    """Its inputs' start values are the robot at rest in its start pose: before the motion starts
+    (0.1 s in, the motion starts at t_m = 0.2 s) the command holds the robot there, with next to no
+    force (the feedforward's peak is 23 N; on all-zero inputs the laws commanded tens of kN)."""
+    variables = read_model_description(str(unpacked["Controller"])).modelVariables
+    vr = {v.name: v.valueReference for v in variables}
+    run = host.run(unpacked["Controller"], steps=100, step=1e-3, vrs=(vr["u1"], vr["u2"]))
+    assert run.returncode == 0 and "host: done" in run.stdout, run.stderr[-800:]
+    u = run.values()
+    assert abs(u[vr["u1"]]) < 0.05 and abs(u[vr["u2"]]) < 0.05, u
 
 
 def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked, tmp_path):
