@@ -25,7 +25,7 @@ COMMANDS = {
     "serve": ("flexlambda.cosim.remote.serve_command", "host an FMU in this process for a remote master"),
     "hil-emulator": ("flexlambda.robot.hil.hil_command", "a real-time stand-in for the robot hardware"),
     "keygen": ("flexlambda.cosim.remote.keygen_command", "a CURVE key pair for an authenticated server or master"),
-    "sweep": ("flexlambda.robot.sweep.command", "parameter studies on Dask"),
+    "sweep": ("flexlambda.robot.sweep.command", "parameter studies on warm worker processes (or a Dask cluster)"),
 }
 
 
