@@ -161,7 +161,7 @@ def test_libcosim_exits_cleanly_20_of_20_times(native_build):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("flavour", FLAVOURS)
+@pytest.mark.parametrize("flavour", ["python", *FLAVOURS])
 def test_ecos_exits_cleanly_20_of_20_times(native_build, flavour):
     from ecos_child import run_ecos
     from test_tool_archives import _ecos_available
