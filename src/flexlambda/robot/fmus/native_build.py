@@ -113,15 +113,18 @@ def plant_resources(ssp_dir: Path) -> dict[str, bytes]:
     return {"plant.blob": blob, "plant_built.txt": built.encode()}
 
 
+def _check_in_order(variables: list[NativeVariable], expected: list[tuple[str, str]], what: str) -> None:
+    """The blocks read their ports as one run of values from s1 on, in the order of interface.py."""
+    names = [v.name for v in variables]
+    start = names.index("s1") if "s1" in names else -1
+    if start < 0 or names[start:start + len(expected)] != [name for name, _ in expected]:
+        raise UserError(f"native {what}: the Python FMU's do not follow interface.py's order")
+
+
 def _check_plant_outputs(variables: list[NativeVariable], n_modes: int) -> None:
-    """plant_block.c reads the outputs as one block from s1 on, in the order of interface.py."""
     from .interface import plant_outputs
 
-    names = [v.name for v in variables]
-    expected = [name for name, _ in plant_outputs(n_modes)]
-    start = names.index("s1") if "s1" in names else -1
-    if start < 0 or names[start:start + len(expected)] != expected:
-        raise UserError("native LambdaRobot: the Python FMU's outputs are not those of interface.py in order")
+    _check_in_order(variables, plant_outputs(n_modes), "LambdaRobot's outputs")
 
 
 def plant_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
@@ -156,14 +159,9 @@ def controller_resources(ssp_dir: Path) -> dict[str, bytes]:
 
 
 def _check_controller_inputs(variables: list[NativeVariable], n_modes: int) -> None:
-    """controller_block.c reads q, q' from s1 on and the sensors from enc_s1 on, in interface.py's order."""
     from .interface import controller_inputs
 
-    names = [v.name for v in variables]
-    expected = [name for name, _ in controller_inputs(n_modes)]
-    start = names.index("s1") if "s1" in names else -1
-    if start < 0 or names[start:start + len(expected)] != expected:
-        raise UserError("native Controller: the Python FMU's inputs are not those of interface.py in order")
+    _check_in_order(variables, controller_inputs(n_modes), "Controller's inputs")
 
 
 def controller_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
