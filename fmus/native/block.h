@@ -46,6 +46,16 @@ int block_start_outputs(BlockContext *c);
 /* Advance over [t, t + h] with the inputs held, then write the outputs; 0 or -1. */
 int block_step(BlockContext *c, double t, double h);
 
+/* block_data_size, block_state and block_teardown of a block whose data is the struct TYPE, with what
+   an FMU state saves in its member `state`, and that allocates nothing. */
+#define BLOCK_PLAIN_DATA(TYPE)                                                                    \
+    size_t block_data_size(void) { return sizeof(TYPE); }                                         \
+    void *block_state(void *data, size_t *bytes) {                                                \
+        *bytes = sizeof(((TYPE *)data)->state);                                                   \
+        return &((TYPE *)data)->state;                                                            \
+    }                                                                                             \
+    void block_teardown(BlockContext *c) { (void)c; }
+
 /* One line into c->message; returns -1 (for `return block_fail(...)`). */
 int block_fail(BlockContext *c, const char *format, ...);
 /* The whole content of the resource file `name` (NUL-terminated, free() it), or NULL with a message. */

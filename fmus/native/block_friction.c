@@ -9,14 +9,7 @@ typedef struct {
     struct { double z[2]; } state; /* the bristles */
 } Friction;
 
-void block_teardown(BlockContext *c) { (void)c; }
-
-size_t block_data_size(void) { return sizeof(Friction); }
-
-void *block_state(void *data, size_t *bytes) {
-    *bytes = sizeof(((Friction *)data)->state);
-    return &((Friction *)data)->state;
-}
+BLOCK_PLAIN_DATA(Friction)
 
 int block_setup(BlockContext *c, double start_time) {
     Friction *f = c->data;

@@ -8,14 +8,7 @@ typedef struct {
     struct { double time; } state;
 } Load;
 
-void block_teardown(BlockContext *c) { (void)c; }
-
-size_t block_data_size(void) { return sizeof(Load); }
-
-void *block_state(void *data, size_t *bytes) {
-    *bytes = sizeof(((Load *)data)->state);
-    return &((Load *)data)->state;
-}
+BLOCK_PLAIN_DATA(Load)
 
 int block_setup(BlockContext *c, double start_time) {
     Load *l = c->data;

@@ -38,14 +38,8 @@ static const char *const EQUILIBRIUM[] = {"m_cart1", "m_cart2", "L2", "m_short",
 static const char *const APPLIED[] = {"m_cart1", "m_cart2", "L2", "m_short", "g_y", "x_ee_start", "y_ee_start",
                                       "internal_step", "encoder_resolution", "encoder_velocity_window",
                                       "strain_noise", "noise_seed", "measurement_delay", NULL};
-void block_teardown(BlockContext *c) { (void)c; }
 
-size_t block_data_size(void) { return sizeof(Plant); }
-
-void *block_state(void *data, size_t *bytes) {
-    *bytes = sizeof(((Plant *)data)->state);
-    return &((Plant *)data)->state;
-}
+BLOCK_PLAIN_DATA(Plant)
 
 static const double *section(BlockContext *c, const char *blob, size_t size, const char *name, int rows,
                              int cols) {

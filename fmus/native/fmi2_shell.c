@@ -137,10 +137,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* ---- FMU states ------------------------------------------------------------------ */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    if (!*state && !(*state = shell_snapshot_new(CORE(c))))
-        return STATUS(shell_fail(CORE(c), "fmi2GetFMUstate", "out of memory"));
-    shell_snapshot_take(CORE(c), *state);
-    return fmi2OK;
+    return STATUS(shell_snapshot_get(CORE(c), "fmi2GetFMUstate", state));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
@@ -163,9 +160,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    if (shell_serialize(CORE(c), state, (unsigned char *)bytes, size) != 0)
-        return STATUS(shell_fail(CORE(c), "fmi2SerializeFMUstate", "no state or a wrong buffer size"));
-    return fmi2OK;
+    return STATUS(shell_serialize(CORE(c), "fmi2SerializeFMUstate", state, (unsigned char *)bytes, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {

@@ -220,10 +220,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 /* ---- FMU states ---------------------------------------------------------------------- */
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
-    if (!*state && !(*state = shell_snapshot_new(CORE(c))))
-        return STATUS(shell_fail(CORE(c), "fmi3GetFMUState", "out of memory"));
-    shell_snapshot_take(CORE(c), *state);
-    return fmi3OK;
+    return STATUS(shell_snapshot_get(CORE(c), "fmi3GetFMUState", state));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
@@ -246,9 +243,7 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
-    if (shell_serialize(CORE(c), state, (unsigned char *)bytes, size) != 0)
-        return STATUS(shell_fail(CORE(c), "fmi3SerializeFMUState", "no state or a wrong buffer size"));
-    return fmi3OK;
+    return STATUS(shell_serialize(CORE(c), "fmi3SerializeFMUState", state, (unsigned char *)bytes, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size, fmi3FMUState *state) {

@@ -330,12 +330,15 @@ static size_t state_bytes(ShellInstance *s) {
 
 static size_t snapshot_size(ShellInstance *s) { return offsetof(Snapshot, state) + state_bytes(s); }
 
-void *shell_snapshot_new(ShellInstance *s) { return calloc(1, snapshot_size(s) + sizeof(double)); }
+static void *snapshot_new(ShellInstance *s) { return calloc(1, snapshot_size(s) + sizeof(double)); }
 
-void shell_snapshot_take(ShellInstance *s, void *snapshot) {
-    Snapshot *shot = snapshot;
+int shell_snapshot_get(ShellInstance *s, const char *function, void **snapshot) {
+    Snapshot *shot;
     size_t bytes;
-    void *state = block_state(s->block.data, &bytes);
+    void *state;
+    if (!*snapshot && !(*snapshot = snapshot_new(s))) return shell_fail(s, function, "out of memory");
+    shot = *snapshot;
+    state = block_state(s->block.data, &bytes);
     shot->magic = SNAPSHOT_MAGIC;
     shot->built = s->built;
     shot->held = s->held;
@@ -345,6 +348,7 @@ void shell_snapshot_take(ShellInstance *s, void *snapshot) {
     memcpy(shot->value, s->value, sizeof s->value);
     memcpy(shot->text, s->text, sizeof s->text);
     memcpy(shot->state, state, bytes);
+    return 0;
 }
 
 int shell_snapshot_restore(ShellInstance *s, const char *function, const void *snapshot) {
@@ -370,8 +374,9 @@ void shell_snapshot_free(void *snapshot) { free(snapshot); }
 
 size_t shell_serialized_size(ShellInstance *s) { return snapshot_size(s); }
 
-int shell_serialize(ShellInstance *s, const void *snapshot, unsigned char *bytes, size_t size) {
-    if (!snapshot || size != snapshot_size(s)) return -1;
+int shell_serialize(ShellInstance *s, const char *function, const void *snapshot, unsigned char *bytes,
+                    size_t size) {
+    if (!snapshot || size != snapshot_size(s)) return shell_fail(s, function, "no state or a wrong buffer size");
     memcpy(bytes, snapshot, size);
     return 0;
 }
@@ -382,7 +387,7 @@ int shell_deserialize(ShellInstance *s, const char *function, const unsigned cha
     if (size != snapshot_size(s)) return shell_fail(s, function, "not a state of this FMU (wrong size)");
     memcpy(&magic, bytes, sizeof magic);
     if (magic != SNAPSHOT_MAGIC) return shell_fail(s, function, "not a state of this FMU");
-    if (!*snapshot && !(*snapshot = shell_snapshot_new(s))) return shell_fail(s, function, "out of memory");
+    if (!*snapshot && !(*snapshot = snapshot_new(s))) return shell_fail(s, function, "out of memory");
     memcpy(*snapshot, bytes, size);
     return 0;
 }

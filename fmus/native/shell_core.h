@@ -47,13 +47,13 @@ int shell_get_text(ShellInstance *s, const char *function, unsigned vr, const ch
 int shell_set_text(ShellInstance *s, const char *function, unsigned vr, const char *value);
 
 /* FMU states: an opaque snapshot of the instance's values and the block's state */
-void *shell_snapshot_new(ShellInstance *s); /* NULL: out of memory */
-void shell_snapshot_take(ShellInstance *s, void *snapshot);
+/* the instance now into *snapshot, allocated when NULL; 0 or -1 */
+int shell_snapshot_get(ShellInstance *s, const char *function, void **snapshot);
 int shell_snapshot_restore(ShellInstance *s, const char *function, const void *snapshot);
 void shell_snapshot_free(void *snapshot);
 /* serialized: the snapshot's bytes after a magic number; 0 or -1 */
 size_t shell_serialized_size(ShellInstance *s);
-int shell_serialize(ShellInstance *s, const void *snapshot, unsigned char *bytes, size_t size);
+int shell_serialize(ShellInstance *s, const char *function, const void *snapshot, unsigned char *bytes, size_t size);
 /* into *snapshot, allocated when NULL */
 int shell_deserialize(ShellInstance *s, const char *function, const unsigned char *bytes, size_t size, void **snapshot);
 

@@ -10,14 +10,7 @@ typedef struct {
     struct { double x; double steps; } state;
 } Integrator;
 
-void block_teardown(BlockContext *c) { (void)c; }
-
-size_t block_data_size(void) { return sizeof(Integrator); }
-
-void *block_state(void *data, size_t *bytes) {
-    *bytes = sizeof(((Integrator *)data)->state);
-    return &((Integrator *)data)->state;
-}
+BLOCK_PLAIN_DATA(Integrator)
 
 int block_setup(BlockContext *c, double start_time) {
     Integrator *g = c->data;
