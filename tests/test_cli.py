@@ -66,10 +66,10 @@ def test_a_command_imports_its_own_module_and_no_other_commands(command):
 
 
 def test_every_command_starts_with_one_blas_thread_unless_the_user_chose(monkeypatch):
-    from flexlambda import cli
+    from flexlambda import BLAS_THREADS, cli
 
     monkeypatch.setattr(sys, "argv", ["flexlambda", "paper"])
-    for variable in cli.BLAS_THREADS:
+    for variable in BLAS_THREADS:
         monkeypatch.delenv(variable, raising=False)
     monkeypatch.setenv("MKL_NUM_THREADS", "4")
     cli.start_process()

@@ -11,6 +11,7 @@ import gc
 import os
 import sys
 
+from . import blas_environment
 from .cosim import command_line
 
 # command name -> (module, one-line help)
@@ -43,13 +44,6 @@ def main(argv: list[str] | None = None) -> int:
 ONE_RUN = {"run"}
 ONE_RUN_GC_THRESHOLDS = (100_000, 50, 100)
 
-# One BLAS thread unless the user chose otherwise, set before numpy loads: the robot's matrices
-# are small, so a thread pool costs more than it saves (the strip's eigendecomposition ran many
-# times faster on one thread here), and LAPACK then rounds the same way in every command, process
-# and worker: a run, a sweep's row and the paper's run of the same point agree to the bit, and
-# the Controller FMU finds the feedforward table its build computed.
-BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
-
 
 def console() -> None:
     """The ``flexlambda`` script: ``start_process``, ``main``, ``end_process``."""
@@ -64,8 +58,7 @@ def _one_run() -> bool:
 def start_process() -> None:
     """Before the command's imports: one BLAS thread by default; the garbage collector tuned for
     a ONE_RUN command."""
-    for variable in BLAS_THREADS:
-        os.environ.setdefault(variable, "1")
+    os.environ.update(blas_environment())
     if _one_run():
         gc.set_threshold(*ONE_RUN_GC_THRESHOLDS)
 

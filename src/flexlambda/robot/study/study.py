@@ -15,13 +15,13 @@ system's FMUs loaded from one co-simulation to the next (cosim/master/warm.py).
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from ... import blas_environment
 from ...cosim.errors import UserError
 from ..model.robot import RobotModel
 from .analysis import add_rigid_ee
@@ -38,7 +38,6 @@ LYAPUNOV_OFFSET = 1e-3
 LYAPUNOV_CONTROLLERS = ("nlc", "nlc-dob")
 DECOUPLED_CONTROLLERS = ("nlc", "nlc-dob", "nlc-mdob")  # the claims' laws on K_P, K_D (fl has its own gains)
 MEASUREMENTS = ("ideal", "sensors")
-BLAS_THREADS = ("OMP_NUM_THREADS", "1")  # the study's workers' BLAS, unless the environment says
 SENSORS = ("controller.measurement=sensors",)
 
 
@@ -189,7 +188,7 @@ def run_grid(tasks: list[Task], workers: int = 2, progress: bool = True) -> list
     index = {id(task): i for i, task in enumerate(tasks)}
     # A worker per core already uses the cores: BLAS single-threaded, so it does not oversubscribe them
     # (which also decides the last bits of its decompositions: the study's figures were made so).
-    with WorkerPool(min(workers, len(tasks)) or 1, retries=0, env=dict([(BLAS_THREADS[0], os.environ.get(*BLAS_THREADS))])) as pool, \
+    with WorkerPool(min(workers, len(tasks)) or 1, retries=0, env=blas_environment()) as pool, \
             tqdm(total=len(tasks), desc="paper", unit="run", disable=not progress) as bar:
         for done in pool.run(run_task, tasks):
             task = done.item
