@@ -26,7 +26,7 @@ from flexlambda.cosim.fmu.parameter_variables import (adapter_resource, paramete
                                                 register_parameter_set, resource)
 from flexlambda.robot.fmus.interface import PLANT_INPUTS as INPUTS, plant_outputs as output_names
 from flexlambda.cosim.fmu.slave import StatefulSlave, computed_until_assigned
-from flexlambda.robot.model.plant import Plant, equilibrium_state
+from flexlambda.robot.model.plant import Plant, start_state
 from flexlambda.robot.model.robot import RobotModel
 from flexlambda.robot.model.sensors import SensorModel
 
@@ -82,7 +82,7 @@ class LambdaRobot(StatefulSlave):
         """The plant for the current parameters, at rest in equilibrium at the start point when new."""
         if self._plant is None:
             model = RobotModel(self.parameters)  # refuses an n_modes out of 1..lr_nmax
-            x0 = equilibrium_state(model, self.parameters["x_ee_start"], self.parameters["y_ee_start"])
+            x0 = start_state(model, self.parameters)
             self._plant = Plant(model, x0, self.parameters["internal_step"])
             self._sensors = SensorModel(self.parameters, model.n)
             self._refresh()

@@ -99,7 +99,7 @@ def _numeric_parameters(*paths: Path) -> dict[str, float]:
 def plant_resources(ssp_dir: Path) -> dict[str, bytes]:
     """plant.blob (p, the start state, the gauges) and plant_built.txt (the values they are for)."""
     from ..control.blob import write_blob
-    from ..model.plant import equilibrium_state
+    from ..model.plant import start_state
     from ..model.robot import RobotModel
     from ..model.sensors import gauge_coefficients
     from ...cosim.fmu.parameter_variables import declared_parameters
@@ -107,7 +107,7 @@ def plant_resources(ssp_dir: Path) -> dict[str, bytes]:
     files = [ssp_dir / "robot.ssv", ssp_dir / "sensors.ssv"]
     params = {item.name: item.start for path in files for item in declared_parameters(path)}
     model = RobotModel(params)
-    x0 = equilibrium_state(model, params["x_ee_start"], params["y_ee_start"])
+    x0 = start_state(model, params)
     blob = write_blob({"model_p": model.p, "x0": x0, "gauges": gauge_coefficients(params, model.n)})
     built = "".join(f"{name} {value!r}\n" for name, value in _numeric_parameters(*files).items())
     return {"plant.blob": blob, "plant_built.txt": built.encode()}

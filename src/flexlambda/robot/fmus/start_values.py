@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from ..model.plant import Plant, equilibrium_state
+from ..model.plant import Plant, start_state
 from ..model.robot import RobotModel
 from ..model.sensors import SensorModel
 from .interface import controller_inputs, plant_outputs
@@ -18,7 +18,7 @@ from .interface import controller_inputs, plant_outputs
 def signals_at_rest(params: Mapping) -> dict[str, float]:
     """The plant's outputs at rest in its start pose, by name (sensor channels noise-free)."""
     model = RobotModel(params)
-    x0 = equilibrium_state(model, params["x_ee_start"], params["y_ee_start"])
+    x0 = start_state(model, params)
     plant = Plant(model, x0, 5e-4)  # the step does not matter: the plant is not advanced
     values = plant.one_mode_outputs() + SensorModel(params, model.n).ideal(plant.q, plant.qd)
     return dict(zip((name for name, _ in plant_outputs(1)), map(float, values)))

@@ -38,14 +38,14 @@ class RobotHardware:
     """The robot plant with optional drive friction, as the emulator steps it."""
 
     def __init__(self, parameters: Mapping[str, Any], friction):
-        from ..model.plant import Plant, equilibrium_state
+        from ..model.plant import Plant, start_state
         from ..model.robot import RobotModel
         from ..model.sensors import CHANNELS, SensorModel
 
         self.model = RobotModel(dict(parameters))
         self.sensors = SensorModel(parameters)  # the encoders and strain gauges, as the plant FMU's
         self.sensor_names = [name for name, _ in CHANNELS]
-        x0 = equilibrium_state(self.model, float(parameters["x_ee_start"]), float(parameters["y_ee_start"]))
+        x0 = start_state(self.model, parameters)
         # the Runge-Kutta substep inside each plant step, as the LambdaRobot FMU's parameter of that name
         self.plant = Plant(self.model, x0, internal_step=float(parameters["internal_step"]))
         self.friction = friction

@@ -40,6 +40,11 @@ def equilibrium_state(model: RobotModel, x_ee: float, y_ee: float) -> np.ndarray
     return model.state_from(q, np.zeros(model.nq))
 
 
+def start_state(model: RobotModel, params) -> np.ndarray:
+    """Where every run starts: at rest in equilibrium with the EE at the parameters' x_ee_start, y_ee_start."""
+    return equilibrium_state(model, float(params["x_ee_start"]), float(params["y_ee_start"]))
+
+
 def one_mode_coordinates(model: RobotModel, q, qd) -> tuple[np.ndarray, np.ndarray]:
     """q, q' of the plant as a one-mode model reads them: the elastic coordinate is
     the tip (EE) deflection sum_i phi_i(L1) qe_i, its rate the rate of that sum.

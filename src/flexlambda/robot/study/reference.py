@@ -32,7 +32,7 @@ from ..control.observers import PaperObserver
 from ...cosim.errors import UserError
 from ..model.friction import LuGre, LuGreParameters
 from ..model.loads import EEForceParameters, ee_force_average
-from ..model.plant import Plant, equilibrium_state, one_mode_coordinates
+from ..model.plant import Plant, one_mode_coordinates, start_state
 from ..model.robot import RobotModel
 from ..model.sensors import SensorModel
 from .metrics import COLUMNS, summarize
@@ -100,7 +100,7 @@ class ClosedLoop:
         if n_ctrl not in (1, model.n):  # the plant FMU's interface: a one-mode model's coordinates
             raise UserError(f"a controller of {n_ctrl} modes needs a plant of as many "
                             f"(plant.n_modes = {model.n}); only a one-mode controller runs on any plant")
-        self.plant = Plant(model, equilibrium_state(model, plant_p["x_ee_start"], plant_p["y_ee_start"]),
+        self.plant = Plant(model, start_state(model, plant_p),
                            float(plant_p.get("internal_step", 5e-4)))
         self.controller = build_controller(ctrl_p, model=model if ctrl_p is plant_p else RobotModel(ctrl_p))
         # the plant's sensors, read only when the controller reads them
