@@ -18,9 +18,12 @@ The estimate enters nlc-mdob's law as its observer's does: as a known force
 in eq. (5) (d, the modal load low-passed with ``kf_load_tau``, the sine's
 generalized force), and the modal load, low-passed, in the desired
 configuration re-solved so that the deflected link keeps the EE on the path.
-The per-sample correction is one kernel call (``lr_kf_correct``,
-kernel/disturbance_filter.c); the prediction is the plant's kernel stepper;
-the law is nlc-mdob's kernel calls (lr_load_reference, lr_nlc_law).
+
+Where it is computed: a sample is one call of the kernel's controller block,
+kind LR_KIND_NLC_KF (kernel/controller_block.c: the filter's step of
+kernel/disturbance_filter.c, then the law); the design (K, the oscillator,
+the map at the design pose) is Python and travels in the blob (``kf_*``
+sections). The filter alone is the same C step on a state of its own.
 docs/control.md §8 derives it.
 """
 from __future__ import annotations
@@ -28,53 +31,103 @@ from __future__ import annotations
 import numpy as np
 
 from ...cosim.errors import UserError
+from ..model import native
+from ..model.block_structs import KfState, state_view
 from ..model.native import address
-from ..model.plant import Plant, equilibrium_state
+from ..model.plant import equilibrium_state
 from .controllers import NlcMomentumObserver
 from .design import DESIGN
 from .disturbance_model import filter_gain, gauges_of, oscillator, sensor_noise, weights_from
 from .estimators import measurement_matrix
+from .observers import MomentumObserver
+
+
+def _observer_coordinate_map(model, h: float):
+    """T = dq/dp at q, as nlc-mdob's observer takes it (the design's linearization needs it)."""
+    observer = MomentumObserver(model, h, h)
+    return lambda q: observer.coordinate_map(model.constraint(q)[1])
 
 
 class DisturbanceFilter:
     """q, q' and the disturbance [d (2), e (n), s (2), s'/omega (2)] from the sensor channels.
 
-    ``coordinate_map(q)`` gives T = dq/dp at q (nlc-mdob's observer has it).
+    ``coordinate_map(q)`` gives T = dq/dp at q for the design (nlc-mdob's observer
+    has it; by default one of our own). The per-sample step is the kernel's
+    (lr_kf_estimate); :attr:`z` and :attr:`map` are views of its state, the
+    controller block's once :meth:`bind` is given its filter.
     """
 
-    def __init__(self, model, h: float, params: dict, pose, coordinate_map):
+    def __init__(self, model, h: float, params: dict, pose, coordinate_map=None):
         self.model, self.h = model, h
         weights = weights_from(params)
         self.gauges = gauges_of(model, params)
         C = measurement_matrix(model, self.gauges)
         R = sensor_noise(params, weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)
-        self._coordinate_map = coordinate_map
+        coordinate_map = coordinate_map or _observer_coordinate_map(model, h)
         K, _ = filter_gain(model, h, x0, coordinate_map(model.expand(x0)[0]).copy(), C, R, weights)
         n = model.n
-        self.nx = nx = 2 * (2 + n)
-        self.nz = nz = K.shape[0]
-        # [nz, ny, nx, C (ny x nx), K (nz x ny)] for the kernel's correction
-        self.block = np.ascontiguousarray(np.concatenate([[nz, 6, nx], C.ravel(), K.ravel()]))
+        self.nx = 2 * (2 + n)
+        self.nz = K.shape[0]
+        self.K, self.C = K, C
+        self._lib = lib = native.load()
         self._sine = oscillator(weights["omega"], h)
         self._gauge_inverse = np.linalg.pinv(self.gauges)
-        self._plant = Plant(model, x0, internal_step=h)
-        self.z = np.zeros(nz)
-        self.y = np.zeros(6)
-        self._lib = model._lib
-        self._addresses = (address(self.block), address(self.y), address(self.z))
-        self.started = False
-        self.map = self.ee_and_map(model.expand(x0)[0])  # (J T)^T at the last estimate
+        self._map_out = np.zeros((2 + n, 2))
+        self._map0 = self.ee_and_map(model.expand(x0)[0])  # the map before the first reading
+        # the kernel keeps pointers to these (kernel/robot_blocks.h: the kf_* sections)
+        self._arrays = [np.ascontiguousarray(a, float) for a in (K, C, self._sine, self._gauge_inverse, self._map0)]
+        self._buffer = native.block_buffer("kf_size")
+        err = lib.lr_kf_init(address(self._buffer), model._pa, *map(address, self._arrays), n, float(h))
+        if err:
+            raise native.KernelError(err, "controller: nlc-kf's filter")
+        self._y, self._u, self._F, self._f = np.zeros(6), np.zeros(2), np.zeros(2), np.zeros(2)
+        self._q, self._qd = np.zeros(model.nq), np.zeros(model.nq)
+        self.bind(address(self._buffer))
+
+    def bind(self, kf_address: int) -> None:
+        """Work on the kernel filter at that address (a controller block's own, or ours)."""
+        self._address = kf_address
+        self._state = state_view(KfState, self._lib.lr_kf_state_ptr(kf_address))
+        m = 2 + self.model.n
+        self.z = np.ctypeslib.as_array(self._state.z)[:self.nz]  # [x, d, e, s, s'/omega], a view
+        self._map = np.ctypeslib.as_array(self._state.map)[:2 * m].reshape(m, 2)
+        self._estimate_args = (kf_address, address(self._y), address(self._u), address(self._q), address(self._qd))
+
+    def blob_sections(self) -> dict[str, np.ndarray]:
+        """What the kernel's filter reads ahead-computed (kernel/robot_blocks.h)."""
+        K, C, sine, gauge_inverse, map0 = self._arrays
+        return {"kf_gain": K, "kf_c": C, "kf_sine": sine, "kf_gauge_inv": gauge_inverse, "kf_gauges": self.gauges,
+                "kf_map0": map0}
 
     @property
     def disturbance(self) -> np.ndarray:
         """[d (2) [N], e (n), s (2) [N], s'/omega (2) [N]]: a view of the estimate."""
         return self.z[self.nx:]
 
-    def ee_and_map(self, q):
+    @property
+    def map(self) -> np.ndarray:
+        """(J T)^T (m x 2) at the last estimate: a view of the state."""
+        return self._map
+
+    @map.setter
+    def map(self, value) -> None:
+        self._map[:] = value
+
+    @property
+    def started(self) -> bool:
+        return bool(self._state.started)
+
+    @started.setter
+    def started(self, value: bool) -> None:
+        self._state.started = int(value)
+
+    def ee_and_map(self, q) -> np.ndarray:
         """(J T)^T (m x 2) at q: the independent coordinates' generalized force per EE force."""
-        _, J, _ = self.model.ee(q)
-        return (J @ self._coordinate_map(q)).T
+        q = np.ascontiguousarray(q, float)
+        if self._lib.lr_kf_map(self.model._pa, address(q), address(self._map_out)):
+            raise UserError("controller: nlc-kf's filter models at most two elastic modes")
+        return self._map_out.copy()
 
     def applied(self, u) -> tuple[tuple[float, float], tuple[float, float]]:
         """The cart forces and the EE force that apply u, d, e and the sine to the model.
@@ -84,34 +137,21 @@ class DisturbanceFilter:
         its cart part taken off the carts' forces. The map is the last estimate's
         (:attr:`map`, one sample old: it varies with the pose, slowly).
         """
-        n, w, JTt = self.model.n, self.disturbance, self.map
-        A = JTt[2:]  # n x 2: modal force per EE force
-        f = A.T @ np.linalg.solve(A @ A.T, w[2:2 + n]) + w[2 + n:4 + n]
-        F = u + w[:2] - JTt[:2] @ (f - w[2 + n:4 + n])
-        return (F[0], F[1]), (f[0], f[1])
+        self._u[:] = u
+        err = self._lib.lr_kf_applied(self.model.n, address(self._map), address(self.disturbance),
+                                      address(self._u), address(self._F), address(self._f))
+        if err:
+            raise native.KernelError(err, "controller: nlc-kf's filter")
+        return (float(self._F[0]), float(self._F[1])), (float(self._f[0]), float(self._f[1]))
 
     def estimate(self, y, u_last) -> tuple[np.ndarray, np.ndarray]:
         """q, q' at this sample from its reading y; u_last the drive force applied over the last sample."""
-        nx, m = self.nx, 2 + self.model.n
-        self.y[:] = y
-        z = self.z
-        if not self.started:
-            z[:] = 0.0
-            z[:2], z[m:m + 2] = self.y[:2], self.y[2:4]
-            z[2:m] = self._gauge_inverse @ self.y[4:]
-            self.started = True
-        else:
-            plant, w = self._plant, self.disturbance
-            plant.x[:] = z[:nx]
-            F, f = self.applied(np.asarray(u_last, float))
-            plant.advance(self.h, F, f)
-            z[:nx] = plant.x
-            w[-4:] = self._sine @ w[-4:]
-            if self._lib.lr_kf_correct(*self._addresses):
-                raise UserError("controller: the nlc-kf filter does not fit the kernel's sizes")
-        q, qd = self.model.expand(z[:nx])
-        self.map = self.ee_and_map(q)
-        return q, qd
+        self._y[:] = y
+        self._u[:] = u_last
+        err = self._lib.lr_kf_estimate(*self._estimate_args)
+        if err:
+            raise native.KernelError(err, "controller: nlc-kf's filter")
+        return self._q.copy(), self._qd.copy()
 
     def get_state(self) -> dict:
         return {"z": self.z.copy(), "started": self.started, "map": self.map.copy()}
@@ -119,62 +159,51 @@ class DisturbanceFilter:
     def set_state(self, state: dict) -> None:
         self.z[:] = state["z"]
         self.started = bool(state["started"])
-        self.map[:] = state["map"]
+        self.map = state["map"]
 
 
 class NlcKalman(NlcMomentumObserver):
     """nlc-mdob's law on :class:`DisturbanceFilter`'s estimate; see the module docstring."""
 
-    kind = "nlc-kf"
+    kind = kernel_kind = "nlc-kf"
 
     def __init__(self, model, traj, params, **kwargs):
         super().__init__(model, traj, {**params, "load_tau": params["kf_load_tau"]}, **kwargs)
-        self.estimator = None  # the filter below reads the sensors
-        observer = self.observer  # nlc-mdob's: only its force buffer and coordinate map serve here
 
-        def coordinate_map(q):
-            return observer.coordinate_map(model.constraint(q)[1])
+    def _configure(self, params):
+        super()._configure(params)
+        self.filter = DisturbanceFilter(self.model, self.h, params, DESIGN["pose"])
 
-        self.filter = DisturbanceFilter(model, self.h, params, DESIGN["pose"], coordinate_map)
-        self._select = np.r_[0, 1, 4:model.nq]
-        self._force = observer.force  # the law's known force, full coordinates
-        self._load_estimate = np.zeros(2 + model.n)  # what the desired configuration is re-solved for
-        self._load_estimate_address = address(self._load_estimate)
+    def blob_sections(self) -> dict[str, np.ndarray]:
+        return {**super().blob_sections(), **self.filter.blob_sections()}
+
+    def _attach(self):
+        self.estimator = None  # the filter reads the sensors: the block runs no state estimator
+        super()._attach()  # nlc-mdob's views: the load filter (d_load) and the observer's coordinate map
+        self.filter.bind(native.load().lr_controller_kf(self.block.address))
 
     def sample(self, t, y=None, q=None, qd=None):
         if self.measurement == "ideal":
             if q is None or qd is None:
                 raise UserError("controller: measurement 'ideal' needs the plant's coordinates")
-            eps = self.filter.gauges @ np.asarray(q[4:], float)
-            y = (q[0], q[1], qd[0], qd[1], *eps)
+            y = None  # the block reads the gauges' ideal strain off q
         elif y is None:
             raise UserError("controller: measurement 'sensors' needs the sensor reading")
-        q_hat, qd_hat = self.filter.estimate(y, self.u)
-        return self.update(t, q_hat, qd_hat)
-
-    def update(self, t, q, qd):
-        k = int(round(t / self.h))
-        n, w = self.model.n, self.filter.disturbance
-        # the reference is re-solved for the modal load (low-passed in the kernel, kf_load_tau)
-        self._load_estimate[2:] = w[2:2 + n]
-        ref = self._buffers.load_reference(self._reference_address(t, k), self._path(t, k), self._load_address,
-                                           self._load_estimate_address)
-        # the law's known force: d, the modal load as low-passed, the sine as estimated
-        known = self.d_load.copy()
-        known[:2] += w[:2]
-        known += self.filter.map @ w[2 + n:4 + n]
-        self._force[self._select] = known
-        u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=self.observer.force_address)[:2]
-        h1, h2 = self._hold(k)
-        self.u = self.limit(u1 + h1, u2 + h2)
-        self.d_hat = w[:2].copy()
-        return self.u
+        else:
+            q = qd = None
+        return self.block.sample(self.sample_index(t), t, y, q, qd, self._table_reference)
 
     def estimated_ee_force(self, q) -> np.ndarray:
         """The EE force that would explain the estimate's load and sine (least squares, friction aside)."""
         n, w = self.model.n, self.filter.disturbance
         A = self.filter.ee_and_map(q)[2:]
         return A.T @ np.linalg.solve(A @ A.T, w[2:2 + n]) + w[2 + n:4 + n]
+
+    def disturbance_estimate(self) -> np.ndarray:
+        """The estimated generalized disturbance force on p = [s1, s2, qe...] (2 + n) at the last sample:
+        d on the carts, e on the modes, and the sine's (J T)^T s (the block's state)."""
+        n, w = self.model.n, self.filter.disturbance
+        return np.concatenate([w[:2], w[2:2 + n]]) + self.filter.map @ w[2 + n:4 + n]
 
     def get_state(self):
         return {"u": self.u.copy(), "d_hat": self.d_hat.copy(), "d_load": self.d_load.copy(),

@@ -20,8 +20,10 @@ SENSOR_HISTORY = 256  # LR_SENSOR_HISTORY
 DOB_BLOCK = 10
 MDOB_BLOCK = 4 + 2 * NQMAX + 2 * (2 + NMAX) + NQMAX
 LOAD_BLOCK = 1 + NMAX * NMAX + 2 + NMAX
+KF_NMAX = 2  # LR_KF_NMAX
+KF_NZMAX = 2 * (2 + KF_NMAX) + 2 + KF_NMAX + 4
 
-KIND_CODES = {"ff": 0, "fl": 1, "nlc": 2, "nlc-dob": 3, "nlc-mdob": 4}  # LR_KIND_*
+KIND_CODES = {"ff": 0, "fl": 1, "nlc": 2, "nlc-dob": 3, "nlc-mdob": 4, "nlc-kf": 5}  # LR_KIND_*
 MEASUREMENT_CODES = {"ideal": 0, "sensors": 1}  # LR_MEAS_*
 
 _D, _I32, _I64 = ctypes.c_double, ctypes.c_int32, ctypes.c_int64
@@ -52,14 +54,19 @@ class EstimatorState(ctypes.Structure):
                 ("q_hat", _D * NQMAX), ("qd_hat", _D * NQMAX)]
 
 
+class KfState(ctypes.Structure):
+    _fields_ = [("started", _I32), ("pad", _I32), ("z", _D * KF_NZMAX), ("map", _D * (2 * (2 + KF_NMAX)))]
+
+
 class ControllerState(ctypes.Structure):
     _fields_ = [("u", _D * 2), ("d_hat", _D * 2), ("observer", _D * MDOB_BLOCK), ("load", _D * LOAD_BLOCK),
-                ("has_last", _I32), ("pad", _I32), ("estimator", EstimatorState)]
+                ("has_last", _I32), ("pad", _I32), ("estimator", EstimatorState), ("kf", KfState)]
 
 
 _MIRRORS = {"controller_settings_size": ControllerSettings, "sensor_settings_size": SensorSettings,
             "load_settings_size": LoadSettings, "sensors_state_bytes": SensorsState,
-            "estimator_state_bytes": EstimatorState, "controller_state_bytes": ControllerState}
+            "estimator_state_bytes": EstimatorState, "controller_state_bytes": ControllerState,
+            "kf_state_bytes": KfState}
 _checked = False
 
 

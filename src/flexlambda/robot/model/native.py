@@ -15,7 +15,8 @@ _here = Path(__file__).resolve().parent
 _lib = None
 # the blocks' struct sizes the kernel reports (kernel/robot_blocks.h), for buffers and the ctypes mirrors
 SIZES = ("controller_size", "controller_settings_size", "controller_state_bytes", "estimator_size",
-         "estimator_state_bytes", "sensors_size", "sensors_state_bytes", "sensor_settings_size", "load_settings_size")
+         "estimator_state_bytes", "sensors_size", "sensors_state_bytes", "sensor_settings_size", "load_settings_size",
+         "kf_size", "kf_state_bytes")
 
 
 def kernel_path() -> Path:
@@ -73,6 +74,14 @@ def load() -> ctypes.CDLL:
             "lr_trajectory_path": ([P, D, P], None),
             "lr_controller_state_ptr": ([P], P),
             "lr_controller_estimator": ([P], P),
+            "lr_controller_kf": ([P], P),
+            # nlc-kf's filter (kernel/disturbance_filter.c)
+            "lr_kf_init": ([P, P, P, P, P, P, P, I, D], I),
+            "lr_kf_reset": ([P], None),
+            "lr_kf_estimate": ([P, P, P, P, P], I),
+            "lr_kf_map": ([P, P, P], I),
+            "lr_kf_applied": ([I, P, P, P, P, P], I),
+            "lr_kf_state_ptr": ([P], P),
             "lr_estimator_state_ptr": ([P], P),
             "lr_sensors_state_ptr": ([P], P),
             **{f"lr_{name}": ([], S) for name in SIZES},

@@ -8,6 +8,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "matvec.h"
 #include "robot_blocks.h"
 
 /* what lr_controller_sample takes for a sample instant: |t - k h| below this share of the grid step */
@@ -94,6 +95,25 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
         memcpy(c->state.load + 1, kinv, sizeof(double) * n * n);
         break;
     }
+    case LR_KIND_NLC_KF: { /* [h / kf_load_tau, Kee^-1, d_load]; the filter and the gauges for ideal y */
+        const int m = 2 + n, nx = 2 * m, nz = nx + 2 + n + 4;
+        if (!(s->load_tau >= h) || n > LR_KF_NMAX) return LR_E_SETTINGS;
+        const double *kinv = section(blob, blob_size, "kee_inv", n, n);
+        const double *K = section(blob, blob_size, "kf_gain", nz, LR_NY);
+        const double *C = section(blob, blob_size, "kf_c", LR_NY, nx);
+        const double *sine = section(blob, blob_size, "kf_sine", 4, 4);
+        const double *gi = section(blob, blob_size, "kf_gauge_inv", n, 2);
+        const double *map0 = section(blob, blob_size, "kf_map0", m, 2);
+        c->gauges = section(blob, blob_size, "kf_gauges", 2, n);
+        if (!kinv || !K || !C || !sine || !gi || !map0 || !c->gauges) return LR_E_SECTION;
+        c->state.load[0] = h / s->load_tau;
+        memcpy(c->state.load + 1, kinv, sizeof(double) * n * n);
+        status = lr_kf_init(&c->kf, c->p, K, C, sine, gi, map0, n, h);
+        if (status) return status;
+        c->kf.live = &c->state.kf; /* its state travels with the controller's */
+        lr_kf_reset(&c->kf);
+        return 0; /* its filter replaces the state estimator */
+    }
     default: /* ff, nlc: no constants of their own; a new kind sets up its own here */
         break;
     }
@@ -158,7 +178,16 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
     ref = reference(c, k, t, ref, &on_sample);
     if (!ref && c->settings.kind != LR_KIND_FF) return LR_E_OFF_SAMPLE; /* before any state moves */
     double *x = c->scratch;
-    if (c->settings.measurement == LR_MEAS_SENSORS) {
+    if (c->settings.kind == LR_KIND_NLC_KF) { /* its filter reads the sensors, or their ideal values */
+        double ideal[LR_NY];
+        if (c->settings.measurement == LR_MEAS_IDEAL) {
+            ideal[0] = q[0]; ideal[1] = q[1]; ideal[2] = qd[0]; ideal[3] = qd[1];
+            lr_matvec(c->gauges, 2, c->n, q + 4, ideal + 4); /* the gauges' strain, numpy's gauges @ qe */
+            y = ideal;
+        }
+        const int err = lr_kf_estimate(&c->kf, y, c->state.u, x, x + nq);
+        if (err) return err;
+    } else if (c->settings.measurement == LR_MEAS_SENSORS) {
         const int err = lr_estimator_estimate(&c->estimator, y, x, x + nq);
         if (err) return err;
     } else {
@@ -167,7 +196,8 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
     }
     const int err = law_step(c, k, t, ref, on_sample);
     if (err) return err;
-    if (c->settings.measurement == LR_MEAS_SENSORS) lr_estimator_commit(&c->estimator, c->state.u);
+    if (c->settings.measurement == LR_MEAS_SENSORS && c->settings.kind != LR_KIND_NLC_KF)
+        lr_estimator_commit(&c->estimator, c->state.u);
     u[0] = c->state.u[0];
     u[1] = c->state.u[1];
     if (d_hat) { d_hat[0] = c->state.d_hat[0]; d_hat[1] = c->state.d_hat[1]; }
@@ -262,6 +292,33 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
         st->has_last = 1;
         break;
     }
+    case LR_KIND_NLC_KF: {
+        /* nlc-mdob's law on the filter's estimate: the desired state re-solved for the modal load e
+         * (low-passed in st->load), the law with the known force [d_load + d, e part] + (J T)^T s */
+        const int n = c->n, mm = 2 + n;
+        const double *w = st->kf.z + 2 * mm, *sine = w + mm, *map = st->kf.map;
+        double load[2 + LR_NMAX] = {0.0}, Q[LR_NQMAX] = {0.0}, path_off[6];
+        memcpy(load + 2, w + 2, sizeof(double) * n);
+        const double *path = c->path_rows + 6 * k;
+        if (!(k >= 0 && k <= c->rows - 1 && on_sample)) {
+            lr_trajectory_path(c->trajectory, t, path_off);
+            path = path_off;
+        }
+        if (lr_load_reference(c->p, ref, path, st->load, load, c->ref_row)) return LR_E_MODEL;
+        const double *d_load = st->load + 1 + n * n;
+        for (int i = 0; i < mm; ++i) {
+            double known = d_load[i];
+            if (i < 2) known += w[i];
+            known += map[2 * i] * sine[0] + map[2 * i + 1] * sine[1]; /* numpy's map @ s: plain sums */
+            Q[i < 2 ? i : i + 2] = known;
+        }
+        if (lr_nlc_law(c->p, x, c->ref_row, c->gains, Q, law)) return LR_E_MODEL;
+        st->u[0] = limit(law[0] + h1, m);
+        st->u[1] = limit(law[1] + h2, m);
+        st->d_hat[0] = w[0];
+        st->d_hat[1] = w[1];
+        break;
+    }
     default: /* a new kind: its law on (x, ref), then st->u limited, as above */
         return LR_E_SETTINGS;
     }
@@ -290,3 +347,4 @@ size_t lr_load_settings_size(void) { return sizeof(lr_load_settings); }
 size_t lr_controller_state_bytes(void) { return sizeof(lr_controller_state); }
 void *lr_controller_state_ptr(lr_controller *c) { return &c->state; }
 lr_estimator *lr_controller_estimator(lr_controller *c) { return &c->estimator; }
+lr_kf *lr_controller_kf(lr_controller *c) { return &c->kf; }

@@ -5,7 +5,8 @@
  * What runs at every sample or step lives here, once: the controller
  * (controller_block.c: all kinds, the drive limit, the anti-windup, the
  * observers), the state estimator (estimator.c: the Kalman filter's
- * predict / correct / delay), the sensor model (sensors.c: quantization,
+ * predict / correct / delay), nlc-kf's filter of the state and the
+ * disturbance (disturbance_filter.c), the sensor model (sensors.c: quantization,
  * counter-based noise, delay line) and the EE load of eq. (19)-(20)
  * (loads.c).  The Python FMUs, the monolithic reference and the native FMUs
  * all call these functions.  What needs design work (the feedforward BVP,
@@ -57,6 +58,8 @@ int lr_nmax(void);
 int lr_expand(const double *p, const double *x, double *q, double *qd);
 int lr_plant_step(const double *p, double *x, const double *F, const double *fee, double h, int nsub);
 int lr_plant_outputs(const double *p, const double *x, double *q, double *qd, double *ree, double *strain);
+int lr_ee(const double *p, const double *q, const double *qd, double *r, double *J, double *Jd_qd);
+int lr_constraint(const double *p, const double *q, const double *qd, double *c, double *C, double *gamma);
 int lr_nlc_law(const double *p, const double *x, const double *ref, const double *gains, const double *Q,
                double *out);
 int lr_fl_law(const double *p, const double *x, const double *ref, double kp, double kd, double *u);
@@ -110,6 +113,13 @@ int lr_load_reference(const double *p, const double *ref, const double *path, do
  *   "est_gain"     (nx+2) x 6  the steady-state Kalman gain K on z = [x, d]
  *   "est_c"        6 x nx      y = C x
  *   "gauge_inv"    n x 2       pinv(gauges): qe of the first reading
+ *   -- nlc-kf's filter (nz = nx + 2 + n + 4; control/nlc_kf.py):
+ *   "kf_gain"      nz x 6      the steady-state Kalman gain K on z = [x, d, e, s, s'/omega]
+ *   "kf_c"         6 x nx      y = C x
+ *   "kf_sine"      4 x 4       the sine's [s, s'/omega] over one sample
+ *   "kf_gauge_inv" n x 2       pinv(gauges): qe of the first reading
+ *   "kf_gauges"    2 x n       the strain per modal coordinate (measurement = ideal reads them)
+ *   "kf_map0"      m x 2       (J T)^T at the design pose: the map before the first reading
  * ====================================================================== */
 #define LR_BLOB_VERSION 1u
 #define LR_BLOB_META 8
@@ -198,6 +208,47 @@ int lr_estimator_estimate(lr_estimator *e, const double *y, double *q, double *q
 void lr_estimator_commit(lr_estimator *e, const double *u);
 
 /* ======================================================================
+ * nlc-kf's filter: the plant's state and the disturbance [d, e, s, s'/omega]
+ * (disturbance_filter.c; control/nlc_kf.py is its Python face).
+ * ====================================================================== */
+#define LR_KF_NMAX 2  /* the disturbance model spans two modes at most (control/disturbance_model.py) */
+#define LR_KF_NZMAX (2 * (2 + LR_KF_NMAX) + 2 + LR_KF_NMAX + 4)
+
+typedef struct lr_kf_state {
+    int32_t started;                  /* a reading was taken */
+    int32_t pad;
+    double z[LR_KF_NZMAX];            /* [x, d (2), e (n), s (2), s'/omega (2)] at the latest reading */
+    double map[2 * (2 + LR_KF_NMAX)]; /* (J T)^T (m x 2, row-major) at the latest estimate */
+} lr_kf_state;
+
+typedef struct lr_kf {
+    const double *p, *K, *C, *sine, *gauge_inv, *map0; /* the blob's model_p and kf_* sections */
+    int n, nx, nz;
+    double h;
+    lr_kf_state state;  /* a stand-alone filter's state */
+    lr_kf_state *live;  /* the state it works on: &state, or the controller's (do not copy the struct) */
+} lr_kf;
+
+/* The arrays are kept by pointer (they must outlive the filter); starts as lr_kf_reset. */
+int lr_kf_init(lr_kf *k, const double *p, const double *K, const double *C, const double *sine,
+               const double *gauge_inv, const double *map0, int n, double h);
+/* No reading yet: z = 0, the map the design pose's. */
+void lr_kf_reset(lr_kf *k);
+/* q, qd (nq each) at this sample from its reading y (6); u_last (2) the drive force applied
+ * over the last sample. */
+int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, double *q, double *qd);
+/* map (m x 2) = (J T)^T at q: the generalized force on p = [s1, s2, qe] per EE force. */
+int lr_kf_map(const double *p, const double *q, double *map);
+/* The cart forces F (2) and the EE force f (2) that apply u, d, e and the sine w = [d, e, s, .]
+ * to the plant, with the map (m x 2) of the last estimate. */
+int lr_kf_applied(int n, const double *map, const double *w, const double *u, double *F, double *f);
+/* z += K (y - C z[0:nx]); filter = [nz, ny, nx, C (ny x nx), K (nz x ny)]; -1 for sizes beyond it. */
+int lr_kf_correct(const double *filter, const double *y, double *z);
+size_t lr_kf_size(void);
+size_t lr_kf_state_bytes(void);
+void *lr_kf_state_ptr(lr_kf *k);
+
+/* ======================================================================
  * The controller (control/controllers.py states the laws).
  * ====================================================================== */
 #define LR_KIND_FF 0
@@ -205,7 +256,8 @@ void lr_estimator_commit(lr_estimator *e, const double *u);
 #define LR_KIND_NLC 2
 #define LR_KIND_NLC_DOB 3
 #define LR_KIND_NLC_MDOB 4
-#define LR_KINDS 5          /* a new kind: the next number, a case in controller_block.c */
+#define LR_KIND_NLC_KF 5    /* nlc-mdob's law on nlc-kf's filter (control/nlc_kf.py) */
+#define LR_KINDS 6          /* a new kind: the next number, a case in controller_block.c */
 #define LR_MEAS_IDEAL 0     /* the laws read the plant's q, qd */
 #define LR_MEAS_SENSORS 1   /* the laws read what the estimator makes of y */
 
@@ -217,7 +269,7 @@ typedef struct lr_controller_settings {
     double KD[LR_NQMAX * LR_NQMAX];
     double H[4], P[4];                /* 2 x 2 row-major (nlc-dob) */
     double observer_tau;              /* [s] >= h (nlc-mdob) */
-    double load_tau;                  /* [s] >= h (nlc-mdob) */
+    double load_tau;                  /* [s] >= h (nlc-mdob; nlc-kf: kf_load_tau) */
     double fl_omega, fl_zeta;         /* fl: kp = omega^2, kd = 2 zeta omega */
 } lr_controller_settings;
 
@@ -234,6 +286,7 @@ typedef struct lr_controller_state {
     int32_t has_last;                 /* nlc-mdob: a sample was committed */
     int32_t pad;
     lr_estimator_state estimator;     /* measurement = sensors: the estimator's state */
+    lr_kf_state kf;                   /* nlc-kf: its filter's state */
 } lr_controller_state;
 
 typedef struct lr_controller {
@@ -241,8 +294,10 @@ typedef struct lr_controller {
     int n, nq, rows, holds, grid_size;
     double h, grid_t0, grid_dt, kp, kd;
     const double *p, *sample_rows, *hold_means, *hold_corr, *path_rows, *desired, *trajectory;
+    const double *gauges;             /* nlc-kf, measurement = ideal: kf_gauges (2 x n) */
     double gains[2 * LR_NQMAX * LR_NQMAX]; /* [KP, KD] as the kernel takes them */
     lr_estimator estimator;
+    lr_kf kf;                         /* nlc-kf's filter (its state: state.kf) */
     double scratch[4 * LR_NQMAX];     /* x = [q, qd] and the load's reference row */
     double ref_row[3 * LR_NQMAX];
     lr_controller_state state;
@@ -280,6 +335,7 @@ size_t lr_load_settings_size(void);
 size_t lr_controller_state_bytes(void);
 void *lr_controller_state_ptr(lr_controller *c);
 lr_estimator *lr_controller_estimator(lr_controller *c);
+lr_kf *lr_controller_kf(lr_controller *c);
 size_t lr_estimator_size(void);
 size_t lr_estimator_state_bytes(void);
 void *lr_estimator_state_ptr(lr_estimator *e);
