@@ -24,7 +24,8 @@ from flexlambda.robot.model.sensors import SensorModel
 from parameter_sets import controller_parameters
 
 KERNEL = Path(native.__file__).resolve().parent / "kernel"
-SOURCES = ("robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c")
+SOURCES = ("robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c",
+           "disturbance_filter.c")
 
 # the C caller: settings, blob and the inputs from files, u of every sample to stdout (hex floats: exact)
 CALLER = r"""
