@@ -139,7 +139,7 @@ def caller(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("kind, measurement", [("ff", "ideal"), ("fl", "sensors"), ("nlc", "ideal"),
                                                ("nlc-dob", "sensors"), ("nlc-mdob", "ideal"),
-                                               ("nlc-mdob", "sensors")])
+                                               ("nlc-mdob", "sensors"), ("nlc-kf", "ideal"), ("nlc-kf", "sensors")])
 def test_a_c_caller_with_only_the_blob_gives_the_python_u(params, model, caller, tmp_path, kind, measurement):
     ctrl = build_controller({**params, "controller": kind, "measurement": measurement}, model=model)
     inputs, outputs = closed_loop_inputs(ctrl, params, model, 300)

@@ -3,16 +3,20 @@
 The kernel's correction is its numpy statement; the filter's design is
 stable and its modal input is the generalized force it stands for; the
 filter learns a constant EE force that the plant feels, as its cart and modal
-parts, on the sensors; the closed loop (reference, sensors) tracks the
-undisturbed task within the drive limit, and a rollback through get/set state
-replays a sample bit for bit.
+parts, on the sensors, and the estimate hook reports it from the block's
+state; the controller block's nlc-kf step gives what the former numpy
+statement of the sample gave, bit for bit, on recorded closed-loop inputs;
+the closed loop (reference, sensors) tracks the undisturbed task within the
+drive limit, and a rollback through get/set state replays a sample bit for bit.
 """
 import numpy as np
 import pytest
 
 from flexlambda.cosim.errors import UserError
 from flexlambda.robot.control.controllers import build_controller
-from flexlambda.robot.control.disturbance_model import weights_from
+from flexlambda.robot.control.design import DESIGN
+from flexlambda.robot.control.disturbance_model import oscillator, weights_from
+from flexlambda.robot.control.nlc_kf import NlcKalman
 from flexlambda.robot.model.native import address, load
 from flexlambda.robot.model.plant import Plant, equilibrium_state
 from flexlambda.robot.model.sensors import SensorModel
@@ -70,15 +74,24 @@ def test_the_filter_learns_a_constant_ee_force_on_the_sensors(params, model):
     sensors = SensorModel(params)
     f_ee = np.array([1.0, -1.0])
     hold = np.zeros(2)
-    estimates, truths = [], []
+    estimates, hooks, truths = [], [], []
     for k in range(600):
         ctrl.filter.estimate(sensors.read(k * H, plant.q, plant.qd), hold)
         if k >= 300:
             estimates.append(ctrl.filter.disturbance[:3].copy())
+            hooks.append(ctrl.disturbance_estimate())
             truths.append(ctrl.filter.ee_and_map(plant.q) @ f_ee)
         hold = -3e4 * (plant.q[:2] - x0[:2]) - 600 * plant.qd[:2]
         plant.advance(H, hold, f_ee)
     np.testing.assert_allclose(np.mean(estimates, axis=0), np.mean(truths, axis=0), atol=0.2)
+    # the hook: the whole estimate, [d, e] and the sine's (J T)^T s, on p = [s1, s2, qe]
+    assert np.shape(hooks[-1]) == (2 + model.n,)
+    np.testing.assert_allclose(np.mean(hooks, axis=0), np.mean(truths, axis=0), atol=0.2)
+    # ... read from the block's state: another controller given these bytes reports the same
+    other = build_controller(params, model=model)
+    assert not np.array_equal(other.disturbance_estimate(), hooks[-1])
+    other.block.set_state(ctrl.block.get_state())
+    assert np.array_equal(other.disturbance_estimate(), hooks[-1])
 
 
 def test_bad_filter_parameters_are_refused(params):
@@ -111,3 +124,145 @@ def test_closed_loop_on_the_sensors_tracks_within_the_limit_and_replays(params, 
     state, y = saved
     ctrl.set_state(state)
     np.testing.assert_array_equal(ctrl.sample(0.4, y), u_first)
+
+
+class FormerFilter:
+    """DisturbanceFilter's sample as control/nlc_kf.py stated it in numpy around the kernel's plant
+    stepper and correction, before the step moved into the controller block; the design is the new
+    filter's (K, C)."""
+
+    def __init__(self, new, params, coordinate_map):
+        model, h = new.model, new.h
+        self.model, self.h, self.gauges, self.nx = model, h, new.gauges, new.nx
+        self._coordinate_map = coordinate_map
+        self.block = np.ascontiguousarray(np.concatenate([[new.nz, 6, new.nx], new.C.ravel(), new.K.ravel()]))
+        self._sine = oscillator(weights_from(params)["omega"], h)
+        self._gauge_inverse = np.linalg.pinv(self.gauges)
+        x0 = equilibrium_state(model, *DESIGN["pose"])
+        self._plant = Plant(model, x0, internal_step=h)
+        self.z = np.zeros(new.nz)
+        self.y = np.zeros(6)
+        self._addresses = (address(self.block), address(self.y), address(self.z))
+        self.started = False
+        self.map = self.ee_and_map(model.expand(x0)[0])
+
+    @property
+    def disturbance(self):
+        return self.z[self.nx:]
+
+    def ee_and_map(self, q):
+        _, J, _ = self.model.ee(q)
+        return (J @ self._coordinate_map(q)).T
+
+    def applied(self, u):
+        n, w, JTt = self.model.n, self.disturbance, self.map
+        A = JTt[2:]
+        f = A.T @ np.linalg.solve(A @ A.T, w[2:2 + n]) + w[2 + n:4 + n]
+        F = u + w[:2] - JTt[:2] @ (f - w[2 + n:4 + n])
+        return (F[0], F[1]), (f[0], f[1])
+
+    def estimate(self, y, u_last):
+        nx, m = self.nx, 2 + self.model.n
+        self.y[:] = y
+        z = self.z
+        if not self.started:
+            z[:] = 0.0
+            z[:2], z[m:m + 2] = self.y[:2], self.y[2:4]
+            z[2:m] = self._gauge_inverse @ self.y[4:]
+            self.started = True
+        else:
+            plant, w = self._plant, self.disturbance
+            plant.x[:] = z[:nx]
+            F, f = self.applied(np.asarray(u_last, float))
+            plant.advance(self.h, F, f)
+            z[:nx] = plant.x
+            w[-4:] = self._sine @ w[-4:]
+            assert load().lr_kf_correct(*self._addresses) == 0
+        q, qd = self.model.expand(z[:nx])
+        self.map = self.ee_and_map(q)
+        return q, qd
+
+
+class FormerNlcKalman(NlcKalman):
+    """NlcKalman's sample and law as they were stated in Python (on FormerFilter), over the class's
+    helpers and its block's load filter, u and d_hat."""
+
+    kind = "nlc-kf, as formerly stated in Python"
+
+    def __init__(self, model, traj, params, **kwargs):
+        super().__init__(model, traj, params, **kwargs)
+        observer = self.observer
+        self.former = FormerFilter(self.filter, params, lambda q: observer.coordinate_map(model.constraint(q)[1]))
+        self._select = np.r_[0, 1, 4:model.nq]
+        self._load_estimate = np.zeros(2 + model.n)
+
+    def sample(self, t, y=None, q=None, qd=None):
+        if self.measurement == "ideal":
+            eps = self.former.gauges @ np.asarray(q[4:], float)
+            y = (q[0], q[1], qd[0], qd[1], *eps)
+        q_hat, qd_hat = self.former.estimate(y, self.u)
+        return self.update(t, q_hat, qd_hat)
+
+    def update(self, t, q, qd):
+        k = int(round(t / self.h))
+        n, w = self.model.n, self.former.disturbance
+        self._load_estimate[2:] = w[2:2 + n]
+        ref = self._buffers.load_reference(self._reference_address(t, k), self._path(t, k), self._load_address,
+                                           address(self._load_estimate))
+        known = self.d_load.copy()
+        known[:2] += w[:2]
+        known += self.former.map @ w[2 + n:4 + n]
+        self.observer.force[self._select] = known
+        u1, u2 = self._buffers.nlc_law(q, qd, ref, self._gains_address, Q_address=self.observer.force_address)[:2]
+        h1, h2 = self._hold(k)
+        self.u = self.limit(u1 + h1, u2 + h2)
+        self.d_hat = w[:2].copy()
+        return self.u
+
+
+@pytest.mark.parametrize("measurement", ["ideal", "sensors"])
+def test_the_blocks_step_is_the_former_python_statement(params, model, measurement):
+    """Closed loop on the plant (a cart force and an EE force step on it) and its sensors, the block's
+    controller driving: fed the same recorded inputs, the former statement gives its u, d_hat, load
+    filter, filter state and map bit for bit, also for the law alone off the samples."""
+    p = {**params, "measurement": measurement, "u_max": 60.0}
+    block_side = build_controller(p, model=model)
+    former = FormerNlcKalman(model, block_side.traj, p, flexible=block_side.flexible)
+    plant = Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), 5e-4)
+    sensors = SensorModel(params)
+    peak = 0.0
+    for k in range(250):
+        t = k * H
+        y = sensors.read(t, plant.q, plant.qd)
+        u = block_side.sample(t, y, plant.q, plant.qd)
+        assert np.array_equal(former.sample(t, y, plant.q, plant.qd), u), f"u at t = {t}"
+        if k % 50 == 7:  # the law alone, off the samples
+            t_off = t + 0.37 * H
+            assert np.array_equal(former.update(t_off, plant.q, plant.qd), block_side.update(t_off, plant.q, plant.qd))
+        assert np.array_equal(former.d_hat, block_side.d_hat)
+        assert np.array_equal(former.d_load, block_side.d_load)
+        assert np.array_equal(former.former.z, block_side.filter.z)
+        assert np.array_equal(former.former.map, block_side.filter.map)
+        peak = max(peak, np.abs(u).max())
+        plant.advance(H, block_side.u + np.array([3.0, -2.0]), (1.0, -0.5) if k >= 120 else (0.0, 0.0))
+    assert peak == 60.0 or np.abs(block_side.d_load).max() > 0  # the limit or the load filter was exercised
+    assert np.abs(block_side.filter.disturbance[2:3]).max() > 0
+
+
+def test_the_maps_and_forces_are_their_numpy_statements(controller, model):
+    """ee_and_map (lr_kf_map) and applied (lr_kf_applied) are FormerFilter's numpy, bit for bit, at many poses."""
+    f = controller.filter
+    observer = controller.observer
+    former = FormerFilter(f, controller_parameters(controller="nlc-kf"),
+                          lambda q: observer.coordinate_map(model.constraint(q)[1]))
+    rng = np.random.default_rng(5)
+    saved = f.get_state()
+    for _ in range(100):
+        x = equilibrium_state(model, -0.7 + 0.05 * rng.normal(), -0.4 + 0.05 * rng.normal())
+        q = model.expand(x + rng.normal(scale=1e-3, size=x.size))[0]
+        assert np.array_equal(f.ee_and_map(q), former.ee_and_map(q))
+        f.map = former.map = former.ee_and_map(q)
+        f.z[f.nx:] = former.z[f.nx:] = rng.normal(scale=5.0, size=f.nz - f.nx)
+        u = rng.normal(scale=50.0, size=2)
+        assert f.applied(u) == former.applied(u)
+    f.set_state(saved)

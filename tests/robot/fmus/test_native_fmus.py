@@ -23,7 +23,7 @@ from c_host import CHost, extract
 FMUS = ("LambdaRobot", "LuGreFriction", "EndEffectorLoad", "Controller")
 FLAVOURS = {"native": ("2.0", "linux64"), "fmi3": ("3.0", "x86_64-linux")}
 SCENARIOS = ("undisturbed", "friction", "ee_force", "combined")
-CONTROLLERS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob")
+CONTROLLERS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf")
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the native FMUs are built for Linux here")
 
@@ -95,6 +95,18 @@ def test_every_scenario_and_controller_agrees_across_flavours(native_build, scen
                 for flavour in ("python", *FLAVOURS)]
         assert _deviation(runs[0], runs[1]) <= 1e-9, controller
         assert _deviation(runs[1], runs[2]) <= 1e-12, controller
+
+
+@pytest.mark.slow
+def test_nlc_kf_on_the_sensors_gives_the_python_fmus_numbers_in_fmi_2_and_3(native_build):
+    """The combined task on the sensors: the native Controller runs nlc-kf's filter and law (the kernel's
+    block, as the Python FMU does) and every recorded column is the Python flavour's, bit for bit."""
+    params = ["controller.measurement=sensors"]
+    python, native, fmi3 = (_run(native_build, flavour, scenario="combined", controller="nlc-kf", params=params)
+                            for flavour in ("python", *FLAVOURS))
+    assert python.names == native.names == fmi3.names
+    assert np.array_equal(python.data, native.data) and np.array_equal(python.data, fmi3.data)
+    assert python.summary["completed"] and np.ptp(python.column("d_hat1")) > 0  # the filter estimated
 
 
 @pytest.mark.slow
