@@ -168,6 +168,13 @@ static const double *reference(const lr_controller *c, long k, double t, const d
     return c->sample_rows + (k < c->rows - 1 ? k : c->rows - 1) * 3 * c->nq;
 }
 
+/* the EE's [pos, vel, acc] at t: the table's row at a sample instant, else the path evaluated into off */
+static const double *path_at(const lr_controller *c, long k, double t, int on_sample, double *off) {
+    if (k >= 0 && k <= c->rows - 1 && on_sample) return c->path_rows + 6 * k;
+    lr_trajectory_path(c->trajectory, t, off);
+    return off;
+}
+
 /* the law of the kind at x = [q, qd] (c->scratch), the command limited into the state */
 static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample);
 
@@ -273,11 +280,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
             if (lr_momentum_correct(c->p, x, obs)) return LR_E_MODEL;
         }
         double path_off[6];
-        const double *path = c->path_rows + 6 * k;
-        if (!(k >= 0 && k <= c->rows - 1 && on_sample)) {
-            lr_trajectory_path(c->trajectory, t, path_off);
-            path = path_off;
-        }
+        const double *path = path_at(c, k, t, on_sample, path_off);
         /* the desired state re-solved for the filtered load, then the law with the estimate as a known force */
         if (lr_load_reference(c->p, ref, path, st->load, est, c->ref_row)) return LR_E_MODEL;
         if (lr_nlc_law(c->p, x, c->ref_row, c->gains, Q, law)) return LR_E_MODEL;
@@ -299,11 +302,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
         const double *w = st->kf.z + 2 * mm, *sine = w + mm, *map = st->kf.map;
         double load[2 + LR_NMAX] = {0.0}, Q[LR_NQMAX] = {0.0}, path_off[6];
         memcpy(load + 2, w + 2, sizeof(double) * n);
-        const double *path = c->path_rows + 6 * k;
-        if (!(k >= 0 && k <= c->rows - 1 && on_sample)) {
-            lr_trajectory_path(c->trajectory, t, path_off);
-            path = path_off;
-        }
+        const double *path = path_at(c, k, t, on_sample, path_off);
         if (lr_load_reference(c->p, ref, path, st->load, load, c->ref_row)) return LR_E_MODEL;
         const double *d_load = st->load + 1 + n * n;
         for (int i = 0; i < mm; ++i) {
