@@ -266,3 +266,19 @@ def test_the_maps_and_forces_are_their_numpy_statements(controller, model):
         u = rng.normal(scale=50.0, size=2)
         assert f.applied(u) == former.applied(u)
     f.set_state(saved)
+
+
+def test_the_applied_forces_of_two_modes_are_their_numpy_statement():
+    """lr_kf_applied with n = 2 (the kernel's limit) on a random map: FormerFilter's numpy to round-off."""
+    rng = np.random.default_rng(7)
+    n = 2
+    for _ in range(20):
+        JTt, w, u = rng.normal(size=(2 + n, 2)), rng.normal(size=2 + n + 4), rng.normal(size=2)
+        A = JTt[2:]
+        f = A.T @ np.linalg.solve(A @ A.T, w[2:2 + n]) + w[2 + n:4 + n]
+        F = u + w[:2] - JTt[:2] @ (f - w[2 + n:4 + n])
+        got_F, got_f, m = np.zeros(2), np.zeros(2), np.ascontiguousarray(JTt)
+        assert load().lr_kf_applied(n, address(m), address(w), address(u), address(got_F), address(got_f)) == 0
+        np.testing.assert_allclose(got_f, f, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(got_F, F, rtol=1e-11, atol=1e-12)
+    assert load().lr_kf_applied(3, address(m), address(w), address(u), address(got_F), address(got_f)) != 0
