@@ -2,7 +2,9 @@
 
 - the encoders round to their resolution (position) and to resolution / window
   (velocity);
-- the gauges report (h/2) phi''(xi_g) qe; gauge 1 is the plant's strain output;
+- the gauges report (h/2) phi''(xi_g) qe, at their own positions: where mode 3
+  has no curvature, mode 2 strains them equal and opposite, mode 1 equally;
+  a gauge at xi_gauge reads the plant's strain output;
   the noise has the RMS asked for, is reproducible from the seed and differs
   between seeds and channels;
 - a delay reports the reading one delay old; a rollback re-reads the same values;
@@ -14,7 +16,7 @@ import pytest
 from flexlambda.cosim.errors import UserError
 from flexlambda.robot.model.plant import Plant, equilibrium_state
 from flexlambda.robot.model.robot import RobotModel
-from flexlambda.robot.model.sensors import SensorModel, gaussian, gauge_coefficients
+from flexlambda.robot.model.sensors import SensorModel, SensorParameters, gaussian, gauge_coefficients
 from flexlambda.robot.parameters import load_parameter_set
 
 
@@ -35,23 +37,24 @@ def state(rng, qe=1e-3):
     return q, rng.normal(0, 0.1, 5)
 
 
-def test_gauge_one_is_the_plants_strain_output(params, plant):
+def test_a_gauge_at_xi_gauge_reads_the_plants_strain_output(params, plant):
     plant.advance(0.05, (20.0, -10.0))  # bend the strip
-    coefficients = gauge_coefficients(params)
+    coefficients = gauge_coefficients(params, (params["xi_gauge"], params["xi_gauge2"]))
     assert coefficients.shape == (2, 1)
     assert coefficients[0] @ plant.q[4:] == pytest.approx(plant.strain, rel=1e-12)
-    # the second gauge, inboard of the mid joint, sees mode 1 with the same sign and 99 % of the sensitivity
-    assert coefficients[1, 0] / coefficients[0, 0] == pytest.approx(0.994, abs=0.01)
 
 
-def test_the_second_gauge_resolves_two_modes_best_where_it_is(params):
-    """xi_gauge2 maximizes the smallest singular value of the 2 x 2 strain-per-mode matrix."""
-    def sigma_min(xi):
-        return np.linalg.svd(gauge_coefficients({**params, "xi_gauge2": xi}, n_modes=2), compute_uv=False)[-1]
-
-    here = sigma_min(params["xi_gauge2"])
-    for xi in np.arange(0.05, 0.79, 0.01):
-        assert sigma_min(xi) <= here * 1.01, xi
+def test_the_gauges_sit_where_mode_three_has_no_curvature(params):
+    """Blind to mode 3, mode 2 equal and opposite, mode 1 equal (docs/model.md §9)."""
+    positions = SensorParameters.from_mapping(params).gauge_positions
+    c = gauge_coefficients(params, positions, n_modes=3)
+    assert positions[1] < params["xi_mid"] < positions[0]
+    assert np.all(np.abs(c[:, 2]) < 0.05 * c[:, 0])  # mode 3 strains them by less than 5 % of mode 1
+    assert c[0, 0] == pytest.approx(c[1, 0], rel=0.01) and c[0, 0] > 0
+    assert c[0, 1] == pytest.approx(-c[1, 1], rel=0.01)
+    # off the nodes the third mode strains the strip 30 times more than the first does
+    ref = gauge_coefficients(params, (params["xi_gauge"],), n_modes=3)
+    assert abs(ref[0, 2]) > 20 * ref[0, 0]
 
 
 def test_encoders_round_to_their_resolution(params):

@@ -57,7 +57,7 @@ def sensor_noise(params: dict, gauge_noise: float) -> np.ndarray:
 
 def gauges_of(model: RobotModel, params: dict) -> np.ndarray:
     s = SensorParameters.from_mapping(params)
-    return gauge_coefficients({**model.params, "xi_gauge2": s.xi_gauge2}, model.n)
+    return gauge_coefficients(model.params, s.gauge_positions, model.n)
 
 
 def oscillator(omega: float, h: float) -> np.ndarray:

@@ -125,7 +125,7 @@ class StateEstimator:
         self.model = model
         self.h = h
         sensors = SensorParameters.from_mapping(params)
-        self.gauges = gauge_coefficients({**model.params, "xi_gauge2": sensors.xi_gauge2}, model.n)
+        self.gauges = gauge_coefficients(model.params, sensors.gauge_positions, model.n)
         delay = sensors.measurement_delay / h
         self.delay_samples = int(round(delay))
         if abs(delay - self.delay_samples) > 1e-6:

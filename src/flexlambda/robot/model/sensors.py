@@ -13,9 +13,10 @@ plant's true state into these six channels,
   encoder over a window T_v gives (default 1 ms, so 1 mm/s);
 - ``gauge*``: the surface strain (h/2) Σ φ_i''(ξ_g) qe_i at the gauge plus
   Gaussian noise of RMS ``strain_noise`` (default 0.5 µstrain), white
-  between readings. Gauge 1 sits at ``xi_gauge`` (robot.ssv, the plant's
-  ``strain`` output), gauge 2 at ``xi_gauge2`` (sensors.ssv, default
-  0.34 m, docs/model.md §2 says why);
+  between readings. The gauges sit at ``xi_gauge1`` and ``xi_gauge2``
+  (sensors.ssv, default 0.497 and 0.289 m: where mode 3 has no curvature,
+  docs/model.md §9 says why), not at the plant's ``strain`` output
+  (robot.ssv's ``xi_gauge``, the paper's measured strain);
 - an optional delay: a reading at t reports what the sensors saw at
   t - ``measurement_delay`` (0 or a multiple of the reading interval).
 
@@ -60,14 +61,15 @@ class SensorParameters:
     strain_noise: float  # RMS [1]
     noise_seed: int
     measurement_delay: float  # [s]
-    xi_gauge2: float  # [m] along the long link
+    xi_gauge1: float  # [m] along the long link
+    xi_gauge2: float  # [m]
 
     @classmethod
     def from_mapping(cls, params: Mapping) -> "SensorParameters":
         try:
             p = cls(float(params["encoder_resolution"]), float(params["encoder_velocity_window"]),
                     float(params["strain_noise"]), int(params["noise_seed"]), float(params["measurement_delay"]),
-                    float(params["xi_gauge2"]))
+                    float(params["xi_gauge1"]), float(params["xi_gauge2"]))
         except KeyError as exc:
             raise UserError(f"sensors: missing parameter {exc.args[0]}") from None
         for name in ("encoder_resolution", "strain_noise", "measurement_delay"):
@@ -81,23 +83,27 @@ class SensorParameters:
     def velocity_resolution(self) -> float:
         return self.encoder_resolution / self.encoder_velocity_window
 
+    @property
+    def gauge_positions(self) -> tuple[float, float]:
+        return self.xi_gauge1, self.xi_gauge2
 
-def gauge_coefficients(params: Mapping, n_modes: int | None = None) -> np.ndarray:
-    """Strain per unit modal coordinate at the two gauges, (2, n): row g is (h/2) φ_i''(ξ_g).
 
-    ``params`` holds the robot's parameters (robot.ssv) and ``xi_gauge2``;
-    the modes are the plant's (model/beam.py, tip-normalized).
+def gauge_coefficients(params: Mapping, positions, n_modes: int | None = None) -> np.ndarray:
+    """Strain per unit modal coordinate at the gauges, (len(positions), n): row g is (h/2) φ_i''(ξ_g).
+
+    ``params`` holds the robot's parameters (robot.ssv), ``positions`` the
+    gauges' ξ [m] (``SensorParameters.gauge_positions``); the modes are the
+    plant's (model/beam.py, tip-normalized).
     """
     n = int(n_modes if n_modes is not None else params["n_modes"])
     strip = Strip.from_parameters(params)
     length = float(params["L1"])
-    positions = (float(params["xi_gauge"]), float(params["xi_gauge2"]))
     for xi in positions:
         if not 0.0 < xi < length:
             raise UserError(f"sensors: a gauge at {xi} m is not on the long link (0 < xi < {length} m)")
     fe = StripFE(strip, int(params["n_elements"]))
     _, shapes = fe.modes(n)
-    return np.vstack([0.5 * strip.thickness * fe.curvature(shapes, xi) for xi in positions])
+    return np.vstack([0.5 * strip.thickness * fe.curvature(shapes, float(xi)) for xi in positions])
 
 
 def gaussian(seed: int, channel: int, tick: int) -> float:
@@ -120,7 +126,7 @@ class SensorModel:
 
     def __init__(self, params: Mapping, n_modes: int | None = None):
         self.p = p = SensorParameters.from_mapping(params)
-        self.gauges = gauge_coefficients(params, n_modes)
+        self.gauges = gauge_coefficients(params, p.gauge_positions, n_modes)
         self.n = self.gauges.shape[1]
         lib = native.load()
         self._settings = SensorSettings(p.encoder_resolution, p.encoder_velocity_window, p.strain_noise,
