@@ -299,6 +299,11 @@ class NlcPaperObserver(NonlinearController):
         H, P = self._observer_design
         self.observer = PaperObserver(H, P, self.h, block=self.block.doubles("observer", 0, DOB_BLOCK))
 
+    def disturbance_estimate(self) -> np.ndarray:
+        """The generalized disturbance on p = [s1, s2, qe] (2 + n) the last command used: eq. (15)'s
+        d_hat on the drives, nothing on the elastic coordinates (the law compensates none there)."""
+        return np.r_[self.d_hat, np.zeros(self.model.n)]
+
 
 class NlcMomentumObserver(NonlinearController):
     """Our controller: momentum observer on all coordinates, load carried in the desired state."""
@@ -331,6 +336,11 @@ class NlcMomentumObserver(NonlinearController):
         n = model.n
         self.d_load = block.doubles("load", 1 + n * n, 1 + n * n + 2 + n)  # filtered in place by the kernel
         self._load_address = address(block.doubles("load"))  # [gain, Kee^-1, d_load] for lr_load_reference
+
+    def disturbance_estimate(self) -> np.ndarray:
+        """The generalized disturbance on p = [s1, s2, qe] (2 + n) at the last sample: the momentum
+        observer's d_hat, which is that quantity already."""
+        return self.observer.d_hat
 
     def _path(self, t: float, k: int) -> int:
         """Address of the EE's [pos, vel, acc] at t, the instant of sample k (or off the samples)."""

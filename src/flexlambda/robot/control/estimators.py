@@ -19,7 +19,9 @@ white forces held over each sample, on each cart (RMS
 ``estimator_force_noise``) and at the EE in x and y
 (``estimator_ee_force_noise``: the EE load and model error). Measurement
 noise: the sensors' own (the quantization's variance r^2/12, the gauges'
-RMS), known from sensors.ssv. q, q' follow from x in closed form (the loop
+RMS), known from sensors.ssv, the gauges' at least ``estimator_gauge_noise``
+(trusting them less than their noise lowers the filter's bandwidth on the
+strain, where unmodelled modes show: docs/results.md "A plant of more modes"). q, q' follow from x in closed form (the loop
 closure, model/robot.py ``expand``). The laws see only q, q'; d stays inside
 the filter, where it keeps the prediction unbiased under friction.
 
@@ -113,7 +115,8 @@ class StateEstimator:
     h : the sample time [s]
     params : the controller's parameters: the robot's (robot.ssv), its
         sensors' (sensors.ssv) and ``estimator_force_noise``,
-        ``estimator_ee_force_noise`` [N], ``estimator_drift`` [N/s]
+        ``estimator_ee_force_noise`` [N], ``estimator_drift`` [N/s],
+        ``estimator_gauge_noise`` [1]
     pose : EE position [m] of the linearization the gain is designed at
 
     ``z`` is the estimate [x (2(2 + n)), d (2) [N]] at the latest
@@ -132,8 +135,11 @@ class StateEstimator:
             raise UserError(f"estimator: measurement_delay ({sensors.measurement_delay:g} s) must be a whole "
                             f"number of samples ({h:g} s)")
         r, rv = sensors.encoder_resolution, sensors.velocity_resolution
-        R = np.diag(np.maximum([r * r / 12, r * r / 12, rv * rv / 12, rv * rv / 12,
-                                sensors.strain_noise**2, sensors.strain_noise**2], _FLOOR))
+        gauge_noise = float(params["estimator_gauge_noise"])
+        if not (gauge_noise >= 0 and math.isfinite(gauge_noise)):
+            raise UserError(f"estimator: estimator_gauge_noise must be a finite number >= 0, got {gauge_noise}")
+        gauge = max(sensors.strain_noise, gauge_noise) ** 2
+        R = np.diag(np.maximum([r * r / 12, r * r / 12, rv * rv / 12, rv * rv / 12, gauge, gauge], _FLOOR))
         self.C = measurement_matrix(model, self.gauges)
         force_rms, ee_rms = float(params["estimator_force_noise"]), float(params["estimator_ee_force_noise"])
         drift = float(params["estimator_drift"])

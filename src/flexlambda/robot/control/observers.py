@@ -27,6 +27,29 @@ from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
 
 
+def coordinate_map(C: np.ndarray, T: np.ndarray | None = None, select: np.ndarray | None = None) -> np.ndarray:
+    """T = dq/dp (nq x (2 + n)) from the constraint Jacobian C(q): the angles follow the carts.
+
+    C T = 0 with T's rows of s and qe the identity gives
+    T_alpha = -C_alpha^-1 C[:, (s, qe)]. ``T``, if given, is written in place
+    (its rows of s and qe already the identity), as ``select`` = [0, 1, 4, ..] (the
+    rows of p in q) can be: a sample's call allocates nothing.
+    """
+    nq = C.shape[1]
+    if select is None:
+        select = np.r_[0, 1, 4:nq]
+    if T is None:
+        T = np.zeros((nq, len(select)))
+        T[select, np.arange(len(select))] = 1.0
+    (a, b), (c, d) = C[:, 2:4].tolist()
+    Cs = C[:, select]
+    # -C_alpha^-1 Cs by Cramer's rule, C_alpha = [[a, b], [c, d]]
+    det = a * d - b * c
+    T[2] = (b * Cs[1] - d * Cs[0]) / det
+    T[3] = (c * Cs[0] - a * Cs[1]) / det
+    return T
+
+
 class PaperObserver:
     """Eq. (15), sampled. The nlc-dob controller advances it in the kernel
     (lr_nlc_dob_law), which reads and updates :attr:`block` in place."""
@@ -134,19 +157,8 @@ class MomentumObserver:
         return self.estimate
 
     def coordinate_map(self, C: np.ndarray) -> np.ndarray:
-        """T = dq/dp from the constraint Jacobian C(q): the angles follow the carts.
-
-        C T = 0 with T's rows of s and qe the identity gives
-        T_alpha = -C_alpha^-1 C[:, (s, qe)].
-        """
-        T = self._T
-        (a, b), (c, d) = C[:, 2:4].tolist()
-        Cs = C[:, self._select]
-        # -C_alpha^-1 Cs by Cramer's rule, C_alpha = [[a, b], [c, d]]
-        det = a * d - b * c
-        T[2] = (b * Cs[1] - d * Cs[0]) / det
-        T[3] = (c * Cs[0] - a * Cs[1]) / det
-        return T
+        """T = dq/dp from the constraint Jacobian C(q) (:func:`coordinate_map`), in a buffer of ours."""
+        return coordinate_map(C, self._T, self._select)
 
     def commit(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> None:
         """Remember this sample's state and the drive force now applied."""

@@ -4,9 +4,11 @@ Per task: the absolute EE tracking error of every controller (Fig. 6, 8, 10,
 12) and the strain at the gauge with the desired strain, with a zoom on the
 end of the motion (Fig. 7, 9, 11, 13). Besides those: the co-simulation's
 deviation from the monolithic reference, the Lyapunov function of the
-initial-error runs, and the drive forces (peak per run, ideal measurement and
-on the sensors, against the drive limit; the forces along the combined task
-on the sensors).
+initial-error runs, the drive forces (peak per run, ideal measurement and
+on the sensors, against the drive limit, with the time at the limit; the
+forces along the combined task on the sensors), and per disturbed task the
+true disturbance on p = [s1, s2, qe1] next to each observer's estimate
+(study/estimates.py).
 """
 from __future__ import annotations
 
@@ -276,10 +278,16 @@ def drive_force_figure(study, path: Path) -> Path | None:
             offset = -width / 4 if kind == "grid" else width / 4
             bars.bar(x + offset, peaks, width / 2, color=COLORS[c], alpha=alpha, hatch=hatch,
                      label=f"{c} ({'ideal' if kind == 'grid' else 'sensors'})")
+            for xi, s in zip(x + offset, scenarios):  # the time at the limit, where there is any
+                at_limit = runs[(kind, s, c)].reference.get("time_at_limit_s", 0.0) if (kind, s, c) in runs else 0.0
+                if at_limit > 0:
+                    bars.annotate(f"{at_limit * 1e3:.0f} ms", (xi, peaks[scenarios.index(s)]), xytext=(0, 2),
+                                  textcoords="offset points", ha="center", va="bottom", fontsize=6, rotation=90)
     limit = next(iter(runs.values())).reference["u_max"]
     bars.axhline(limit, color="k", ls="--", lw=1, label=f"drive limit {limit:g} N")
+    bars.set_ylim(0, 1.45 * limit)  # room for the labels and the legend above the limit
     bars.set_xticks(np.arange(len(scenarios)), scenarios)
-    bars.set_ylabel("peak drive force [N]")
+    bars.set_ylabel("peak drive force [N] (label: time at the limit)")
     bars.legend(fontsize=7, ncol=4, loc="upper left")
     bars.grid(True, axis="y", alpha=0.3)
     bars.set_title("Peak drive force per run (monolithic reference): ideal measurement, and on the sensors")
@@ -303,6 +311,56 @@ def drive_force_figure(study, path: Path) -> Path | None:
     return path
 
 
+ESTIMATORS = ("nlc-dob", "nlc-mdob", "nlc-kf")  # the controllers with an observer (disturbance_estimate())
+P_LABELS = {"s1": "force on cart 1 [N]", "s2": "force on cart 2 [N]", "qe1": "modal force on qe1 [N]"}
+
+
+def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
+    """The true disturbance on p = [s1, s2, qe1] and each observer's estimate of it (the references):
+    a column with the exact state and, when the study ran it, one on the sensors."""
+    columns = {}
+    for o in outcomes:
+        if o.task.scenario == scenario and o.disturbance is not None and o.task.kind in ("grid", "sensors"):
+            columns.setdefault(o.task.kind, {})[o.task.controller] = o
+    columns = {kind: runs for kind, runs in columns.items() if any(c in runs for c in ESTIMATORS)}
+    if not columns:
+        return None
+    plt = _pyplot()
+    kinds = [k for k in ("grid", "sensors") if k in columns]
+    fig, axes = plt.subplots(3, len(kinds), figsize=(7 * len(kinds), 8.5), sharex=True, squeeze=False,
+                             constrained_layout=True)
+    for j, kind in enumerate(kinds):
+        runs = columns[kind]
+        shown = [c for c in ESTIMATORS if c in runs]
+        first = runs[shown[0]]
+        t0 = first.disturbance["time"] - first.motion["t_m"]
+        for i, p in enumerate(("s1", "s2", "qe1")):
+            ax = axes[i, j]
+            _shade(ax, scenario)
+            ax.plot(t0, first.disturbance[f"Q_{p}"], color="k", lw=2.2, alpha=0.6, label="true")
+            for c in shown:
+                d = runs[c].disturbance
+                if f"Q_hat_{p}" in d:
+                    ax.plot(d["time"] - runs[c].motion["t_m"], d[f"Q_hat_{p}"], color=COLORS[c], lw=1.1,
+                            ls=STYLES[c], label=f"{c}")
+            if kind == "sensors" and p != "qe1" and "nlc" in runs and "d_est1" in runs["nlc"].disturbance:
+                d = runs["nlc"].disturbance
+                ax.plot(d["time"] - runs["nlc"].motion["t_m"], d[f"d_est{p[1]}"], color=COLORS["nlc"], lw=0.9,
+                        ls=":", label="state estimator's d (nlc's run)")
+            ax.set_ylabel(P_LABELS[p])
+            ax.grid(True, alpha=0.3)
+            if i == 0:
+                ax.set_title("exact state (measurement = ideal)" if kind == "grid" else "on the sensors")
+                ax.legend(fontsize=7, loc="best")
+        axes[-1, j].set_xlabel("t − t_m [s]")
+        axes[-1, j].set_xlim(t0[0], t0[-1])
+    fig.suptitle(f"True disturbance on the independent coordinates and the observers' estimates, "
+                 f"{TASK_TITLES[scenario]} (monolithic reference)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def write_figures(study, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     by_scenario: dict[str, list] = {}
@@ -318,6 +376,8 @@ def write_figures(study, folder: Path) -> list[Path]:
         extras.append(deflection_figure("undisturbed", by_scenario["undisturbed"], folder / "fl_deflection.png"))
     if "ee_force" in by_scenario:
         extras.append(observer_figure("ee_force", by_scenario["ee_force"], folder / "observers_ee_force.png"))
+    extras += [disturbance_figure(s, [*study.grid, *study.sensor_runs], folder / f"disturbance_{s}.png")
+               for s in ("friction", "ee_force", "combined") if s in by_scenario]
     for extra in (*extras,
                   lyapunov_figure(study.lyapunov_runs, folder / "lyapunov_initial_error.png"),
                   drive_force_figure(study, folder / "drive_forces.png")):

@@ -35,6 +35,7 @@ from ..model.loads import EEForceParameters, ee_force_average
 from ..model.plant import Plant, one_mode_coordinates, start_state
 from ..model.robot import RobotModel
 from ..model.sensors import SensorModel
+from .estimates import DisturbanceRecorder
 from .metrics import COLUMNS, summarize
 
 _EPS = 1e-9
@@ -44,6 +45,7 @@ _EPS = 1e-9
 class RunResult:
     columns: dict[str, np.ndarray]
     summary: dict = field(default_factory=dict)
+    disturbance: dict[str, np.ndarray] | None = None  # study/estimates.py: the true one and the estimates
 
 
 def _multiple(big: float, small: float, what: str) -> int:
@@ -66,17 +68,18 @@ def _common_substep(step: float, sample: float, limit: float) -> float:
 
 def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
                   coupling_step: float = 1e-4, scenario: str = "", progress=None,
-                  lyapunov: bool = True) -> RunResult:
+                  lyapunov: bool = True, estimates: bool = True) -> RunResult:
     """Simulate the closed loop; ``parameters`` maps component names (plant,
     friction, load, controller) to their parameter dicts. ``lyapunov=False``
     leaves out the Lyapunov column (a diagnostic that costs about as much as
-    the controller)."""
+    the controller), ``estimates=False`` the record of the true disturbance and
+    the observers' estimates (study/estimates.py)."""
     if not (step > 0 and math.isfinite(step)):
         raise UserError(f"the step must be a positive number, got {step}")
     if not (stop > 0 and math.isfinite(stop)):
         raise UserError(f"the stop time must be a positive number, got {stop}")
     wall0 = time.perf_counter()
-    loop = ClosedLoop(parameters, step=step, coupling_step=coupling_step, lyapunov=lyapunov)
+    loop = ClosedLoop(parameters, step=step, coupling_step=coupling_step, lyapunov=lyapunov, estimates=estimates)
     setup = time.perf_counter() - wall0
     try:
         rows = loop.run(stop, progress)
@@ -87,13 +90,14 @@ def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: floa
                         algorithm="monolithic", wall_time=wall, steps=len(rows["time"]) - 1,
                         motion_end=loop.controller.traj.t_end, u_max=loop.controller.u_max)
     summary["setup_time_s"] = setup
-    return RunResult(rows, summary)
+    return RunResult(rows, summary, loop.disturbance.columns if loop.disturbance is not None else None)
 
 
 class ClosedLoop:
     """Plant, friction, load and controller of one run, stepped together."""
 
-    def __init__(self, parameters: dict[str, dict], *, step: float, coupling_step: float, lyapunov: bool):
+    def __init__(self, parameters: dict[str, dict], *, step: float, coupling_step: float, lyapunov: bool,
+                 estimates: bool = False):
         plant_p, ctrl_p = parameters["plant"], parameters["controller"]
         model = RobotModel(plant_p)
         n_ctrl = int(ctrl_p["n_modes"])
@@ -110,6 +114,8 @@ class ClosedLoop:
         self.load_p = EEForceParameters.from_mapping(parameters["load"])
         self.friction = LuGre(self.friction_p)
         self.lyapunov = LyapunovProbe(self.controller, model) if lyapunov else None
+        self._estimates = estimates
+        self.disturbance: DisturbanceRecorder | None = None
         h_ctrl = self.controller.h
         disturbed = self.friction_p.enabled or self.load_p.enabled
         self.dt = _common_substep(step, h_ctrl, coupling_step if disturbed else min(step, h_ctrl))
@@ -123,6 +129,7 @@ class ClosedLoop:
         rows = {name: np.zeros(n_rows) for name in COLUMNS}
         if self.lyapunov is not None:
             rows["lyapunov"] = np.zeros(n_rows)
+        record = self.disturbance = DisturbanceRecorder(plant.model, controller, n_rows) if self._estimates else None
         friction_on, load_on = self.friction_p.enabled, self.load_p.enabled
         F_fric = np.array(self.friction.force_on_cart(plant.qd[:2])) if friction_on else np.zeros(2)
         f_ee = np.zeros(2)
@@ -139,6 +146,8 @@ class ClosedLoop:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
                 if self.lyapunov is not None:
                     rows["lyapunov"][row] = self.lyapunov.value(t, plant.q, plant.qd, F_fric, f_ee)
+                if record is not None:
+                    record.record(row, t, plant.q, F_fric, f_ee)
                 row += 1
                 if progress is not None:
                     progress(t / stop)

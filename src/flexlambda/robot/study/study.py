@@ -25,6 +25,7 @@ from ... import blas_environment
 from ...cosim.errors import UserError
 from ..model.robot import RobotModel
 from .analysis import add_rigid_ee
+from .estimates import write_disturbance
 from .reference import run_reference
 from ...cosim.master.output import as_table, write_results
 from .system import SCENARIOS, component_parameters
@@ -64,6 +65,7 @@ class Outcome:
     cosim_error: str | None = None
     deviation: float | None = None  # max ||x_ee,cosim - x_ee,ref|| [m]
     motion: dict = field(default_factory=dict)  # t_m, T of the trajectory
+    disturbance: dict | None = None  # the reference's true disturbance and estimates (study/estimates.py)
 
     @property
     def columns(self) -> dict:
@@ -88,7 +90,8 @@ def run_task(task: Task) -> Outcome:
     ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario)
     ref.columns = add_rigid_ee(ref.columns, RobotModel(params["plant"]))
     write_results(task.out / "reference", *as_table(ref.columns), ref.summary)
-    outcome = Outcome(task, ref.summary, ref.columns, motion=motion)
+    write_disturbance(task.out / "reference", ref.disturbance)
+    outcome = Outcome(task, ref.summary, ref.columns, motion=motion, disturbance=ref.disturbance)
     if task.ssp is None:
         return outcome
 
