@@ -18,6 +18,19 @@ import numpy as np
 
 # metric -> (heading, scale to the unit shown, unit)
 SHOWN = {"e_abs_max": ("max e_abs", 1e3, "mm"), "strain_residual": ("residual strain", 1e6, "µstrain")}
+# the quantity a robot parameter is, for the figures' axes (others show their name alone)
+QUANTITIES = {"m_ee": "EE mass", "Fc": "Coulomb friction force", "Fs": "static friction force",
+              "sigma2": "viscous friction coefficient", "sigma0": "bristle stiffness", "sigma1": "bristle damping",
+              "vs": "Stribeck velocity", "A_step": "EE force step amplitude", "A_sin": "EE force sine amplitude",
+              "omega": "EE force sine frequency", "m_cart1": "cart 1 mass", "m_cart2": "cart 2 mass",
+              "m_mid": "mid-joint mass", "m_short": "short link mass", "E": "Young's modulus", "zeta": "modal damping ratio"}
+
+
+def axis_label(name: str, unit: str | None) -> str:
+    """'EE mass, plant.m_ee [kg]': the quantity (where known), the parameter, its unit ([1] if none)."""
+    quantity = QUANTITIES.get(name.partition(".")[2])
+    unit = (unit or "1").replace(".", "·")  # SSP writes N.s/m
+    return f"{quantity + ', ' if quantity else ''}{name} [{unit}]"
 
 
 def _label(controller) -> str:
@@ -125,8 +138,10 @@ def _log_if_wide(ax, values, axis: str = "y") -> None:
         (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
 
 
-def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[str]) -> list[Path]:
-    """One figure per varied parameter (each metric against it), and the distribution of max e_abs."""
+def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[str],
+                  units: dict[str, str | None] | None = None) -> list[Path]:
+    """One figure per varied parameter (each metric against it), and the distribution of max e_abs.
+    ``units``: each parameter's unit (SystemInfo.unit), for its axis."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -149,7 +164,7 @@ def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[st
                     ax.plot(failed, [0.03] * len(failed), "x", color="red", label=f"{_label(controller)} failed",
                             transform=blended_transform_factory(ax.transData, ax.transAxes))
             _log_if_wide(ax, [scale * row[metric] for row in rows if row["status"] == "ok"])
-            ax.set_xlabel(name)
+            ax.set_xlabel(axis_label(name, (units or {}).get(name)))
             ax.set_ylabel(f"{heading} [{unit}]")
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
@@ -164,7 +179,7 @@ def write_figures(folder: str | Path, rows: list[dict], parameter_names: list[st
             ax.step(values, np.arange(1, values.size + 1) / values.size, where="post", label=_label(controller))
     _log_if_wide(ax, [1e3 * row["e_abs_max"] for row in rows if row["status"] == "ok"], axis="x")
     ax.set_xlabel("max e_abs [mm]")
-    ax.set_ylabel("fraction of runs ≤")
+    ax.set_ylabel("fraction of runs with max e_abs ≤ x [1]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     target = folder / "e_abs_max_distribution.png"

@@ -172,7 +172,8 @@ def _report(config: SweepConfig, info: SystemInfo, specs: list[RunSpec], rows: l
     from .report import write_figures, write_summary
 
     out = Path(config.out)
-    figures = write_figures(out / "figures", rows, config.space.names)
+    figures = write_figures(out / "figures", rows, config.space.names,
+                            units={name: info.unit(name) for name in config.space.names})
     controllers = ", ".join(c or "(system default)" for c in dict.fromkeys(s.controller for s in specs))
     kind = "grid" if config.space.grid else f"Monte Carlo, {config.space.samples} samples, seed {config.space.seed}"
     title = f"Sweep: {controllers} in scenario {config.scenario or '(system default)'} ({kind})"

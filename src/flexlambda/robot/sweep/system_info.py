@@ -32,6 +32,14 @@ class SystemInfo:
         value = self.nominal.get(name)
         return float(value.value) if value is not None and value.type == "Real" else None
 
+    def unit(self, name: str) -> str | None:
+        """The unit of COMPONENT.VARIABLE: its connector's, else its parameter file's (check_parameter
+        refuses a sweep where both are given and differ)."""
+        component, _, variable = name.partition(".")
+        connector = self.connectors.get(component, {}).get(variable)
+        value = self.nominal.get(name)
+        return (connector.unit if connector is not None else None) or (value.unit if value is not None else None)
+
     def check_parameter(self, name: str, option: str) -> None:
         """Refuse a name that no run could set, with the names that exist."""
         component, _, variable = name.partition(".")
