@@ -21,9 +21,14 @@ SLACK = 1e-3        # [m]
 LIMIT_TIME = 0.05   # [s]
 
 
+def error_bound(one_mode: dict) -> float:
+    """The largest max e-abs [m] a stable run may have next to the one-mode run (its summary.json)."""
+    return max(GROWTH * one_mode["e_abs_max"], one_mode["e_abs_max"] + SLACK)
+
+
 def instability(summary: dict, one_mode: dict) -> str | None:
     """Why the run with ``summary`` is not stable next to ``one_mode`` (summary.json of each), or None."""
-    bound = max(GROWTH * one_mode["e_abs_max"], one_mode["e_abs_max"] + SLACK)
+    bound = error_bound(one_mode)
     if not summary["e_abs_max"] <= bound:
         return f"max e-abs {summary['e_abs_max'] * 1e3:.3f} mm > {bound * 1e3:.3f} mm"
     extra = summary["time_at_limit_s"] - one_mode["time_at_limit_s"]
