@@ -337,21 +337,21 @@ def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
         for i, p in enumerate(("s1", "s2", "qe1")):
             ax = axes[i, j]
             _shade(ax, scenario)
-            ax.plot(t0, first.disturbance[f"Q_{p}"], color="k", lw=2.2, alpha=0.6, label="true")
-            for c in shown:
+            for c in shown:  # each run's own true disturbance (friction follows that run's carts), pale
                 d = runs[c].disturbance
+                t = d["time"] - runs[c].motion["t_m"]
+                ax.plot(t, d[f"Q_{p}"], color=COLORS[c], lw=3.5, alpha=0.25, label=f"{c}: true")
                 if f"Q_hat_{p}" in d:
-                    ax.plot(d["time"] - runs[c].motion["t_m"], d[f"Q_hat_{p}"], color=COLORS[c], lw=1.1,
-                            ls=STYLES[c], label=f"{c}")
+                    ax.plot(t, d[f"Q_hat_{p}"], color=COLORS[c], lw=1.1, ls=STYLES[c], label=f"{c}: estimate")
             if kind == "sensors" and p != "qe1" and "nlc" in runs and "d_est1" in runs["nlc"].disturbance:
                 d = runs["nlc"].disturbance
                 ax.plot(d["time"] - runs["nlc"].motion["t_m"], d[f"d_est{p[1]}"], color=COLORS["nlc"], lw=0.9,
-                        ls=":", label="state estimator's d (nlc's run)")
+                        ls=":", label="nlc: the state estimator's d")
             ax.set_ylabel(P_LABELS[p])
             ax.grid(True, alpha=0.3)
             if i == 0:
                 ax.set_title("exact state (measurement = ideal)" if kind == "grid" else "on the sensors")
-                ax.legend(fontsize=7, loc="best")
+                ax.legend(fontsize=6, loc="best", ncol=2)
         axes[-1, j].set_xlabel("t − t_m [s]")
         axes[-1, j].set_xlim(t0[0], t0[-1])
     fig.suptitle(f"True disturbance on the independent coordinates and the observers' estimates, "
