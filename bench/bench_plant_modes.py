@@ -14,12 +14,17 @@ quotes this table.
 from __future__ import annotations
 
 import argparse
+import os
 
-from flexlambda.cosim.errors import UserError
-from flexlambda.robot.control.kinds import KINDS
-from flexlambda.robot.study.reference import run_reference
-from flexlambda.robot.study.stability import instability
-from flexlambda.robot.study.system import SCENARIOS, component_parameters
+from flexlambda import blas_environment
+
+os.environ.update(blas_environment())  # before numpy loads: the BLAS rounding of the command line and the study
+
+from flexlambda.cosim.errors import UserError  # noqa: E402
+from flexlambda.robot.control.kinds import KINDS  # noqa: E402
+from flexlambda.robot.study.reference import run_reference  # noqa: E402
+from flexlambda.robot.study.stability import instability  # noqa: E402
+from flexlambda.robot.study.system import SCENARIOS, component_parameters  # noqa: E402
 
 
 def one_run(scenario: str, controller: str, n_modes: int, extra=()) -> dict | str:
