@@ -51,9 +51,9 @@ def test_the_estimate_follows_the_plant(params, model):
     print(f"errors: s {s * 1e6:.2f} µm, v {v * 1e3:.2f} mm/s (max), qe {qe * 1e6:.1f} µm, "
           f"qe' {qed * 1e3:.2f} mm/s (RMS)")
     assert s < 1e-6 and v < 1e-3
-    # both gauges inverted, sample by sample, are off by 43 µm RMS (0.5 µstrain at 8.2e-3 per m, twice)
+    # both gauges inverted, sample by sample, are off by 51 µm RMS (0.5 µstrain at 7.0e-3 per m, twice)
     assert qe < 25e-6
-    # differencing that over a sample would be off by 61 mm/s RMS
+    # differencing that over a sample would be off by 72 mm/s RMS
     assert qed < 5e-3
 
 
@@ -95,6 +95,17 @@ def test_a_delay_off_the_samples_and_a_missing_reading_are_one_line_errors(param
         build_controller(params, model=model).sample(0.0)
     with pytest.raises(UserError, match="unknown measurement"):
         build_controller({**params, "measurement": "telepathy"}, model=model)
+
+
+def test_gauges_trusted_less_than_their_noise_get_less_gain(params, model):
+    """estimator_gauge_noise above the gauges' noise lowers the filter's gain on the strain."""
+    def gain(**over):
+        return build_controller({**params, **over}, model=model).estimator.K
+    own, less = gain(), gain(estimator_gauge_noise=5e-6)
+    assert np.array_equal(gain(estimator_gauge_noise=1e-7), own)  # below the gauges' own noise: no change
+    assert np.linalg.norm(less[:, 4:]) < 0.5 * np.linalg.norm(own[:, 4:])
+    with pytest.raises(UserError, match="estimator_gauge_noise"):
+        gain(estimator_gauge_noise=float("nan"))
 
 
 def test_the_kernels_filter_step_is_its_numpy_statement(params, model):

@@ -58,6 +58,10 @@ def test_each_observer_reports_its_estimate_on_p():
     dob.d_hat = [4.0, -5.0]
     assert np.array_equal(estimate_of(dob), [4.0, -5.0, 0.0])
     assert estimate_of(build_controller({**params, "controller": "nlc"})) is None
+    kf = build_controller({**params, "controller": "nlc-kf"})
+    w = kf.filter.disturbance
+    w[:] = np.arange(1.0, len(w) + 1)  # d (2), e (1), the sine's s (2) and its quadrature
+    assert np.allclose(estimate_of(kf), [1.0, 2.0, 3.0] + kf.filter.map @ [4.0, 5.0], rtol=1e-15)
 
 
 def test_the_momentum_observer_follows_the_ee_force(tmp_path):
