@@ -32,7 +32,7 @@ def one_run(scenario: str, controller: str, n_modes: int, extra=()) -> dict | st
     params = ["controller.measurement=sensors", f"plant.n_modes={n_modes}", *extra]
     try:
         return run_reference(component_parameters(scenario, controller, params), scenario=scenario,
-                             lyapunov=False, estimates=False).summary
+                             lyapunov=False).summary
     except UserError as exc:
         return f"diverges ({exc})"
 

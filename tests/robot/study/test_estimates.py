@@ -65,7 +65,7 @@ def test_each_observer_reports_its_estimate_on_p():
 
 
 def test_the_momentum_observer_follows_the_ee_force(tmp_path):
-    run = run_reference(component_parameters("ee_force", "nlc-mdob"), stop=0.55, lyapunov=False)
+    run = run_reference(component_parameters("ee_force", "nlc-mdob"), stop=0.55, lyapunov=False, estimates=True)
     d = run.disturbance
     t = d["time"]
     window = (t > 0.45) & (t < 0.55)  # within the EE force step (g = 1), after its onset

@@ -10,7 +10,7 @@ from flexlambda.robot.study.system import component_parameters
 def summary(controller: str, n_modes: int, *extra: str) -> dict:
     params = component_parameters("combined", controller,
                                   ["controller.measurement=sensors", f"plant.n_modes={n_modes}", *extra])
-    return run_reference(params, scenario="combined", lyapunov=False, estimates=False).summary
+    return run_reference(params, scenario="combined", lyapunov=False).summary
 
 
 @pytest.mark.slow

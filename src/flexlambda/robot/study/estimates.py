@@ -32,9 +32,10 @@ def coordinate_names(n: int) -> list[str]:
     return ["s1", "s2", *(f"qe{i}" for i in range(1, n + 1))]
 
 
-def true_disturbance(model, q, F_fric, f_ee) -> np.ndarray:
-    """Q_p (2 + n): the friction and the EE force as the generalized force on p at q."""
-    T = coordinate_map(model.constraint(q)[1])
+def true_disturbance(model, q, F_fric, f_ee, T: np.ndarray | None = None, select=None) -> np.ndarray:
+    """Q_p (2 + n): the friction and the EE force as the generalized force on p at q (``T``,
+    ``select``: buffers for coordinate_map, as a recorder keeps them)."""
+    T = coordinate_map(model.constraint(q)[1], T, select)
     return T.T @ model.applied_forces(q, F_fric, f_ee)
 
 
@@ -67,11 +68,15 @@ class DisturbanceRecorder:
             self.names += ["d_est1", "d_est2"]
         self.data = np.zeros((n_rows, len(self.names)))
         self._n_true = n_true
+        nq = plant_model.nq
+        self._select = np.r_[0, 1, 4:nq]
+        self._T = np.zeros((nq, n_true))
+        self._T[self._select, np.arange(n_true)] = 1.0
 
     def record(self, k: int, t: float, q, F_fric, f_ee) -> None:
         row = self.data[k]
         row[0] = t
-        row[1:1 + self._n_true] = true_disturbance(self.plant_model, q, F_fric, f_ee)
+        row[1:1 + self._n_true] = true_disturbance(self.plant_model, q, F_fric, f_ee, self._T, self._select)
         at = 1 + self._n_true
         if self.has_estimate:
             est = estimate_of(self.controller)

@@ -68,12 +68,12 @@ def _common_substep(step: float, sample: float, limit: float) -> float:
 
 def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
                   coupling_step: float = 1e-4, scenario: str = "", progress=None,
-                  lyapunov: bool = True, estimates: bool = True) -> RunResult:
+                  lyapunov: bool = True, estimates: bool = False) -> RunResult:
     """Simulate the closed loop; ``parameters`` maps component names (plant,
     friction, load, controller) to their parameter dicts. ``lyapunov=False``
     leaves out the Lyapunov column (a diagnostic that costs about as much as
-    the controller), ``estimates=False`` the record of the true disturbance and
-    the observers' estimates (study/estimates.py)."""
+    the controller); ``estimates=True`` records the true disturbance and the
+    observers' estimates (study/estimates.py: the study's runs)."""
     if not (step > 0 and math.isfinite(step)):
         raise UserError(f"the step must be a positive number, got {step}")
     if not (stop > 0 and math.isfinite(stop)):

@@ -87,10 +87,10 @@ def run_task(task: Task) -> Outcome:
     params = component_parameters(task.scenario, task.controller, task.overrides)
     ctrl = params["controller"]
     motion = {"t_m": float(ctrl["t_m"]), "T": float(ctrl["T"])}
-    ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario)
+    ref = run_reference(params, step=task.step, stop=task.stop, scenario=task.scenario, estimates=True)
     ref.columns = add_rigid_ee(ref.columns, RobotModel(params["plant"]))
     write_results(task.out / "reference", *as_table(ref.columns), ref.summary)
-    write_disturbance(task.out / "reference", ref.disturbance)
+    write_disturbance(task.out / "reference", ref.disturbance)  # beside result.csv, which stays as it was
     outcome = Outcome(task, ref.summary, ref.columns, motion=motion, disturbance=ref.disturbance)
     if task.ssp is None:
         return outcome
