@@ -311,8 +311,11 @@ def drive_force_figure(study, path: Path) -> Path | None:
     return path
 
 
-ESTIMATORS = ("nlc-dob", "nlc-mdob", "nlc-kf")  # the controllers with an observer (disturbance_estimate())
 P_LABELS = {"s1": "force on cart 1 [N]", "s2": "force on cart 2 [N]", "qe1": "modal force on qe1 [N]"}
+
+
+def _estimates(outcome) -> bool:
+    return "Q_hat_s1" in outcome.disturbance
 
 
 def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
@@ -322,7 +325,8 @@ def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
     for o in outcomes:
         if o.task.scenario == scenario and o.disturbance is not None and o.task.kind in ("grid", "sensors"):
             columns.setdefault(o.task.kind, {})[o.task.controller] = o
-    columns = {kind: runs for kind, runs in columns.items() if any(c in runs for c in ESTIMATORS)}
+    # the controllers with an observer: their runs carry its estimate (disturbance_estimate())
+    columns = {kind: runs for kind, runs in columns.items() if any(_estimates(o) for o in runs.values())}
     if not columns:
         return None
     plt = _pyplot()
@@ -331,7 +335,7 @@ def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
                              constrained_layout=True)
     for j, kind in enumerate(kinds):
         runs = columns[kind]
-        shown = [c for c in ESTIMATORS if c in runs]
+        shown = [c for c, o in runs.items() if _estimates(o)]
         first = runs[shown[0]]
         t0 = first.disturbance["time"] - first.motion["t_m"]
         for i, p in enumerate(("s1", "s2", "qe1")):
@@ -340,9 +344,10 @@ def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
             for c in shown:  # each run's own true disturbance (friction follows that run's carts), pale
                 d = runs[c].disturbance
                 t = d["time"] - runs[c].motion["t_m"]
-                ax.plot(t, d[f"Q_{p}"], color=COLORS[c], lw=3.5, alpha=0.25, label=f"{c}: true")
+                ax.plot(t, d[f"Q_{p}"], color=COLORS.get(c), lw=3.5, alpha=0.25, label=f"{c}: true")
                 if f"Q_hat_{p}" in d:
-                    ax.plot(t, d[f"Q_hat_{p}"], color=COLORS[c], lw=1.1, ls=STYLES[c], label=f"{c}: estimate")
+                    ax.plot(t, d[f"Q_hat_{p}"], color=COLORS.get(c), lw=1.1, ls=STYLES.get(c, "-"),
+                            label=f"{c}: estimate")
             if kind == "sensors" and p != "qe1" and "nlc" in runs and "d_est1" in runs["nlc"].disturbance:
                 d = runs["nlc"].disturbance
                 ax.plot(d["time"] - runs["nlc"].motion["t_m"], d[f"d_est{p[1]}"], color=COLORS["nlc"], lw=0.9,
