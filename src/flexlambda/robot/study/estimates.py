@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from ...cosim.master.output import ResultFile
-from ..control.controllers import NlcMomentumObserver
 from ..control.observers import coordinate_map
 
 FILE_NAME = "disturbance.csv"
@@ -42,15 +41,7 @@ def true_disturbance(model, q, F_fric, f_ee, T: np.ndarray | None = None, select
 def estimate_of(controller) -> np.ndarray | None:
     """The controller's estimate of Q_p at its last sample, or None (no observer)."""
     hook = getattr(controller, "disturbance_estimate", None)
-    if hook is None:
-        return None
-    if hasattr(controller, "filter") and type(controller).disturbance_estimate is NlcMomentumObserver.disturbance_estimate:
-        # nlc-kf before its class has a hook of its own (it inherits nlc-mdob's, whose observer it
-        # does not run): its filter's cart force d and modal force e, plus the sine's EE force mapped
-        n, f = controller.model.n, controller.filter
-        w = f.disturbance
-        return np.r_[w[:2], w[2:2 + n]] + f.map @ w[2 + n:4 + n]
-    return hook()
+    return None if hook is None else hook()
 
 
 class DisturbanceRecorder:
