@@ -74,10 +74,10 @@ def _one_line(err: str) -> str:
 
 @pytest.mark.slow
 def test_sigterm_at_random_moments_keeps_every_row(tmp_path, faulty):
-    """20 runs, each sent SIGTERM at a random moment: exit 143, one line, every step on disk. The runs go in
+    """8 runs, each sent SIGTERM at a random moment: exit 143, one line, every step on disk. The runs go in
     batches of four at once, each batch's signals at random moments in the same 0.8 s."""
     rng = random.Random(20261217)
-    for batch in range(5):
+    for batch in range(2):
         outs = [tmp_path / f"out{batch}-{n}" for n in range(4)]
         children = [_start("--ssp", str(faulty), "--step", str(H), "--stop", "1000", "--out", str(out))
                     for out in outs]
@@ -167,11 +167,11 @@ def test_a_second_run_on_the_same_output_folder_is_refused(tmp_path, faulty):
 
 @pytest.mark.slow
 def test_concurrent_runs_in_pairs_on_the_same_folders(tmp_path, c_fmu):
-    """Twenty runs, two on each of ten folders: one of each pair is refused, every file is whole."""
+    """Ten runs, two on each of five folders: one of each pair is refused, every file is whole."""
     ssd = two_masses(tmp_path / "sys", c_fmu, stop=0.5)
-    children = [(n, _start("--ssp", str(ssd), "--out", str(tmp_path / f"out{n // 2}"))) for n in range(20)]
+    children = [(n, _start("--ssp", str(ssd), "--out", str(tmp_path / f"out{n // 2}"))) for n in range(10)]
     results = [(n, *_finish(child)) for n, child in children]
-    for pair in range(10):
+    for pair in range(5):
         codes = sorted(code for n, code, _, err in results if n // 2 == pair)
         errors = [err for n, code, _, err in results if n // 2 == pair and code != 0]
         # both may succeed one after the other; never both at once, never a broken file

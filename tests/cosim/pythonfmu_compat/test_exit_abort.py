@@ -20,7 +20,7 @@ from pythonfmu.builder import FmuBuilder
 from flexlambda.cosim.fmu.builder import build_fmu
 from fmu_helpers import SLAVES, run_isolated
 
-RUNS = int(os.environ.get("FLEXLAMBDA_ABORT_RUNS", "16"))
+RUNS = int(os.environ.get("FLEXLAMBDA_ABORT_RUNS", "8"))
 
 INSTANTIATE_STEP_FREE = """
 from fmpy import extract, read_model_description

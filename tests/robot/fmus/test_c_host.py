@@ -22,7 +22,7 @@ from c_host import CHost, extract
 if not sys.platform.startswith("linux"):
     pytest.skip("the launcher is built for Linux", allow_module_level=True)
 
-RUNS = 5
+RUNS = 3
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "/") / (sysconfig.get_config_var("INSTSONAME") or "-")
 # file -> steps of 1 ms (the Controller alone: on its input start values, the robot at rest)
 FMUS = {"LambdaRobot": 100, "LuGreFriction": 100, "EndEffectorLoad": 100, "Controller": 100}

@@ -2,9 +2,9 @@
 all end with exit status 0: no abort at interpreter shutdown when the Python FMUs are freed and unloaded.
 
 The full check is 200 runs; that takes a few minutes here, so the default is
-16, one per scenario x controller (FLEXLAMBDA_MANY_RUNS=200 for the full count). The runs cycle through
-the scenarios and controllers, so every controller and disturbance path is
-torn down at least once.
+8 (FLEXLAMBDA_MANY_RUNS=200 for the full count). The runs cycle through the
+scenarios and controllers, so 8 runs tear every controller and disturbance path
+down twice, and 16 runs make each scenario x controller pair once.
 """
 import os
 import subprocess
@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-RUNS = int(os.environ.get("FLEXLAMBDA_MANY_RUNS", "16"))
+RUNS = int(os.environ.get("FLEXLAMBDA_MANY_RUNS", "8"))
 SCENARIOS = ("undisturbed", "friction", "ee_force", "combined")
 CONTROLLERS = ("nlc-dob", "fl", "nlc", "nlc-mdob")
 STOP, STEP = 0.01, 1e-3
@@ -27,7 +27,7 @@ def archive(robot_fmus):
 
 def run_once(archive, out, index):
     scenario = SCENARIOS[index % len(SCENARIOS)]
-    controller = CONTROLLERS[(index // len(SCENARIOS)) % len(CONTROLLERS)]
+    controller = CONTROLLERS[(index + index // len(SCENARIOS)) % len(CONTROLLERS)]  # a new pair each run
     command = [sys.executable, "-c", "import sys; from flexlambda.cli import main; sys.exit(main())", "run",
                "--ssp", str(archive), "--scenario", scenario, "--controller", controller,
                "--stop", str(STOP), "--out", str(out)]

@@ -376,8 +376,13 @@ def test_missing_fmu_source_is_one_line(tmp_path):
     assert "no such FMU source" in str(info.value) and "\n" not in str(info.value)
 
 
-@pytest.mark.slow
-def test_broken_ssd_is_one_line(tmp_path, robot_fmus):
+def test_broken_ssd_is_one_line(tmp_path, robot_build, monkeypatch):
+    """build_all's check of the packed system against its FMUs. The FMUs are the session's (the same
+    adapters, built from the project's parameter sets): what fails is the SSD, not a build."""
+    from flexlambda.robot.fmus import build_command
+
+    monkeypatch.setattr(build_command, "build_component_fmu",
+                        lambda adapter, files, out_dir, *rest: robot_build / f"{adapter.stem}.fmu")
     ssp_dir = tmp_path / "ssp"
     ssp_dir.mkdir()
     for path in SSP.glob("*.ssv"):

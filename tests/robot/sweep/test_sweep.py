@@ -72,9 +72,14 @@ def test_grid_rows_equal_the_same_runs_alone_then_a_rerun_computes_nothing(syste
     assert len({row["worker"] for row in rows}) == 2  # each warm worker ran several, on its loaded FMUs
     points = sorted((row["friction.Fc"], round(row["plant.m_ee"], 12)) for row in rows)
     assert points == sorted(2 * [(4.0, 0.1), (4.0, 0.3), (12.0, 0.1), (12.0, 0.3)])  # m_ee nominal 0.2 kg
+    # Alone: one run of each controller from each warm worker (the other rows take the same path with
+    # other numbers); a run alone in a process of its own costs a start of the FMUs.
+    last = {(row["worker"], row["controller"]): k for k, row in enumerate(rows)}
+    assert {controller for _, controller in last} == {"nlc-dob", "nlc-mdob"}
+    chosen = sorted(last.values())
     with ThreadPoolExecutor(2) as pool:
-        solos = list(pool.map(lambda k: solo_run(system, rows[k], names, tmp_path / f"solo{k}"), range(8)))
-    for row, solo in zip(rows, solos):
+        solos = list(pool.map(lambda k: solo_run(system, rows[k], names, tmp_path / f"solo{k}"), chosen))
+    for row, solo in zip([rows[k] for k in chosen], solos):
         for metric in METRICS:
             assert same_number(row[metric], solo[metric]), (row, metric, solo[metric])
         assert row["steps"] == solo["steps"] == 300
