@@ -1,6 +1,7 @@
 """The project's files and its default system: found in a checkout and in an installed copy,
 built once per content of its sources, safely when two processes want it at once."""
 import csv
+import hashlib
 import json
 import os
 import shutil
@@ -78,6 +79,45 @@ def test_two_processes_at_once_build_it_once(tmp_path, robot_build, fresh_cache)
 
 # -- an installed copy ----------------------------------------------------------------------
 
+def _distribution_files() -> list[Path]:
+    """The files of DISTRIBUTION, without what the checkout adds (byte code, built extensions, egg-info)."""
+    def added(path: Path) -> bool:
+        return path.suffix == ".so" or any(part == "__pycache__" or part.endswith(".egg-info") for part in path.parts)
+
+    files = []
+    for name in DISTRIBUTION:
+        root = ROOT / name
+        found = sorted(p for p in root.rglob("*") if p.is_file()) if root.is_dir() else [root]
+        files += [p for p in found if not added(p.relative_to(ROOT))]
+    return files
+
+
+def _project_wheel(cache) -> Path:
+    """The wheel `pip wheel` builds from the distribution's files, kept in pytest's cache under their
+    content (and the Python's version): any change of a source builds it again, an unchanged
+    checkout does not compile the kernel again for it."""
+    files = _distribution_files()
+    digest = hashlib.sha256(sys.version.encode())
+    for path in files:
+        digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    wheels = Path(cache.mkdir("flexlambda_wheel"))
+    with project.file_lock(wheels / ".lock"):
+        done = wheels / digest.hexdigest()[:20]
+        if not done.is_dir():
+            for old in wheels.iterdir():  # the wheels of older sources, or one cut short
+                if old.is_dir():
+                    shutil.rmtree(old)
+            source = wheels / "source"
+            for path in files:
+                (source / path.relative_to(ROOT)).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(path, source / path.relative_to(ROOT))
+            subprocess.run([sys.executable, "-m", "pip", "-q", "--disable-pip-version-check", "wheel", "--no-deps",
+                            "-w", str(wheels / "building"), str(source)], check=True, capture_output=True, timeout=600)
+            (wheels / "building").rename(done)
+            shutil.rmtree(source)
+        return next(done.glob("flexlambda-*.whl"))
+
+
 def _fresh_venv(folder: Path) -> Path:
     """A venv with the test venv's dependencies (linked, flexlambda left out) and no flexlambda."""
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(folder)], check=True)
@@ -94,19 +134,10 @@ def _fresh_venv(folder: Path) -> Path:
 
 
 @pytest.mark.slow
-def test_an_installed_copy_runs_from_anywhere(tmp_path, robot_build, fresh_cache):
-    source = tmp_path / "source"
-    source.mkdir()
-    for name in DISTRIBUTION:
-        if (ROOT / name).is_dir():
-            shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__", "*.so", "*.egg-info"))
-        else:
-            shutil.copy2(ROOT / name, source / name)
-    pip = [sys.executable, "-m", "pip", "-q", "--disable-pip-version-check"]
-    subprocess.run([*pip, "wheel", "--no-deps", "-w", str(tmp_path / "wheel"), str(source)], check=True,
-                   capture_output=True, timeout=600)
+def test_an_installed_copy_runs_from_anywhere(tmp_path, robot_build, fresh_cache, request):
+    wheel = _project_wheel(request.config.cache)
     python = _fresh_venv(tmp_path / "venv")
-    wheel = next((tmp_path / "wheel").glob("flexlambda-*.whl"))
+    pip = [sys.executable, "-m", "pip", "-q", "--disable-pip-version-check"]
     subprocess.run([*pip, "--python", str(python), "install", "--no-deps", "--no-index", str(wheel)], check=True,
                    capture_output=True, timeout=600)
     work = tmp_path / "elsewhere"

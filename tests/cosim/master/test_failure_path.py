@@ -267,7 +267,7 @@ def test_a_run_longer_than_a_few_seconds_shows_progress_on_a_terminal(tmp_path, 
 
     leader, follower = pty.openpty()
     out = tmp_path / "out"
-    child = subprocess.Popen([sys.executable, "-m", "flexlambda.cosim", "run", "--ssp", str(faulty), "--stop", "3.5",
+    child = subprocess.Popen([sys.executable, "-m", "flexlambda.cosim", "run", "--ssp", str(faulty), "--stop", "2.5",
                               "--realtime", "--out", str(out)], stdout=subprocess.PIPE, stderr=follower)
     os.close(follower)
     seen = b""
@@ -283,7 +283,7 @@ def test_a_run_longer_than_a_few_seconds_shows_progress_on_a_terminal(tmp_path, 
     child.wait(timeout=60)
     os.close(leader)
     assert child.returncode == 0
-    assert b"t = " in seen and b"of 3.5 s" in seen and b"%)" in seen
+    assert b"t = " in seen and b"of 2.5 s" in seen and b"%)" in seen  # shown after 2 s (Progress.AFTER)
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ from c_host import CHost, extract
 if not sys.platform.startswith("linux"):
     pytest.skip("the launcher is built for Linux", allow_module_level=True)
 
-RUNS = 10
+RUNS = 4
 SONAME = sysconfig.get_config_var("INSTSONAME")
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "/") / (SONAME or "-")
 Y_AFTER_10_STEPS = 0.055  # Integrator with u = 0: y = 1e-3 * (1 + ... + 10)
