@@ -13,7 +13,9 @@ import sys
 import time
 
 import pytest
+from in_process import call_main
 
+from flexlambda.cli import main
 from flexlambda.cosim.master.component import ComponentError
 from flexlambda.cosim.remote.client import RemoteComponent, RemoteFault
 from flexlambda.cosim.remote.emulator import MASS_PLANT, HilEmulator, Limit
@@ -109,10 +111,10 @@ def test_the_robot_has_a_default_limit_on_every_force_that_reaches_it():
 
 @pytest.mark.parametrize("plant, words", [("mass", "no limit on F_ext"),
                                           ("robot", "no limit on u2, F_fric1, F_fric2, f_ee_x, f_ee_y")])
-def test_the_command_line_refuses_a_force_without_a_limit(plant, words):
+def test_the_command_line_refuses_a_force_without_a_limit(capsys, plant, words):
     limit = "u:-1:1" if plant == "mass" else "u1:-300:300"
-    done = subprocess.run([sys.executable, "-m", "flexlambda.cli", "hil-emulator", "--plant", plant, "--port", "0",
-                           "--no-default-limits", "--limit", limit], capture_output=True, text=True, timeout=120)
+    done = call_main(capsys, main, "hil-emulator", "--plant", plant, "--port", "0", "--no-default-limits",
+                     "--limit", limit)
     assert done.returncode == 2 and done.stdout == ""
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], done.stderr
