@@ -5,6 +5,8 @@ environment given (an empty one by default), bounded in time.
 """
 from __future__ import annotations
 
+import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -30,14 +32,19 @@ class CHost:
         self.executable = executable
 
     @classmethod
-    def compile(cls, out_dir: Path) -> CHost:
+    def compile(cls, cache_dir: Path) -> CHost:
+        """The host compiled once per content of its source into ``cache_dir`` (pytest's cache: the
+        xdist workers and later runs share it; written whole, then renamed)."""
         cc = shutil.which("cc") or shutil.which("gcc")
         if cc is None:
             import pytest
             pytest.skip("no C compiler (cc) for the test host")
-        executable = out_dir / "fmi2_host"
-        subprocess.run([cc, "-O1", "-std=c99", "-o", str(executable), str(SOURCE), "-ldl"], check=True,
-                       capture_output=True, timeout=120)
+        executable = cache_dir / f"fmi2_host-{hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]}"
+        if not executable.is_file():
+            partial = executable.with_name(f"{executable.name}.{os.getpid()}")
+            subprocess.run([cc, "-O1", "-std=c99", "-o", str(partial), str(SOURCE), "-ldl"], check=True,
+                           capture_output=True, timeout=120)
+            partial.rename(executable)
         return cls(executable)
 
     def run(self, fmu_dir: Path, *, steps: int = 10, step: float = 0.1, vrs=(), env: dict | None = None,

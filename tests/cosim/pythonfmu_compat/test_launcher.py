@@ -24,8 +24,8 @@ Y_AFTER_10_STEPS = 0.055  # Integrator with u = 0: y = 1e-3 * (1 + ... + 10)
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    return CHost.compile(tmp_path_factory.mktemp("c_host"))
+def host(request):
+    return CHost.compile(Path(request.config.cache.mkdir("flexlambda_c_host")))
 
 
 @pytest.fixture(scope="module")

@@ -31,8 +31,8 @@ pytestmark = pytest.mark.skipif(not LIBPYTHON.is_file(), reason="this Python has
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    return CHost.compile(tmp_path_factory.mktemp("c_host"))
+def host(request):
+    return CHost.compile(Path(request.config.cache.mkdir("flexlambda_c_host")))
 
 
 @pytest.fixture(scope="module")
