@@ -61,6 +61,7 @@ def test_the_controller_alone_commands_what_the_robot_at_rest_needs(host, unpack
     assert abs(u[vr["u1"]]) < 0.05 and abs(u[vr["u2"]]) < 0.05, u
 
 
+@pytest.mark.slow
 def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked, tmp_path):
     """The finalization crash the launcher avoids. Whether pythonfmu's own binary crashes depends on
     the heap's layout (the folder's name, what Python compiles and caches), so it runs from eight
