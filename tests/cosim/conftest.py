@@ -1,4 +1,5 @@
 """Test FMUs written in C (tests/data/c_fmus), compiled once per source version with fmpy's builder."""
+import fcntl
 import hashlib
 import shutil
 import sys
@@ -49,7 +50,10 @@ class CFMUs:
         digest.update(repr(sorted((patch or {}).items())).encode())
         out = self.cache_dir / f"{model}-{digest.hexdigest()[:12]}.fmu"
         if not out.exists():
-            _build(model, out.with_suffix(".tmp.fmu"), patch).rename(out)
+            with open(out.with_suffix(".lock"), "a") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # another xdist worker building it: wait for its build
+                if not out.exists():
+                    _build(model, out.with_suffix(".tmp.fmu"), patch).rename(out)
         return out
 
 
@@ -63,7 +67,6 @@ def integrator_fmu(request) -> Path:
     """The Integrator test slave (slaves/Integrator.py) as a pythonfmu FMU, built once per content of what
     it is built from (the package with its launcher's C source, the slave, pythonfmu, Python) and kept in
     pytest's cache; the xdist workers take a lock, so the first builds and the others use its build."""
-    import fcntl
     from importlib.metadata import version
 
     from fmu_helpers import SLAVES
