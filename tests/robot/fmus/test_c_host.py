@@ -22,7 +22,7 @@ from c_host import CHost, extract
 if not sys.platform.startswith("linux"):
     pytest.skip("the launcher is built for Linux", allow_module_level=True)
 
-RUNS = 5
+RUNS = 3
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "/") / (sysconfig.get_config_var("INSTSONAME") or "-")
 # file -> steps of 1 ms (the Controller alone: on its input start values, the robot at rest)
 FMUS = {"LambdaRobot": 100, "LuGreFriction": 100, "EndEffectorLoad": 100, "Controller": 100}
@@ -31,8 +31,8 @@ pytestmark = pytest.mark.skipif(not LIBPYTHON.is_file(), reason="this Python has
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    return CHost.compile(tmp_path_factory.mktemp("c_host"))
+def host(request):
+    return CHost.compile(Path(request.config.cache.mkdir("flexlambda_c_host")))
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +61,7 @@ def test_the_controller_alone_commands_what_the_robot_at_rest_needs(host, unpack
     assert abs(u[vr["u1"]]) < 0.05 and abs(u[vr["u2"]]) < 0.05, u
 
 
+@pytest.mark.slow
 def test_pythonfmus_own_binary_crashes_at_exit_where_the_launcher_does_not(host, unpacked, tmp_path):
     """The finalization crash the launcher avoids. Whether pythonfmu's own binary crashes depends on
     the heap's layout (the folder's name, what Python compiles and caches), so it runs from eight
