@@ -56,12 +56,27 @@ def _typed_value(path: Path, name: str, kind: str, raw: str | None):
         raise UserError(f"{path}: parameter {name!r}: bad {kind} value {raw!r} ({exc})") from None
 
 
+# The file's bytes -> its parameters: the FMUs of one process read the same few files (each at
+# its import, which pythonfmu runs twice, and at each instantiation).
+_DECLARED: dict[bytes, tuple[Declared, ...]] = {}
+
+
 def declared_parameters(path: str | Path) -> list[Declared]:
     """The parameters of an .ssv file in file order, with their types and units."""
     path = Path(path)
     try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError) as exc:
+        content = path.read_bytes()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read parameter set: {exc}") from None
+    if content not in _DECLARED:
+        _DECLARED[content] = tuple(_parse_declared(path, content))
+    return list(_DECLARED[content])
+
+
+def _parse_declared(path: Path, content: bytes) -> list[Declared]:
+    try:
+        root = ET.fromstring(content)
+    except ET.ParseError as exc:
         raise UserError(f"{path}: cannot read parameter set: {exc}") from None
     declared = []
     for par in root.iter(f"{_SSV}Parameter"):

@@ -142,6 +142,12 @@ def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
     # import it afresh from the resources folder the wrapper has just put first
     # on sys.path; instances alive keep their class and module.
     sys.modules.pop(module_globals.get("__name__", ""), None)
+    # findClass then builds a C++ regex for every class in the MRO of every class the run left in its
+    # locals (the imported ones too), about 0.1 ms each: only the classes that can be its pick stay,
+    # those that have an Fmi2Slave below them, so what it picks is unchanged.
+    for name, value in list(module_locals.items()):
+        if not (isinstance(value, type) and any(base.__name__ == "Fmi2Slave" for base in value.__mro__[1:])):
+            del module_locals[name]
     return True
 
 
