@@ -16,7 +16,6 @@ that what is on disk always says how far the run got.
 from __future__ import annotations
 
 import errno
-import io
 import json
 import os
 import tempfile
@@ -105,11 +104,15 @@ class ResultFile:
         to its last whole chunk, so it never ends in half a row."""
         if not len(data):
             return
-        text = io.StringIO()
-        np.savetxt(text, data, delimiter=",", fmt="%.17g")
+        data = np.asarray(data)
+        if data.ndim == 1:  # a column, as savetxt takes it
+            data = data.reshape(-1, 1)
+        # One formatting of the whole chunk: savetxt's text, without its Python work per row.
+        row = ",".join(["%.17g"] * data.shape[1]) + "\n"
+        text = row * len(data) % tuple(data.ravel().tolist())
         end = self._file.tell()
         try:
-            self._file.write(text.getvalue())
+            self._file.write(text)
             self._file.flush()
         except OSError as exc:
             self._cut_back(end)
