@@ -11,6 +11,7 @@ The limits are ``limits.BOUNDS['archive_bytes']`` and ``['archive_members']``
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import lzma
 import os
@@ -109,6 +110,15 @@ def extract_to_temporary(path: str | Path, prefix: str) -> Path:
         raise
 
 
+def file_digest(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, in hex."""
+    sha = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(_CHUNK), b""):
+            sha.update(block)
+    return sha.hexdigest()
+
+
 # -- what an unpacked folder holds --------------------------------------------------
 
 Snapshot = dict  # file relative to the folder -> (size, modification time in ns)
@@ -160,14 +170,16 @@ class ExtractionStore:
     written is no error: ``acquire`` says so, and the caller unpacks elsewhere.
     """
 
-    FILES, SNAPSHOT = "files", "snapshot.json"
+    FILES, SNAPSHOT, DIGESTS = "files", "snapshot.json", "digests.json"
 
     def __init__(self, folder: str | Path, keep: int = 16):
         self.folder, self.keep = Path(folder), keep
 
-    def acquire(self, archive: str | Path, digest: str) -> str | None:
+    def acquire(self, archive: str | Path, digest: str, *, with_digests: bool = False) -> str | None:
         """The folder of a checked copy of ``archive`` (whose hash is ``digest``), unpacked first if
-        needed; None when the store cannot be written; ArchiveError for an archive refused."""
+        needed; None when the store cannot be written; ArchiveError for an archive refused.
+        ``with_digests``: a copy unpacked now also records the hash of each of its files
+        (``digests``), so that archives inside it need not be read again to be known."""
         entry = self.folder / digest
         if self._intact(entry):
             try:
@@ -184,6 +196,9 @@ class ExtractionStore:
             (staging / self.FILES).mkdir()
             extract_archive(archive, staging / self.FILES)
             (staging / self.SNAPSHOT).write_text(json.dumps(snapshot(staging / self.FILES)))
+            if with_digests:
+                (staging / self.DIGESTS).write_text(json.dumps(
+                    {name: file_digest(staging / self.FILES / name) for name in snapshot(staging / self.FILES)}))
             if entry.exists() and not self._intact(entry):
                 self.discard(entry)  # changed since it was unpacked: this copy takes its place
             try:
@@ -197,6 +212,17 @@ class ExtractionStore:
             shutil.rmtree(staging, ignore_errors=True)
         self._prune(entry)
         return str(entry / self.FILES)
+
+    @classmethod
+    def digests(cls, folder: str | Path) -> dict[str, tuple[list[int], str]]:
+        """A copy's file -> (its size and modification time as unpacked, the hash of its bytes then), for the
+        files ``acquire`` recorded hashes of; the caller trusts a hash only while the file is as unpacked."""
+        entry = Path(folder).parent
+        try:
+            before, hashes = (json.loads((entry / name).read_text()) for name in (cls.SNAPSHOT, cls.DIGESTS))
+        except (OSError, ValueError):
+            return {}
+        return {name: (before[name], hashes[name]) for name in hashes if name in before}
 
     def _intact(self, entry: Path) -> bool:
         try:

@@ -173,3 +173,31 @@ def test_a_store_that_cannot_be_written_is_no_error(integrator_fmu, tmp_path, un
         assert run(LocalFMU("a", integrator_fmu)) == run(LocalFMU("a", integrator_fmu))
     assert len(EXTRACTIONS.cached()) == 1  # this process's own folder, as without a store
     EXTRACTIONS.clear()
+
+
+def test_a_kept_ssp_is_read_from_its_copy_and_its_fmus_hashes_are_known_while_they_are_as_unpacked(
+        tmp_path, c_fmu, unpacked, monkeypatch):
+    from cosim_ssd import two_masses
+
+    from flexlambda.cosim.fmu.ssp_pack import pack_ssp
+    from flexlambda.cosim.ssp import read_system
+
+    ssd = two_masses(tmp_path / "sys", c_fmu)
+    ssp = pack_ssp(ssd, {"mass1": c_fmu("Mass"), "mass2": c_fmu("Mass"), "spring": c_fmu("SpringDamper")}, [],
+                   tmp_path / "two.ssp")
+    hashed = []
+    real_digest = extraction.file_digest
+    monkeypatch.setattr("flexlambda.cosim.master.fmu_component.file_digest",
+                        lambda path: hashed.append(Path(path).name) or real_digest(path))
+    with EXTRACTIONS.kept_in(tmp_path / "store"):
+        first = read_system(ssp, kept_copy=EXTRACTIONS.kept_copy)
+        assert unpacked == ["two.ssp"] and first._tempdir is None  # a kept copy: nothing to remove after
+        second = read_system(ssp, kept_copy=EXTRACTIONS.kept_copy)  # the next process's read
+        assert unpacked == ["two.ssp"] and second.base_dir == first.base_dir
+        mass = second.components["mass1"].source
+        hashed.clear()
+        assert EXTRACTIONS.digest(mass) == real_digest(mass) and hashed == []  # recorded as unpacked
+        os.utime(mass, ns=(1, 1))  # the FMU file no longer as unpacked: hashed again, its copy unpacked anew
+        assert EXTRACTIONS.digest(mass) == real_digest(mass) and hashed == [Path(mass).name]
+        read_system(ssp, kept_copy=EXTRACTIONS.kept_copy)
+        assert unpacked == ["two.ssp", "two.ssp"]

@@ -16,7 +16,7 @@ import atexit
 import collections
 import contextlib
 import ctypes
-import hashlib
+import os
 import shutil
 import threading
 from pathlib import Path
@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..extraction import (ArchiveError, ExtractionStore, Snapshot, check_archive, extract_to_temporary, snapshot,
+from ..extraction import (ArchiveError, ExtractionStore, Snapshot, check_archive, extract_to_temporary, file_digest, snapshot,
                           unchanged)
 from ..pythonfmu_compat.wrapper_guard import reset_guard
 from ..value_types import fmi2_type
@@ -162,6 +162,11 @@ class ExtractionCache:
     """Extracted FMUs by the hash of the archive's bytes, reused across the instances of this process
     and, inside ``kept_in(folder)``, across processes (``extraction.ExtractionStore``).
 
+    Inside ``kept_in``, an .ssp is read from a kept copy too (``kept_copy``), and
+    the FMUs in that copy are known by the hashes recorded when it was unpacked,
+    while each is as it was then (size and modification time, the store's own
+    test of a copy), so a run reads neither the archive's nor an FMU's bytes twice.
+
     A folder serves one instance at a time (a second instance of the same FMU
     alive at once gets a folder of its own), goes back to the cache when its
     instance is freed, and is removed when the interpreter exits (a kept one
@@ -185,6 +190,7 @@ class ExtractionCache:
         self._exit_registered = False
         self._store: ExtractionStore | None = None
         self._kept_in_use: dict[str, str | None] = {}  # digest -> the kept folder an instance of this process has
+        self._known: dict[str, tuple[list[int], str]] = {}  # file of a kept copy -> (size, mtime) and hash as unpacked
 
     @contextlib.contextmanager
     def kept_in(self, folder: str | Path):
@@ -195,13 +201,34 @@ class ExtractionCache:
         finally:
             self._store = previous
 
-    @staticmethod
-    def digest(filename: str) -> str:
-        sha = hashlib.sha256()
-        with open(filename, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                sha.update(block)
-        return sha.hexdigest()
+    def digest(self, filename: str) -> str:
+        """The hash of the archive's bytes: read, or recorded for a file of a kept copy still as unpacked."""
+        known = self._known.get(os.path.abspath(filename))
+        if known is not None:
+            try:
+                status = os.stat(filename)
+            except OSError:
+                status = None
+            if status is not None and [status.st_size, status.st_mtime_ns] == known[0]:
+                return known[1]
+        return file_digest(filename)
+
+    def kept_copy(self, archive: str | Path) -> str | None:
+        """Inside ``kept_in``: the folder of a checked copy of ``archive`` (an .ssp: for reading only) in
+        the kept folder, unpacked first if needed, the hashes of its files known; otherwise None."""
+        store = self._store
+        if store is None:
+            return None
+        try:
+            digest = self.digest(str(archive))
+        except OSError:
+            return None  # unreadable: the caller's own unpacking says why
+        folder = store.acquire(archive, digest, with_digests=True)
+        if folder is not None:
+            known = {os.path.join(folder, name): state for name, state in store.digests(folder).items()}
+            with self._lock:
+                self._known.update(known)
+        return folder
 
     def acquire(self, filename: str) -> tuple[str, str]:
         """(folder, digest): a cached extraction of ``filename``, or a new one (our own unpacking: sizes,

@@ -28,6 +28,7 @@ from .algorithms import (CouplingAlgorithm, LoopStatistics, Pacer, coupling, gau
                          run_steps)
 from .compatibility import replacement_mismatches
 from .component import ComponentError
+from .fmu_component import EXTRACTIONS
 from .output import RESULT_NAME, SUMMARY_NAME, OutputDir, ResultFile, write_summary
 from .recording import ColumnProfile, KeepAll, Recorder
 from .safe_stop import SafeState, read_safe_state, safe_stop
@@ -144,7 +145,7 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
     multiples = {k: _int(v, k) for k, v in _parse_pairs(multiples, "--multiple").items()}
     params = list(params)
     profile = profile or KeepAll()
-    spec = warm.spec() if warm is not None else read_system(ssp)
+    spec = warm.spec() if warm is not None else read_system(ssp, kept_copy=EXTRACTIONS.kept_copy)
     system = None
     try:
         if scenario:

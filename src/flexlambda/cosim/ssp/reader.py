@@ -8,6 +8,7 @@ from __future__ import annotations
 import tempfile
 import zipfile
 from pathlib import Path
+from typing import Callable
 from urllib.parse import unquote, urlparse
 
 from lxml import etree
@@ -251,11 +252,20 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
                            system_connectors=system_connectors, ssd_path=ssd_path)
 
 
-def read_system(path: str | Path) -> SystemStructure:
+def _top_ssd(archive: Path, folder: Path) -> Path:
+    ssd = folder / "SystemStructure.ssd"
+    if not ssd.is_file():
+        raise UserError(f"{archive}: the archive has no SystemStructure.ssd at its top level")
+    return ssd
+
+
+def read_system(path: str | Path, kept_copy: Callable[[Path], str | None] | None = None) -> SystemStructure:
     """Read a directory holding SystemStructure.ssd (or a single .ssd), an .ssd file or an .ssp archive.
 
     An archive is extracted to a temporary directory that lives as long as the
-    returned object (``close()`` or a ``with`` block removes it earlier).
+    returned object (``close()`` or a ``with`` block removes it earlier), unless
+    ``kept_copy(archive)`` names a checked copy of it unpacked already, which is
+    read instead (and left as it is).
     """
     path = Path(path)
     if path.is_dir():
@@ -267,16 +277,19 @@ def read_system(path: str | Path) -> SystemStructure:
     if not path.exists():
         raise UserError(f"{path}: no such SSP, SSD or directory")
     if zipfile.is_zipfile(path):
+        try:
+            folder = kept_copy(path) if kept_copy is not None else None
+        except ArchiveError as exc:
+            raise UserError(str(exc)) from None
+        if folder is not None:
+            return _read_ssd(_top_ssd(path, Path(folder)))
         tempdir = tempfile.TemporaryDirectory(prefix="flexlambda-ssp-")
         try:
             try:  # sizes, names and integrity checked before and while unpacking (cosim/extraction.py)
                 extract_archive(path, tempdir.name)
             except ArchiveError as exc:
                 raise UserError(str(exc)) from None
-            ssd = Path(tempdir.name) / "SystemStructure.ssd"
-            if not ssd.is_file():
-                raise UserError(f"{path}: the archive has no SystemStructure.ssd at its top level")
-            system = _read_ssd(ssd)
+            system = _read_ssd(_top_ssd(path, Path(tempdir.name)))
         except BaseException:
             tempdir.cleanup()
             raise
