@@ -127,17 +127,18 @@ def _fingerprint(ssp: Path, fmus: Path) -> str:
     inputs, every file of the package, the tools' installed modules."""
     import importlib.util
 
-    files = [path for _, path in _build_inputs(ssp, fmus)]
+    # Plain strings, not Paths: a run without --ssp does this for some 180 files.
+    files = [str(path) for _, path in _build_inputs(ssp, fmus)]
     for parent, dirs, names in os.walk(_PACKAGE_DIR):
         dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-        files += [Path(parent, name) for name in sorted(names)]
+        files += [os.path.join(parent, name) for name in sorted(names)]
     for tool in ("pythonfmu", "fmpy"):
         spec = importlib.util.find_spec(tool)
-        files.append(Path(spec.origin if spec is not None and spec.origin else tool))
+        files.append(str(Path(spec.origin if spec is not None and spec.origin else tool)))
     digest = hashlib.sha256(repr((sys.version, platform.machine(), platform.system())).encode())
     for path in files:
         try:
-            status = path.stat()
+            status = os.stat(path)
             digest.update(f"{path}\0{status.st_size}\0{status.st_mtime_ns}\0".encode())
         except OSError:
             digest.update(f"{path}\0missing\0".encode())
