@@ -15,7 +15,7 @@ from flexlambda.robot.model.beam import Strip, StripFE
 from flexlambda.robot.parameters import load_parameter_set, plain_values
 
 # Imported only where a rare path runs: none of them by a run whose caches hit.
-RARE = ("scipy", "matplotlib", "dask", "distributed", "zmq")
+RARE = ("scipy", "matplotlib", "dask", "distributed", "zmq", "fmpy", "attr")  # fmpy: FMI 3.0 FMUs, builds
 
 RUN_AND_LIST_MODULES = """
 import json, sys
@@ -79,7 +79,7 @@ def test_a_run_from_the_caches_imports_no_rare_module_and_writes_the_same_result
     cold = _run(robot_fmus["ssp"], tmp_path / "cold", cache)
     assert "scipy.linalg" in cold  # the strip's modes were computed: the cache was empty
     kept = sorted(p.name for p in (cache / "fmus").iterdir())
-    assert len(kept) == 4  # the four FMUs' extractions
+    assert len(kept) == 5  # the four FMUs' extractions and the .ssp's copy
     warm = _run(robot_fmus["ssp"], tmp_path / "warm", cache)
     assert not {name.split(".")[0] for name in warm} & set(RARE)
     assert sorted(p.name for p in (cache / "fmus").iterdir()) == kept

@@ -31,7 +31,8 @@ def build_parser(commands: dict, prog: str, description: str, package: str | Non
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules = {}
     wanted = sys.argv[1] if len(sys.argv) > 1 else None
-    for name, (module_name, help_text) in commands.items():
+    # A command given: its parser alone (its own --help and errors are the same); else all, for the list.
+    for name, (module_name, help_text) in ({wanted: commands[wanted]} if wanted in commands else commands).items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         # Only the module of the command being run is imported: the table's help texts list the rest.
         if name == wanted:
