@@ -15,7 +15,7 @@ from flexlambda.robot.model.beam import Strip, StripFE
 from flexlambda.robot.parameters import load_parameter_set, plain_values
 
 # Imported only where a rare path runs: none of them by a run whose caches hit.
-RARE = ("scipy", "matplotlib", "dask", "distributed", "zmq", "fmpy", "attr")  # fmpy: FMI 3.0 FMUs, builds
+RARE = ("scipy", "matplotlib", "dask", "distributed", "zmq")
 
 RUN_AND_LIST_MODULES = """
 import json, sys
