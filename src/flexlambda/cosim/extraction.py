@@ -22,7 +22,7 @@ import threading
 import time
 import zipfile
 import zlib
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 
 from .limits import limit
 
@@ -34,9 +34,8 @@ class ArchiveError(ValueError):
 
 
 def _unsafe_name(name: str) -> bool:
-    path = PurePosixPath(name.replace("\\", "/"))
-    return (name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":") or ".." in path.parts
-            or "\0" in name)
+    return (name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":")
+            or ".." in name.replace("\\", "/").split("/") or "\0" in name)
 
 
 def check_archive(path: str | Path) -> list[zipfile.ZipInfo]:
