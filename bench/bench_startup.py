@@ -18,8 +18,8 @@ wrapping the functions that do them as their modules load:
 - imports: the command's own imports (the command line's, the master's,
   fmpy's); an import made inside one of the phases below (an FMU importing its
   library, numpy, scipy at instantiation) is that phase's;
-- unpack: extracting the .ssp (in ``read_system``) and getting each FMU's files
-  (``ExtractionCache.acquire``: the copy kept in the cache checked, or unpacked);
+- unpack: getting the .ssp's files (in ``read_system``: its copy kept in the cache
+  checked, or the archive unpacked) and each FMU's (``ExtractionCache.acquire``: likewise);
 - instantiate: loading each FMU's binary and fmi2Instantiate;
 - init: setup, the start values and parameters, initialization mode;
 - loop: the steps (``run_steps``);
