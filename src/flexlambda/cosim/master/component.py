@@ -1,7 +1,7 @@
 """The one interface behind which every co-simulation component sits.
 
-A component is anything the master can step: a local FMU (fmu_component.py),
-an FMU served by another process (``remote://HOST:PORT``), a hardware
+A component is anything the master can step: a local FMU loaded through
+fmpy, an FMU served by another process (``remote://HOST:PORT``), a hardware
 stand-in. The master only ever talks to this interface, so it knows nothing
 about where a component runs or what it models.
 
