@@ -79,7 +79,7 @@ def test_a_run_from_the_caches_imports_no_rare_module_and_writes_the_same_result
     cold = _run(robot_fmus["ssp"], tmp_path / "cold", cache)
     assert "scipy.linalg" in cold  # the strip's modes were computed: the cache was empty
     kept = sorted(p.name for p in (cache / "fmus").iterdir())
-    assert len(kept) == 4  # the four FMUs' extractions
+    assert len(kept) == 5  # the four FMUs' extractions and the .ssp's copy
     warm = _run(robot_fmus["ssp"], tmp_path / "warm", cache)
     assert not {name.split(".")[0] for name in warm} & set(RARE)
     assert sorted(p.name for p in (cache / "fmus").iterdir()) == kept
