@@ -49,7 +49,7 @@ setup(
             "flexlambda.robot.model._robot_kernel",
             sources=["src/flexlambda/robot/model/kernel/" + name for name in (
                 "robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c",
-                "disturbance_filter.c")],
+                "disturbance_filter.c", "tracking_law.c")],
             depends=["src/flexlambda/robot/model/kernel/" + name for name in ("robot_blocks.h", "matvec.h")],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
         ),

@@ -370,10 +370,13 @@ _CLASSES = {c.kind: c for c in (FeedforwardOnly, RigidComputedTorque, NonlinearC
 
 
 def _register_nlc_kf() -> None:
-    """nlc-kf (control/nlc_kf.py) builds on nlc-mdob's class, so it registers after it."""
+    """nlc-kf (control/nlc_kf.py) builds on nlc-mdob's class, and lq-kf (control/lq_kf.py) on nlc-kf's
+    filter, so they register after it."""
+    from .lq_kf import LqKalman
     from .nlc_kf import NlcKalman
 
     _CLASSES[NlcKalman.kind] = NlcKalman
+    _CLASSES[LqKalman.kind] = LqKalman
 
 
 _register_nlc_kf()

@@ -1,4 +1,4 @@
-"""Loading the compiled kernel (model/kernel/robot_kernel.c, disturbance_filter.c) with ctypes.
+"""Loading the compiled kernel (model/kernel/robot_kernel.c, disturbance_filter.c, tracking_law.c) with ctypes.
 
 The kernel is built when the package is installed (setup.py) and travels as a
 plain shared object inside the FMUs, so a host Python without flexlambda can
@@ -77,6 +77,7 @@ def load() -> ctypes.CDLL:
             "lr_sensors_state_ptr": ([P], P),
             **{f"lr_{name}": ([], S) for name in SIZES},
             "lr_kf_correct": ([P, P, P], I),  # kernel/disturbance_filter.c
+            "lr_tracking_law": ([I, I, P, P, P, P, P, P, P, P, D, P], I),  # kernel/tracking_law.c
         }
         for name, (args, res) in signatures.items():
             fn = getattr(lib, name)

@@ -18,8 +18,8 @@ import numpy as np
 PAPER_FIGURES = {"undisturbed": (6, 7), "friction": (8, 9), "ee_force": (10, 11), "combined": (12, 13)}
 TASK_TITLES = {"undisturbed": "undisturbed system", "friction": "friction in the prismatic joints",
                "ee_force": "force on the end-effector", "combined": "friction and EE force"}
-COLORS = {"ff": "tab:gray", "fl": "tab:red", "nlc": "tab:blue", "nlc-dob": "tab:green", "nlc-mdob": "tab:orange", "nlc-kf": "tab:purple"}
-STYLES = {"fl": "-", "nlc": "-", "nlc-dob": "--", "nlc-mdob": "-", "nlc-kf": "-", "ff": ":"}
+COLORS = {"ff": "tab:gray", "fl": "tab:red", "nlc": "tab:blue", "nlc-dob": "tab:green", "nlc-mdob": "tab:orange", "nlc-kf": "tab:purple", "lq-kf": "tab:brown"}
+STYLES = {"fl": "-", "nlc": "-", "nlc-dob": "--", "nlc-mdob": "-", "nlc-kf": "-", "lq-kf": "-", "ff": ":"}
 ZOOM = (0.4, 0.7)       # t - t_m [s]: the end of the motion and after
 STEP_WINDOW = (0.1, 0.4)  # t - t_m [s]: g(t) = 1 in eq. (20)
 MICRO = 1e6
@@ -225,7 +225,7 @@ def deflection_figure(scenario: str, outcomes, path: Path) -> Path | None:
 def observer_figure(scenario: str, outcomes, path: Path) -> Path | None:
     """Under the EE force: the force, the observers' estimates on the carts, and e-abs."""
     runs = {o.task.controller: o for o in outcomes}
-    shown = [c for c in ("nlc", "nlc-dob", "nlc-mdob", "nlc-kf") if c in runs]
+    shown = [c for c in ("nlc", "nlc-dob", "nlc-mdob", "nlc-kf", "lq-kf") if c in runs]
     if "nlc-dob" not in runs:
         return None
     plt = _pyplot()

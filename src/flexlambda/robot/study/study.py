@@ -29,7 +29,7 @@ from .reference import run_reference
 from ...cosim.master.output import as_table, write_results
 from .system import SCENARIOS, component_parameters
 
-CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf")
+CONTROLLERS = ("fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf", "lq-kf")
 
 # result.csv column -> the co-simulation's COMPONENT.VARIABLE (docs/interfaces.md §6); e_abs is derived.
 # The initial-error runs of the Lyapunov check: the plant starts this far (in x) from the

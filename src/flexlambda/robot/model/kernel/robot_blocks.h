@@ -66,6 +66,10 @@ int lr_momentum_correct(const double *p, const double *x, double *observer);
 int lr_momentum_commit(const double *p, const double *x, double *observer);
 int lr_load_reference(const double *p, const double *ref, const double *path, double *load, const double *d_hat,
                       double *out);
+/* lq-kf's law, tracking_law.c: u = sat(u_ff + K [x - x_ff; u_last - u_ff_last; w - w_ff]) */
+int lr_tracking_law(int nx, int nw, const double *K, const double *x_ff, const double *u_ff,
+                    const double *u_ff_last, const double *w_ff, const double *x, const double *u_last,
+                    const double *w, double u_max, double *u);
 
 /* ======================================================================
  * The blob: the ahead-computed data, one little-endian binary file.

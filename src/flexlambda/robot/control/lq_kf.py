@@ -1,0 +1,140 @@
+"""``lq-kf``: an LQ regulator of the EE error along the path, on nlc-kf's filter.
+
+nlc-kf (control/nlc_kf.py) runs nlc-mdob's law, whose LQR gains were
+designed for stiffness at one pose, not for the EE error under a load.
+``lq-kf`` keeps its filter (the state and the disturbance
+w = [d, e, s, s'/omega] from the sensors) and replaces the law by one that
+minimizes the EE error directly (control/tracking_design.py):
+
+    u_k = sat(u_ff,k + K_k [x_k - x_ff,k; u_{k-1} - u_ff,k-1; w_k - w_ff,k]),
+
+u_ff,k the flexible feedforward's force held over sample k, x_ff,k its
+state at the sample, u_{k-1} the force applied over the last sample (after
+the limit: nothing winds up), w_ff,k what the design's model takes for a
+disturbance along the path, K_k the gain of a Riccati recursion along the
+path (scheduled per sample), sat the drive limit. The filter and the gains
+are designed on the robot model with its EE mass scaled by
+``lq_design_mass_factor`` (a lighter EE than the design's is what
+destabilizes an estimator-based loop; docs/control.md §10); the filter's
+``kf_*`` parameters may be set apart for it as ``lq_kf_*``. The per-sample
+law is one kernel call (``lr_tracking_law``, kernel/tracking_law.c); its
+tables travel in the blob (sections ``lq_gains``, ``lq_x_ff``, ``lq_u_ff``,
+``lq_w_ff``).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+
+from ...cosim.errors import UserError
+from ..cache import cache_dir, cached_arrays
+from ..model.native import address
+from ..model.robot import RobotModel
+from .disturbance_model import weights_from as filter_weights
+from .nlc_kf import NlcKalman
+from .tracking_design import tracking_gains, weights_from
+
+_DESIGN_VERSION = 3  # part of the cache key: the design's code
+
+
+def _design_key(model, table, h: float, rows: int, params: dict, omega: float) -> str:
+    digest = hashlib.sha256()
+    for array in (model.p, table.t, table.q, table.qd, table.u):
+        digest.update(np.ascontiguousarray(array, float).tobytes())
+    payload = {"version": _DESIGN_VERSION, "h": h, "rows": rows, "omega": omega,
+               "weights": weights_from(params), "tables": digest.hexdigest()}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
+
+
+class LqKalman(NlcKalman):
+    """The LQ law on :class:`DisturbanceFilter`'s estimate; see the module docstring."""
+
+    kind = "lq-kf"
+
+    def __init__(self, model, traj, params, **kwargs):
+        # the filter's parameters: nlc-kf's, each replaced by its lq_kf_* namesake where one is given
+        filter_params = {**params, **{name[3:]: value for name, value in params.items() if name.startswith("lq_kf_")}}
+        # filter and gains may be designed for another EE mass than the model's (a lighter EE than the
+        # design's destabilizes the loop, a heavier one less: docs/control.md §10); the feedforward
+        # stays the model's
+        factor = float(params["lq_design_mass_factor"])
+        if not factor > 0:
+            raise UserError("controller: lq_design_mass_factor must be positive")
+        if factor != 1.0:
+            model = RobotModel({**model.params, "m_ee": factor * float(model.params["m_ee"])})
+        super().__init__(model, traj, filter_params, **kwargs)
+        rows = self._last_row + 1
+        omega = filter_weights(filter_params)["omega"]
+        observer = self.observer
+
+        def coordinate_map(q):
+            return observer.coordinate_map(model.constraint(q)[1])
+
+        key = _design_key(model, self.flexible, self.h, rows, params, omega)
+        path = cache_dir() / f"lq-kf-{key}.npz"
+        tables = cached_arrays(path, lambda: tracking_gains(model, self.flexible, self.h, rows, coordinate_map,
+                                                            params, omega))
+        self.gains = np.ascontiguousarray(tables["gains"])
+        self.x_ff = np.ascontiguousarray(tables["x_ff"])
+        self.u_ff = np.ascontiguousarray(tables["u_ff"])
+        self.w_ff = np.ascontiguousarray(tables["w_ff"])
+        self._law_out, self._u_last = np.zeros(2), np.zeros(2)
+        self._k = 0
+
+        self._sizes = (self.filter.nx, self.gains.shape[2] - self.filter.nx - 2)
+        self._lib = model._lib
+
+    def blob_sections(self) -> dict[str, np.ndarray]:
+        sections = super().blob_sections()
+        if hasattr(self, "gains"):  # the block is built before the design (SampledController.__init__)
+            sections.update(self.lq_sections())
+        return sections
+
+    def lq_sections(self) -> dict[str, np.ndarray]:
+        """The law's tables: K per sample (rows x 2 (nx + 2 + nw)), x_ff (rows x nx), u_ff (rows x 2)."""
+        return {"lq_gains": self.gains.reshape(len(self.gains), -1), "lq_x_ff": self.x_ff, "lq_u_ff": self.u_ff, "lq_w_ff": self.w_ff}
+
+    def sample(self, t, y=None, q=None, qd=None):
+        if self.measurement == "ideal":
+            if q is None or qd is None:
+                raise UserError("controller: measurement 'ideal' needs the plant's coordinates")
+            eps = self.filter.gauges @ np.asarray(q[4:], float)
+            y = (q[0], q[1], qd[0], qd[1], *eps)
+        elif y is None:
+            raise UserError("controller: measurement 'sensors' needs the sensor reading")
+        self.filter.estimate(y, self.u)
+        return self.law(int(round(t / self.h)))
+
+    def law(self, k: int) -> np.ndarray:
+        """u_k from the filter's last estimate and the force applied over the last sample (the kernel's
+        lr_tracking_law), limited."""
+        k = self._k = min(max(k, 0), len(self.gains) - 1)
+        nx, nw = self._sizes
+        z, u_ff = self.filter.z, self.u_ff
+        self._u_last[:] = self.u
+
+        row = u_ff.strides[0]
+        err = self._lib.lr_tracking_law(nx, nw, address(self.gains) + k * self.gains.strides[0],
+                                        address(self.x_ff) + k * self.x_ff.strides[0], address(u_ff) + k * row,
+                                        address(u_ff) + max(k - 1, 0) * row,
+                                        address(self.w_ff) + k * self.w_ff.strides[0], address(z), address(self._u_last),
+                                        address(z) + nx * z.strides[0], self.u_max, address(self._law_out))
+        if err:
+            raise UserError("controller: lq-kf's law does not fit the kernel's sizes")
+        self.u = self._law_out
+        self.d_hat = self.filter.disturbance[:2].copy()
+        return self.u
+
+    def update(self, t, q, qd):
+        raise UserError("controller: lq-kf runs on its filter's state; use sample()")
+
+    def disturbance_estimate(self) -> np.ndarray:
+        """The estimated generalized disturbance force on p = [s1, s2, qe...] at the last sample: d on the
+        carts and e on the modes, less what the design's own EE mass makes of the path (w_ff), and the
+        sine's (J T)^T s."""
+        n, w = self.model.n, self.filter.disturbance
+        k = min(max(self._k, 0), len(self.w_ff) - 1)
+        return (w[:2 + n] - self.w_ff[k, :2 + n]) + self.filter.map @ w[2 + n:4 + n]
+
