@@ -123,7 +123,7 @@ def millimetre_range(runs) -> Claim:
     claim = Claim("max e-abs in the millimetre range (paper, all tasks)", None,
                   f"max e-abs < {MM_RANGE * 1e3:g} mm for each of {', '.join(PAPER_CONTROLLERS)} in every task")
     verdicts = []
-    for c in PAPER_CONTROLLERS + ("nlc-mdob",):
+    for c in PAPER_CONTROLLERS + ("nlc-mdob", "lq-kf"):
         peaks = {s: r.summary["e_abs_max"] for (s, cc), r in runs.items() if cc == c}
         if not peaks:
             continue

@@ -1,0 +1,47 @@
+"""lq-kf in the study: on the grid of `flexlambda paper`, and its results on the sensors within the
+drive limit, as the reference and as the co-simulation, for the robot's EE mass and a lighter one."""
+import numpy as np
+import pytest
+
+from flexlambda.robot.control.kinds import KINDS
+from flexlambda.robot.study.cosim_profile import robot_cosimulate
+from flexlambda.robot.study.reference import run_reference
+from flexlambda.robot.study.study import CONTROLLERS, grid_tasks
+from flexlambda.robot.study.system import component_parameters
+
+SENSORS = ["controller.measurement=sensors"]
+
+
+def test_lq_kf_is_on_the_paper_grid_in_both_measurement_modes(tmp_path):
+    assert "lq-kf" in KINDS and "lq-kf" in CONTROLLERS
+    kinds = {t.kind for t in grid_tasks(tmp_path, controllers=("lq-kf",), lyapunov=False) if t.controller == "lq-kf"}
+    assert {"sensors"} < kinds  # the ideal channels' task besides the sensors'
+
+
+@pytest.mark.slow
+def test_it_tracks_the_ee_force_within_the_limit_and_the_cosimulation_agrees(robot_build):
+    """With the exact channels reference and co-simulation follow the same path (0.05 mm); on the
+    sensors the high-gain loop amplifies the coupling's differences through the encoders' rounding
+    into different readings, so there the runs agree in their max e-abs (docs/results.md)."""
+    runs = {}
+    for mode in ("ideal", "sensors"):
+        params = [f"controller.measurement={mode}"]
+        ref = run_reference(component_parameters("ee_force", "lq-kf", overrides=params), scenario="ee_force",
+                            lyapunov=False)
+        cos = robot_cosimulate(robot_build / "LambdaRobot.ssp", scenario="ee_force", controller="lq-kf",
+                               params=params)
+        runs[mode] = ref, cos
+        assert ref.summary["u_peak"] <= 150.0 and cos.summary["u_peak"] <= 150.0
+        assert abs(cos.summary["e_abs_max"] - ref.summary["e_abs_max"]) < 0.05e-3
+    ref, cos = runs["ideal"]
+    assert np.hypot(cos.column("x_ee") - ref.columns["x_ee"], cos.column("y_ee") - ref.columns["y_ee"]).max() < 0.05e-3
+    assert runs["sensors"][0].summary["e_abs_max"] < 4.7e-3  # nlc-kf 3.49 mm, nlc-dob 8.03 mm (docs/results.md)
+
+
+@pytest.mark.slow
+def test_an_ee_half_as_heavy_as_the_model_s_keeps_the_loop_stable():
+    """At 0.1 kg (the model's 0.2) nlc-kf diverges; lq-kf's design for a lighter EE finishes."""
+    summary = run_reference(component_parameters("combined", "lq-kf", overrides=[*SENSORS, "plant.m_ee=0.1"]),
+                            lyapunov=False).summary
+    assert summary["e_abs_max"] < 8e-3
+    assert summary["u_peak"] <= 150.0
