@@ -54,7 +54,7 @@ def test_every_controller_stays_within_the_limit(make, model, kind):
         t, q, qd = far_off(model, c.table, rng)
         u, want = c.update(t, q, qd), free.update(t, q, qd)
         assert np.all(np.abs(u) <= LIMIT)
-        if kind not in ("nlc-dob", "nlc-mdob", "nlc-kf"):  # (the observers' states part ways at the first limited sample)
+        if kind not in ("nlc-dob", "nlc-mdob", "nlc-kf", "lq-kf"):  # (the observers' states part ways at the first limited sample)
             assert np.allclose(u, np.clip(want, -LIMIT, LIMIT), rtol=0, atol=1e-9)
         asked = max(asked, np.abs(want).max())
     if kind != "ff":  # the feedforward alone needs 23 N at most

@@ -107,20 +107,22 @@ class LqKalman(NlcKalman):
         self.filter.estimate(y, self.u)
         return self.law(int(round(t / self.h)))
 
-    def law(self, k: int) -> np.ndarray:
-        """u_k from the filter's last estimate and the force applied over the last sample (the kernel's
+    def law(self, k: int, x: np.ndarray | None = None) -> np.ndarray:
+        """u_k from the filter's last estimate (or the independent state ``x`` given instead, its
+        disturbance still the filter's) and the force applied over the last sample (the kernel's
         lr_tracking_law), limited."""
         k = self._k = min(max(k, 0), len(self.gains) - 1)
         nx, nw = self._sizes
         z, u_ff = self.filter.z, self.u_ff
+        x = z if x is None else np.ascontiguousarray(x, float)
         self._u_last[:] = self.u
-
         row = u_ff.strides[0]
         err = self._lib.lr_tracking_law(nx, nw, address(self.gains) + k * self.gains.strides[0],
                                         address(self.x_ff) + k * self.x_ff.strides[0], address(u_ff) + k * row,
                                         address(u_ff) + max(k - 1, 0) * row,
-                                        address(self.w_ff) + k * self.w_ff.strides[0], address(z), address(self._u_last),
-                                        address(z) + nx * z.strides[0], self.u_max, address(self._law_out))
+                                        address(self.w_ff) + k * self.w_ff.strides[0], address(x),
+                                        address(self._u_last), address(z) + nx * z.strides[0], self.u_max,
+                                        address(self._law_out))
         if err:
             raise UserError("controller: lq-kf's law does not fit the kernel's sizes")
         self.u = self._law_out
@@ -128,7 +130,8 @@ class LqKalman(NlcKalman):
         return self.u
 
     def update(self, t, q, qd):
-        raise UserError("controller: lq-kf runs on its filter's state; use sample()")
+        """The law at sample instant t on (q, qd) as given, with the filter's disturbance."""
+        return self.law(int(round(t / self.h)), self.model.state_from(np.asarray(q, float), np.asarray(qd, float)))
 
     def disturbance_estimate(self) -> np.ndarray:
         """The estimated generalized disturbance force on p = [s1, s2, qe...] at the last sample: d on the
