@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from flexlambda.cosim.errors import UserError
+from flexlambda.robot.control.blob import read_blob
 from flexlambda.robot.control.controllers import build_controller
 from flexlambda.robot.control.tracking_design import augmented, sampled_path, weights_from
 from flexlambda.robot.model.native import address, load
@@ -77,9 +78,10 @@ def test_bad_design_parameters_are_refused(params):
 
 
 def test_the_tables_travel_in_the_blob(controller):
-    sections = controller.blob_sections()
+    sections = read_blob(controller.block.blob)
     assert sections["lq_gains"].shape == (len(controller.gains), 2 * controller.gains.shape[2])
     np.testing.assert_array_equal(sections["lq_u_ff"], controller.u_ff)
+    np.testing.assert_array_equal(sections["lq_w_ff"], controller.w_ff)
 
 
 @pytest.mark.slow

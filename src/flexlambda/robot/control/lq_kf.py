@@ -34,6 +34,7 @@ from ..model.native import address
 from ..model.robot import RobotModel
 from .disturbance_model import weights_from as filter_weights
 from .nlc_kf import NlcKalman
+from .observers import MomentumObserver
 from .tracking_design import tracking_gains, weights_from
 
 _DESIGN_VERSION = 3  # part of the cache key: the design's code
@@ -64,37 +65,36 @@ class LqKalman(NlcKalman):
             raise UserError("controller: lq_design_mass_factor must be positive")
         if factor != 1.0:
             model = RobotModel({**model.params, "m_ee": factor * float(model.params["m_ee"])})
-        super().__init__(model, traj, filter_params, **kwargs)
+        self._design_params = params
+        self._omega = filter_weights(filter_params)["omega"]
+        super().__init__(model, traj, filter_params, **kwargs)  # the block's blob holds the design (below)
+        self._law_out, self._u_last = np.zeros(2), np.zeros(2)
+        self._k = 0
+        self._sizes = (model.state_size, self.gains.shape[2] - model.state_size - 2)
+        self._lib = model._lib
+
+    def _design(self) -> None:
+        """The law's tables (cached): at the block's construction, so that its blob carries them."""
+        model, params, omega = self.model, self._design_params, self._omega
         rows = self._last_row + 1
-        omega = filter_weights(filter_params)["omega"]
-        observer = self.observer
+        observer = MomentumObserver(model, self.h, self.h)  # for its coordinate map T = dq/dp
 
         def coordinate_map(q):
             return observer.coordinate_map(model.constraint(q)[1])
 
         key = _design_key(model, self.flexible, self.h, rows, params, omega)
-        path = cache_dir() / f"lq-kf-{key}.npz"
-        tables = cached_arrays(path, lambda: tracking_gains(model, self.flexible, self.h, rows, coordinate_map,
-                                                            params, omega))
-        self.gains = np.ascontiguousarray(tables["gains"])
-        self.x_ff = np.ascontiguousarray(tables["x_ff"])
-        self.u_ff = np.ascontiguousarray(tables["u_ff"])
-        self.w_ff = np.ascontiguousarray(tables["w_ff"])
-        self._law_out, self._u_last = np.zeros(2), np.zeros(2)
-        self._k = 0
-
-        self._sizes = (self.filter.nx, self.gains.shape[2] - self.filter.nx - 2)
-        self._lib = model._lib
+        tables = cached_arrays(cache_dir() / f"lq-kf-{key}.npz",
+                               lambda: tracking_gains(model, self.flexible, self.h, rows, coordinate_map, params, omega))
+        self.gains, self.x_ff, self.u_ff, self.w_ff = (np.ascontiguousarray(tables[name])
+                                                       for name in ("gains", "x_ff", "u_ff", "w_ff"))
 
     def blob_sections(self) -> dict[str, np.ndarray]:
-        sections = super().blob_sections()
-        if hasattr(self, "gains"):  # the block is built before the design (SampledController.__init__)
-            sections.update(self.lq_sections())
-        return sections
-
-    def lq_sections(self) -> dict[str, np.ndarray]:
-        """The law's tables: K per sample (rows x 2 (nx + 2 + nw)), x_ff (rows x nx), u_ff (rows x 2)."""
-        return {"lq_gains": self.gains.reshape(len(self.gains), -1), "lq_x_ff": self.x_ff, "lq_u_ff": self.u_ff, "lq_w_ff": self.w_ff}
+        """nlc-kf's sections and the law's tables: K per sample (rows x 2 (nx + 2 + nw)), x_ff (rows x nx),
+        u_ff (rows x 2), w_ff (rows x nw)."""
+        if not hasattr(self, "gains"):
+            self._design()
+        return {**super().blob_sections(), "lq_gains": self.gains.reshape(len(self.gains), -1),
+                "lq_x_ff": self.x_ff, "lq_u_ff": self.u_ff, "lq_w_ff": self.w_ff}
 
     def sample(self, t, y=None, q=None, qd=None):
         if self.measurement == "ideal":
