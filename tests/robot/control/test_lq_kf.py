@@ -48,6 +48,7 @@ def test_kernel_law_is_its_numpy_statement():
     assert load().lr_tracking_law(60, 10, *args, 1.0, address(u)) == -1
 
 
+@pytest.mark.slow
 def test_the_gains_stabilize_the_path_and_regulate_a_constant_load(controller):
     """Along the path each sample's closed loop (the last input a state) is stable; at the end pose a
     constant EE force, known, leaves no EE error in steady state under the gain's disturbance part."""
