@@ -1,14 +1,16 @@
 /* The Controller block: the sampled controller of fmus/Controller.py over the kernel's C controller
-   (lr_controller_sample: the six kinds, the drive limit, the observers, the estimator, nlc-kf's filter).
+   (lr_controller_sample: the seven kinds, the drive limit, the observers, the estimator, the filter of
+   nlc-kf and lq-kf).
 
    doStep(t, h) samples the inputs at t and runs every sample instant k Ts in [t, t + h); the
    outputs after it are u, d_hat of the last sample and the desired values at t + h. The
-   resources hold one blob per kind (controller-KIND.blob: the feedforward tables and the Kalman
-   gain, computed by the build; each serves both measurements) and controller_built.txt, the
-   parameters they were computed for. The choice of kind and measurement, the drive limit, the
-   gains and the observers' time constants (nlc-kf's kf_load_tau among them) are applied here; any
-   other change (the robot model, the trajectory, the sample time, the estimator's or nlc-kf's
-   noise model) needs a rebuild. */
+   resources hold one blob per kind (controller-KIND.blob: the feedforward tables, the Kalman
+   gain, lq-kf's gain tables, computed by the build; each serves both measurements) and
+   controller_built.txt, the parameters they were computed for. The choice of kind and
+   measurement, the drive limit, the gains and the observers' time constants (nlc-kf's
+   kf_load_tau among them) are applied here; any other change (the robot model, the trajectory,
+   the sample time, the estimator's or nlc-kf's noise model, lq-kf's design: its lq_* weights,
+   lq_kf_* and lq_design_mass_factor) needs a rebuild. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,7 +19,8 @@
 #include "block_variables.h"
 #include "robot_blocks.h"
 
-static const char *const KIND_NAMES[LR_KINDS] = {"ff", "fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf"}; /* LR_KIND_* */
+static const char *const KIND_NAMES[LR_KINDS] = {"ff", "fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf",
+                                                 "lq-kf"}; /* LR_KIND_* */
 static const char *const MEASUREMENT_NAMES[2] = {"ideal", "sensors"};                     /* LR_MEAS_* */
 static const char *const APPLIED[] = {"u_max", "observer_tau", "load_tau", "kf_load_tau", "fl_omega", "fl_zeta",
                                       NULL};
@@ -85,7 +88,7 @@ int block_setup(BlockContext *c, double start_time) {
     memset(&s, 0, sizeof s);
     s.kind = choice(c->text[block_variables[VR_controller].slot], KIND_NAMES, LR_KINDS);
     if (s.kind < 0)
-        return block_fail(c, "unknown controller '%s' (choose from ff, fl, nlc, nlc-dob, nlc-mdob, nlc-kf)",
+        return block_fail(c, "unknown controller '%s' (choose from ff, fl, nlc, nlc-dob, nlc-mdob, nlc-kf, lq-kf)",
                           c->text[block_variables[VR_controller].slot]);
     s.measurement = choice(c->text[block_variables[VR_measurement].slot], MEASUREMENT_NAMES, 2);
     if (s.measurement < 0)
@@ -99,7 +102,8 @@ int block_setup(BlockContext *c, double start_time) {
         return -1;
     if (s.kind == LR_KIND_NLC_DOB && (matrix(c, "H", 2, 2, s.H) != 0 || matrix(c, "P", 2, 2, s.P) != 0)) return -1;
     s.observer_tau = v[VR_observer_tau];
-    s.load_tau = s.kind == LR_KIND_NLC_KF ? v[VR_kf_load_tau] : v[VR_load_tau]; /* nlc-kf: its own (controllers.py) */
+    /* nlc-kf and lq-kf (its subclass): their own (control/nlc_kf.py); lq-kf's law does not read it */
+    s.load_tau = s.kind >= LR_KIND_NLC_KF ? v[VR_kf_load_tau] : v[VR_load_tau];
     s.fl_omega = v[VR_fl_omega];
     s.fl_zeta = v[VR_fl_zeta];
     k->Ts = v[VR_sample_time];

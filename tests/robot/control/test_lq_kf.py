@@ -5,7 +5,8 @@ gains stabilize the sampled plant at every sample of the path and, with the
 disturbance known, regulate a constant EE force's EE error away; the
 closed loop on the sensors stays within the drive limit, its disturbance
 estimate is a generalized force on p, and a rollback replays a sample bit
-for bit; reference and co-simulation agree (slow).
+for bit; the controller block's case (LR_KIND_LQ_KF) is the filter's step
+then the law, bit for bit; reference and co-simulation agree (slow).
 """
 import numpy as np
 import pytest
@@ -83,6 +84,39 @@ def test_the_tables_travel_in_the_blob(controller):
     assert sections["lq_gains"].shape == (len(controller.gains), 2 * controller.gains.shape[2])
     np.testing.assert_array_equal(sections["lq_u_ff"], controller.u_ff)
     np.testing.assert_array_equal(sections["lq_w_ff"], controller.w_ff)
+
+
+def _filter_then_law(ctrl, t, y):
+    """A sample composed of the Python faces: the filter's step on the force applied over the last
+    sample, then the law of the sample's row (how lq-kf sampled before it was a case of the block)."""
+    ctrl.filter.estimate(y, ctrl.u)
+    return ctrl.law(int(round(t / ctrl.h)))
+
+
+@pytest.mark.parametrize("measurement", ["ideal", "sensors"])
+def test_the_block_case_is_the_filter_then_the_law_bit_for_bit(params, model, measurement):
+    """One block call per sample on a loop's recorded inputs (a step EE force from 0.1 s on) gives the
+    composed sample's command, estimate and disturbance, bit for bit, past the end of the tables."""
+    block, composed = (build_controller({**params, "measurement": measurement}, model=model) for _ in range(2))
+    assert block.block.settings.kind == 6  # LR_KIND_LQ_KF
+    plant = Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), 1e-3)
+    sensors = SensorModel(params)
+    loads = []
+    for k in range(250):
+        t = k * H
+        y = sensors.read(t, plant.q, plant.qd)
+        q, qd = plant.q.copy(), plant.qd.copy()
+        u = block.sample(t, y, q, qd)
+        if measurement == "ideal":
+            y = (q[0], q[1], qd[0], qd[1], *(composed.filter.gauges @ q[4:]))
+        np.testing.assert_array_equal(_filter_then_law(composed, t, y), u)
+        np.testing.assert_array_equal(composed.d_hat, block.d_hat)
+        np.testing.assert_array_equal(composed.disturbance_estimate(), block.disturbance_estimate())
+        plant.advance(H, u, (1.0, -1.0) if k >= 100 else (0.0, 0.0))
+        loads.append(block.d_hat)
+    assert np.ptp(loads, axis=0).min() > 0  # the filter estimated
+    last = len(block.gains) - 1  # beyond the tables: their last row, as the law clamps it
+    np.testing.assert_array_equal(_filter_then_law(composed, (last + 5) * H, y), block.sample((last + 5) * H, y, q, qd))
 
 
 @pytest.mark.slow

@@ -16,10 +16,12 @@ path (scheduled per sample), sat the drive limit. The filter and the gains
 are designed on the robot model with its EE mass scaled by
 ``lq_design_mass_factor`` (a lighter EE than the design's is what
 destabilizes an estimator-based loop; docs/control.md §10); the filter's
-``kf_*`` parameters may be set apart for it as ``lq_kf_*``. The per-sample
-law is one kernel call (``lr_tracking_law``, kernel/tracking_law.c); its
-tables travel in the blob (sections ``lq_gains``, ``lq_x_ff``, ``lq_u_ff``,
-``lq_w_ff``).
+``kf_*`` parameters may be set apart for it as ``lq_kf_*``. A sample is
+one call of the kernel's controller block, kind LR_KIND_LQ_KF
+(kernel/controller_block.c: nlc-kf's filter step, then the law
+``lr_tracking_law`` of kernel/tracking_law.c with the sample's row); the
+law's tables travel in the blob (sections ``lq_gains``, ``lq_x_ff``,
+``lq_u_ff``, ``lq_w_ff``), so the native Controller FMU runs it too.
 """
 from __future__ import annotations
 
@@ -52,7 +54,7 @@ def _design_key(model, table, h: float, rows: int, params: dict, omega: float) -
 class LqKalman(NlcKalman):
     """The LQ law on :class:`DisturbanceFilter`'s estimate; see the module docstring."""
 
-    kind = "lq-kf"
+    kind = kernel_kind = "lq-kf"
 
     def __init__(self, model, traj, params, **kwargs):
         # the filter's parameters: nlc-kf's, each replaced by its lq_kf_* namesake where one is given
@@ -97,20 +99,14 @@ class LqKalman(NlcKalman):
                 "lq_x_ff": self.x_ff, "lq_u_ff": self.u_ff, "lq_w_ff": self.w_ff}
 
     def sample(self, t, y=None, q=None, qd=None):
-        if self.measurement == "ideal":
-            if q is None or qd is None:
-                raise UserError("controller: measurement 'ideal' needs the plant's coordinates")
-            eps = self.filter.gauges @ np.asarray(q[4:], float)
-            y = (q[0], q[1], qd[0], qd[1], *eps)
-        elif y is None:
-            raise UserError("controller: measurement 'sensors' needs the sensor reading")
-        self.filter.estimate(y, self.u)
-        return self.law(int(round(t / self.h)))
+        """One call of the block (kind LR_KIND_LQ_KF): the filter's step, then the law of the sample's row."""
+        self._k = min(max(int(round(t / self.h)), 0), len(self.gains) - 1)  # the row the block takes
+        return super().sample(t, y, q, qd)
 
     def law(self, k: int, x: np.ndarray | None = None) -> np.ndarray:
         """u_k from the filter's last estimate (or the independent state ``x`` given instead, its
         disturbance still the filter's) and the force applied over the last sample (the kernel's
-        lr_tracking_law), limited."""
+        lr_tracking_law, as the block's case runs it), limited."""
         k = self._k = min(max(k, 0), len(self.gains) - 1)
         nx, nw = self._sizes
         z, u_ff = self.filter.z, self.u_ff

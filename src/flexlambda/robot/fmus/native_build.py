@@ -168,11 +168,11 @@ def _check_controller_inputs(variables: list[NativeVariable], n_modes: int) -> N
 def controller_spec(python_fmu: Path, fmi_version: str, ssp_dir: Path) -> NativeFmu:
     variables, step, initial = twin_variables(python_fmu)
     _check_controller_inputs(variables, int(next(v.start for v in variables if v.name == "n_modes")))
-    return NativeFmu("Controller", "Sampled controller (ff, fl, nlc, nlc-dob, nlc-mdob, nlc-kf) on the robot's "
-                     "coordinates (native, over the kernel's controller block)", variables,
+    return NativeFmu("Controller", "Sampled controller (ff, fl, nlc, nlc-dob, nlc-mdob, nlc-kf, lq-kf) on the "
+                     "robot's coordinates (native, over the kernel's controller block)", variables,
                      sources=[*_shell(fmi_version), native_dir() / "block_controller.c",
                               *_kernel_sources("robot_kernel.c", "blob.c", "estimator.c", "controller_block.c",
-                                               "disturbance_filter.c")],
+                                               "disturbance_filter.c", "tracking_law.c")],
                      headers=[*_common_headers(), *_kernel_sources("robot_blocks.h", "matvec.h")],
                      resources=controller_resources(ssp_dir), output_dependencies=step,
                      initial_dependencies=initial, author="flexlambda")

@@ -23,7 +23,7 @@ LOAD_BLOCK = 1 + NMAX * NMAX + 2 + NMAX
 KF_NMAX = 2  # LR_KF_NMAX
 KF_NZMAX = 2 * (2 + KF_NMAX) + 2 + KF_NMAX + 4
 
-KIND_CODES = {"ff": 0, "fl": 1, "nlc": 2, "nlc-dob": 3, "nlc-mdob": 4, "nlc-kf": 5}  # LR_KIND_*
+KIND_CODES = {"ff": 0, "fl": 1, "nlc": 2, "nlc-dob": 3, "nlc-mdob": 4, "nlc-kf": 5, "lq-kf": 6}  # LR_KIND_*
 MEASUREMENT_CODES = {"ideal": 0, "sensors": 1}  # LR_MEAS_*
 
 _D, _I32, _I64 = ctypes.c_double, ctypes.c_int32, ctypes.c_int64

@@ -39,6 +39,27 @@ static int inverse2(const double *A, double *out) {
     return 0;
 }
 
+/* nlc-kf's filter from the kf_* sections (nlc-kf, lq-kf), its state the controller's, and the gauges for ideal y */
+static int filter_init(lr_controller *c, const void *blob, size_t blob_size) {
+    const int n = c->n, m = 2 + n, nx = 2 * m, nz = nx + 2 + n + 4;
+    if (n > LR_KF_NMAX) return LR_E_SETTINGS;
+    const double *K = section(blob, blob_size, "kf_gain", nz, LR_NY);
+    const double *C = section(blob, blob_size, "kf_c", LR_NY, nx);
+    const double *sine = section(blob, blob_size, "kf_sine", 4, 4);
+    const double *gi = section(blob, blob_size, "kf_gauge_inv", n, 2);
+    const double *map0 = section(blob, blob_size, "kf_map0", m, 2);
+    c->gauges = section(blob, blob_size, "kf_gauges", 2, n);
+    if (!K || !C || !sine || !gi || !map0 || !c->gauges) return LR_E_SECTION;
+    const int status = lr_kf_init(&c->kf, c->p, K, C, sine, gi, map0, n, c->h);
+    if (status) return status;
+    c->kf.live = &c->state.kf; /* its state travels with the controller's */
+    lr_kf_reset(&c->kf);
+    return 0;
+}
+
+/* the kinds whose filter (nlc-kf's) reads the sensors in place of the state estimator */
+static int filtered(int kind) { return kind == LR_KIND_NLC_KF || kind == LR_KIND_LQ_KF; }
+
 int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const void *blob, size_t blob_size) {
     int status = lr_blob_check(blob, blob_size);
     if (status) return status;
@@ -96,23 +117,23 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
         break;
     }
     case LR_KIND_NLC_KF: { /* [h / kf_load_tau, Kee^-1, d_load]; the filter and the gauges for ideal y */
-        const int m = 2 + n, nx = 2 * m, nz = nx + 2 + n + 4;
-        if (!(s->load_tau >= h) || n > LR_KF_NMAX) return LR_E_SETTINGS;
+        if (!(s->load_tau >= h)) return LR_E_SETTINGS;
         const double *kinv = section(blob, blob_size, "kee_inv", n, n);
-        const double *K = section(blob, blob_size, "kf_gain", nz, LR_NY);
-        const double *C = section(blob, blob_size, "kf_c", LR_NY, nx);
-        const double *sine = section(blob, blob_size, "kf_sine", 4, 4);
-        const double *gi = section(blob, blob_size, "kf_gauge_inv", n, 2);
-        const double *map0 = section(blob, blob_size, "kf_map0", m, 2);
-        c->gauges = section(blob, blob_size, "kf_gauges", 2, n);
-        if (!kinv || !K || !C || !sine || !gi || !map0 || !c->gauges) return LR_E_SECTION;
+        if (!kinv) return LR_E_SECTION;
         c->state.load[0] = h / s->load_tau;
         memcpy(c->state.load + 1, kinv, sizeof(double) * n * n);
-        status = lr_kf_init(&c->kf, c->p, K, C, sine, gi, map0, n, h);
-        if (status) return status;
-        c->kf.live = &c->state.kf; /* its state travels with the controller's */
-        lr_kf_reset(&c->kf);
-        return 0; /* its filter replaces the state estimator */
+        return filter_init(c, blob, blob_size); /* its filter replaces the state estimator */
+    }
+    case LR_KIND_LQ_KF: { /* the law's tables, one row per sample; the filter and the gauges for ideal y */
+        const int nx = 2 * (2 + n), nw = 2 + n + 4;
+        c->lq_rows = section_rows(blob, blob_size, "lq_gains");
+        c->lq_nw = nw;
+        c->lq_gains = section(blob, blob_size, "lq_gains", c->lq_rows, 2 * (nx + 2 + nw));
+        c->lq_x_ff = section(blob, blob_size, "lq_x_ff", c->lq_rows, nx);
+        c->lq_u_ff = section(blob, blob_size, "lq_u_ff", c->lq_rows, 2);
+        c->lq_w_ff = section(blob, blob_size, "lq_w_ff", c->lq_rows, nw);
+        if (c->lq_rows < 1 || !c->lq_gains || !c->lq_x_ff || !c->lq_u_ff || !c->lq_w_ff) return LR_E_SECTION;
+        return filter_init(c, blob, blob_size); /* its filter replaces the state estimator */
     }
     default: /* ff, nlc: no constants of their own; a new kind sets up its own here */
         break;
@@ -175,6 +196,9 @@ static const double *path_at(const lr_controller *c, long k, double t, int on_sa
     return off;
 }
 
+/* the kinds whose law reads no reference row (ff: the hold means; lq-kf: its own tables) */
+static int tableless(int kind) { return kind == LR_KIND_FF || kind == LR_KIND_LQ_KF; }
+
 /* the law of the kind at x = [q, qd] (c->scratch), the command limited into the state */
 static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample);
 
@@ -183,9 +207,9 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
     const int nq = c->nq;
     int on_sample;
     ref = reference(c, k, t, ref, &on_sample);
-    if (!ref && c->settings.kind != LR_KIND_FF) return LR_E_OFF_SAMPLE; /* before any state moves */
+    if (!ref && !tableless(c->settings.kind)) return LR_E_OFF_SAMPLE; /* before any state moves */
     double *x = c->scratch;
-    if (c->settings.kind == LR_KIND_NLC_KF) { /* its filter reads the sensors, or their ideal values */
+    if (filtered(c->settings.kind)) { /* its filter reads the sensors, or their ideal values */
         double ideal[LR_NY];
         if (c->settings.measurement == LR_MEAS_IDEAL) {
             ideal[0] = q[0]; ideal[1] = q[1]; ideal[2] = qd[0]; ideal[3] = qd[1];
@@ -203,7 +227,7 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
     }
     const int err = law_step(c, k, t, ref, on_sample);
     if (err) return err;
-    if (c->settings.measurement == LR_MEAS_SENSORS && c->settings.kind != LR_KIND_NLC_KF)
+    if (c->settings.measurement == LR_MEAS_SENSORS && !filtered(c->settings.kind))
         lr_estimator_commit(&c->estimator, c->state.u);
     u[0] = c->state.u[0];
     u[1] = c->state.u[1];
@@ -216,7 +240,7 @@ int lr_controller_update(lr_controller *c, long k, double t, const double *ref, 
     const int nq = c->nq;
     int on_sample;
     ref = reference(c, k, t, ref, &on_sample);
-    if (!ref && c->settings.kind != LR_KIND_FF) return LR_E_OFF_SAMPLE;
+    if (!ref && !tableless(c->settings.kind)) return LR_E_OFF_SAMPLE;
     memcpy(c->scratch, q, sizeof(double) * nq);
     memcpy(c->scratch + nq, qd, sizeof(double) * nq);
     const int err = law_step(c, k, t, ref, on_sample);
@@ -314,6 +338,24 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
         if (lr_nlc_law(c->p, x, c->ref_row, c->gains, Q, law)) return LR_E_MODEL;
         st->u[0] = limit(law[0] + h1, m);
         st->u[1] = limit(law[1] + h2, m);
+        st->d_hat[0] = w[0];
+        st->d_hat[1] = w[1];
+        break;
+    }
+    case LR_KIND_LQ_KF: {
+        /* the LQ law (tracking_law.c) with the tables' row of sample k (clamped to them, as
+         * control/lq_kf.py's law), on the independent state [s, qe, s', qe'] of x, the filter's
+         * disturbance w and the force applied over the last sample */
+        const int n = c->n, mm = 2 + n, nx = 2 * mm, nw = c->lq_nw;
+        const long r = k < 0 ? 0 : (k > c->lq_rows - 1 ? c->lq_rows - 1 : k), before = r > 0 ? r - 1 : 0;
+        const double *qd = x + nq, *w = st->kf.z + nx;
+        double xi[LR_NXMAX], u_last[2] = {st->u[0], st->u[1]};
+        xi[0] = x[0]; xi[1] = x[1]; xi[mm] = qd[0]; xi[mm + 1] = qd[1];
+        memcpy(xi + 2, x + 4, sizeof(double) * n);
+        memcpy(xi + mm + 2, qd + 4, sizeof(double) * n);
+        if (lr_tracking_law(nx, nw, c->lq_gains + r * 2 * (nx + 2 + nw), c->lq_x_ff + r * nx, c->lq_u_ff + 2 * r,
+                            c->lq_u_ff + 2 * before, c->lq_w_ff + r * nw, xi, u_last, w, m, st->u))
+            return LR_E_SETTINGS;
         st->d_hat[0] = w[0];
         st->d_hat[1] = w[1];
         break;

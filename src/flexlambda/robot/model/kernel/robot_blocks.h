@@ -124,6 +124,11 @@ int lr_tracking_law(int nx, int nw, const double *K, const double *x_ff, const d
  *   "kf_gauge_inv" n x 2       pinv(gauges): qe of the first reading
  *   "kf_gauges"    2 x n       the strain per modal coordinate (measurement = ideal reads them)
  *   "kf_map0"      m x 2       (J T)^T at the design pose: the map before the first reading
+ *   -- lq-kf's law (nw = nz - nx; control/lq_kf.py): its filter is nlc-kf's, kf_* above
+ *   "lq_gains"     L x 2(nx+2+nw)  the gain K_k per sample (2 x (nx + 2 + nw), row-major)
+ *   "lq_x_ff"      L x nx      the feedforward's state at the sample
+ *   "lq_u_ff"      L x 2       the feedforward's force held over the sample
+ *   "lq_w_ff"      L x nw      the disturbance the design's model takes along the path
  * ====================================================================== */
 #define LR_BLOB_VERSION 1u
 #define LR_BLOB_META 8
@@ -261,7 +266,8 @@ void *lr_kf_state_ptr(lr_kf *k);
 #define LR_KIND_NLC_DOB 3
 #define LR_KIND_NLC_MDOB 4
 #define LR_KIND_NLC_KF 5    /* nlc-mdob's law on nlc-kf's filter (control/nlc_kf.py) */
-#define LR_KINDS 6          /* a new kind: the next number, a case in controller_block.c */
+#define LR_KIND_LQ_KF 6     /* the LQ tracking law on nlc-kf's filter (control/lq_kf.py) */
+#define LR_KINDS 7          /* a new kind: the next number, a case in controller_block.c */
 #define LR_MEAS_IDEAL 0     /* the laws read the plant's q, qd */
 #define LR_MEAS_SENSORS 1   /* the laws read what the estimator makes of y */
 
@@ -290,7 +296,7 @@ typedef struct lr_controller_state {
     int32_t has_last;                 /* nlc-mdob: a sample was committed */
     int32_t pad;
     lr_estimator_state estimator;     /* measurement = sensors: the estimator's state */
-    lr_kf_state kf;                   /* nlc-kf: its filter's state */
+    lr_kf_state kf;                   /* nlc-kf, lq-kf: the filter's state */
 } lr_controller_state;
 
 typedef struct lr_controller {
@@ -298,10 +304,12 @@ typedef struct lr_controller {
     int n, nq, rows, holds, grid_size;
     double h, grid_t0, grid_dt, kp, kd;
     const double *p, *sample_rows, *hold_means, *hold_corr, *path_rows, *desired, *trajectory;
-    const double *gauges;             /* nlc-kf, measurement = ideal: kf_gauges (2 x n) */
+    const double *gauges;             /* nlc-kf, lq-kf, measurement = ideal: kf_gauges (2 x n) */
+    const double *lq_gains, *lq_x_ff, *lq_u_ff, *lq_w_ff; /* lq-kf: the lq_* sections, lq_rows each */
+    int lq_rows, lq_nw;
     double gains[2 * LR_NQMAX * LR_NQMAX]; /* [KP, KD] as the kernel takes them */
     lr_estimator estimator;
-    lr_kf kf;                         /* nlc-kf's filter (its state: state.kf) */
+    lr_kf kf;                         /* nlc-kf's and lq-kf's filter (its state: state.kf) */
     double scratch[4 * LR_NQMAX];     /* x = [q, qd] and the load's reference row */
     double ref_row[3 * LR_NQMAX];
     lr_controller_state state;
