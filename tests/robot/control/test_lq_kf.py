@@ -86,17 +86,30 @@ def test_the_tables_travel_in_the_blob(controller):
     np.testing.assert_array_equal(sections["lq_w_ff"], controller.w_ff)
 
 
+def _old_law(ctrl, k, x=None):
+    """lq-kf's law as Python composed it before it was a case of the block: the kernel's lr_tracking_law
+    on the tables' row k (clamped to them), the filter's state (or x) and disturbance, the last force."""
+    z, nx = ctrl.filter.z, ctrl.filter.nx
+    k = min(max(k, 0), len(ctrl.gains) - 1)
+    u = np.zeros(2)
+    rows = [np.ascontiguousarray(a) for a in (ctrl.gains[k], ctrl.x_ff[k], ctrl.u_ff[k], ctrl.u_ff[max(k - 1, 0)],
+                                               ctrl.w_ff[k], z[:nx] if x is None else x, ctrl.u, z[nx:])]
+    assert load().lr_tracking_law(nx, len(z) - nx, *map(address, rows), ctrl.u_max, address(u)) == 0
+    ctrl.u, ctrl.d_hat = u, z[nx:nx + 2]
+    return u
+
+
 def _filter_then_law(ctrl, t, y):
-    """A sample composed of the Python faces: the filter's step on the force applied over the last
-    sample, then the law of the sample's row (how lq-kf sampled before it was a case of the block)."""
+    """The old sample: the filter's step on the force applied over the last sample, then the law."""
     ctrl.filter.estimate(y, ctrl.u)
-    return ctrl.law(int(round(t / ctrl.h)))
+    return _old_law(ctrl, int(round(t / ctrl.h)))
 
 
 @pytest.mark.parametrize("measurement", ["ideal", "sensors"])
 def test_the_block_case_is_the_filter_then_the_law_bit_for_bit(params, model, measurement):
     """One block call per sample on a loop's recorded inputs (a step EE force from 0.1 s on) gives the
-    composed sample's command, estimate and disturbance, bit for bit, past the end of the tables."""
+    composed sample's command, d_hat and filter state bit for bit, past the end of the tables too; so do
+    the law alone on a given state (update, law) and the disturbance estimate of a replayed state."""
     block, composed = (build_controller({**params, "measurement": measurement}, model=model) for _ in range(2))
     assert block.block.settings.kind == 6  # LR_KIND_LQ_KF
     plant = Plant(model, equilibrium_state(model, params["x_ee_start"], params["y_ee_start"]), 1e-3)
@@ -111,12 +124,21 @@ def test_the_block_case_is_the_filter_then_the_law_bit_for_bit(params, model, me
             y = (q[0], q[1], qd[0], qd[1], *(composed.filter.gauges @ q[4:]))
         np.testing.assert_array_equal(_filter_then_law(composed, t, y), u)
         np.testing.assert_array_equal(composed.d_hat, block.d_hat)
-        np.testing.assert_array_equal(composed.disturbance_estimate(), block.disturbance_estimate())
+        np.testing.assert_array_equal(composed.filter.z, block.filter.z)
+        np.testing.assert_array_equal(composed.filter.map, block.filter.map)
         plant.advance(H, u, (1.0, -1.0) if k >= 100 else (0.0, 0.0))
         loads.append(block.d_hat)
     assert np.ptp(loads, axis=0).min() > 0  # the filter estimated
-    last = len(block.gains) - 1  # beyond the tables: their last row, as the law clamps it
+    last = len(block.gains) - 1  # beyond the tables: their last row
     np.testing.assert_array_equal(_filter_then_law(composed, (last + 5) * H, y), block.sample((last + 5) * H, y, q, qd))
+    x = model.state_from(q, qd)
+    np.testing.assert_array_equal(_old_law(composed, 120, x), block.update(120 * H, q, qd))
+    np.testing.assert_array_equal(_old_law(composed, 121), block.law(121))
+    replay = build_controller({**params, "measurement": measurement}, model=model)
+    replay.set_state(block.get_state())
+    replay.sample(0.2, y, q, qd)
+    block.sample(0.2, y, q, qd)
+    np.testing.assert_array_equal(replay.disturbance_estimate(), block.disturbance_estimate())
 
 
 @pytest.mark.slow

@@ -23,7 +23,7 @@ from c_host import CHost, extract
 FMUS = ("LambdaRobot", "LuGreFriction", "EndEffectorLoad", "Controller")
 FLAVOURS = {"native": ("2.0", "linux64"), "fmi3": ("3.0", "x86_64-linux")}
 SCENARIOS = ("undisturbed", "friction", "ee_force", "combined")
-CONTROLLERS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf")
+CONTROLLERS = ("ff", "fl", "nlc", "nlc-dob", "nlc-mdob", "nlc-kf", "lq-kf")
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the native FMUs are built for Linux here")
 
@@ -98,11 +98,12 @@ def test_every_scenario_and_controller_agrees_across_flavours(native_build, scen
 
 
 @pytest.mark.slow
-def test_nlc_kf_on_the_sensors_gives_the_python_fmus_numbers_in_fmi_2_and_3(native_build):
-    """The combined task on the sensors: the native Controller runs nlc-kf's filter and law (the kernel's
+@pytest.mark.parametrize("controller", ["nlc-kf", "lq-kf"])
+def test_the_filtered_kinds_on_the_sensors_give_the_python_fmus_numbers_in_fmi_2_and_3(native_build, controller):
+    """The combined task on the sensors: the native Controller runs the kind's filter and law (the kernel's
     block, as the Python FMU does) and every recorded column is the Python flavour's, bit for bit."""
     params = ["controller.measurement=sensors"]
-    python, native, fmi3 = (_run(native_build, flavour, scenario="combined", controller="nlc-kf", params=params)
+    python, native, fmi3 = (_run(native_build, flavour, scenario="combined", controller=controller, params=params)
                             for flavour in ("python", *FLAVOURS))
     assert python.names == native.names == fmi3.names
     assert np.array_equal(python.data, native.data) and np.array_equal(python.data, fmi3.data)
@@ -119,11 +120,14 @@ def test_parameters_the_study_sets_are_honoured(native_build):
     assert _deviation(python, native) <= 1e-9
 
 
-def test_a_parameter_that_needs_a_rebuild_fails_at_initialization(native_build, tmp_path):
+@pytest.mark.parametrize("controller, param, message", [
+    (None, "plant.m_ee=0.25", r"m_ee = 0.25.*computed for m_ee = 0.2.*rebuild"),
+    ("lq-kf", "controller.lq_design_mass_factor=0.9", r"lq_design_mass_factor = 0.9.*computed for .*rebuild")])
+def test_a_parameter_that_needs_a_rebuild_fails_at_initialization(native_build, tmp_path, controller, param, message):
     from flexlambda.cosim.errors import UserError
 
-    with pytest.raises(UserError, match=r"m_ee = 0.25.*computed for m_ee = 0.2.*rebuild"):
-        _run(native_build, "native", params=["plant.m_ee=0.25"], stop=0.01, out=tmp_path)
+    with pytest.raises(UserError, match=message):
+        _run(native_build, "native", controller=controller, params=[param], stop=0.01, out=tmp_path)
 
 
 @pytest.fixture(scope="module")

@@ -32,7 +32,6 @@ import numpy as np
 
 from ...cosim.errors import UserError
 from ..cache import cache_dir, cached_arrays
-from ..model.native import address
 from ..model.robot import RobotModel
 from .disturbance_model import weights_from as filter_weights
 from .nlc_kf import NlcKalman
@@ -70,10 +69,7 @@ class LqKalman(NlcKalman):
         self._design_params = params
         self._omega = filter_weights(filter_params)["omega"]
         super().__init__(model, traj, filter_params, **kwargs)  # the block's blob holds the design (below)
-        self._law_out, self._u_last = np.zeros(2), np.zeros(2)
-        self._k = 0
-        self._sizes = (model.state_size, self.gains.shape[2] - model.state_size - 2)
-        self._lib = model._lib
+        self._k = 0  # the tables' row of the last sample (disturbance_estimate)
 
     def _design(self) -> None:
         """The law's tables (cached): at the block's construction, so that its blob carries them."""
@@ -98,42 +94,33 @@ class LqKalman(NlcKalman):
         return {**super().blob_sections(), "lq_gains": self.gains.reshape(len(self.gains), -1),
                 "lq_x_ff": self.x_ff, "lq_u_ff": self.u_ff, "lq_w_ff": self.w_ff}
 
+    def _row(self, k: int) -> int:
+        """The tables' row of sample k, as the block takes it: clamped to them (the last after the motion)."""
+        self._k = min(max(k, 0), len(self.gains) - 1)
+        return self._k
+
     def sample(self, t, y=None, q=None, qd=None):
         """One call of the block (kind LR_KIND_LQ_KF): the filter's step, then the law of the sample's row."""
-        self._k = min(max(int(round(t / self.h)), 0), len(self.gains) - 1)  # the row the block takes
+        self._row(int(round(t / self.h)))
         return super().sample(t, y, q, qd)
 
     def law(self, k: int, x: np.ndarray | None = None) -> np.ndarray:
         """u_k from the filter's last estimate (or the independent state ``x`` given instead, its
-        disturbance still the filter's) and the force applied over the last sample (the kernel's
-        lr_tracking_law, as the block's case runs it), limited."""
-        k = self._k = min(max(k, 0), len(self.gains) - 1)
-        nx, nw = self._sizes
-        z, u_ff = self.filter.z, self.u_ff
-        x = z if x is None else np.ascontiguousarray(x, float)
-        self._u_last[:] = self.u
-        row = u_ff.strides[0]
-        err = self._lib.lr_tracking_law(nx, nw, address(self.gains) + k * self.gains.strides[0],
-                                        address(self.x_ff) + k * self.x_ff.strides[0], address(u_ff) + k * row,
-                                        address(u_ff) + max(k - 1, 0) * row,
-                                        address(self.w_ff) + k * self.w_ff.strides[0], address(x),
-                                        address(self._u_last), address(z) + nx * z.strides[0], self.u_max,
-                                        address(self._law_out))
-        if err:
-            raise UserError("controller: lq-kf's law does not fit the kernel's sizes")
-        self.u = self._law_out
-        self.d_hat = self.filter.disturbance[:2].copy()
-        return self.u
+        disturbance still the filter's) and the force applied over the last sample, limited: the
+        block's law alone (lr_controller_update)."""
+        x = self.filter.z[:self.filter.nx] if x is None else x
+        self._row(k)
+        return self.block.update(k, k * self.h, *self.model.expand(x), self._table_reference)
 
     def update(self, t, q, qd):
         """The law at sample instant t on (q, qd) as given, with the filter's disturbance."""
-        return self.law(int(round(t / self.h)), self.model.state_from(np.asarray(q, float), np.asarray(qd, float)))
+        self._row(int(round(t / self.h)))
+        return super().update(t, q, qd)
 
     def disturbance_estimate(self) -> np.ndarray:
         """The estimated generalized disturbance force on p = [s1, s2, qe...] at the last sample: d on the
         carts and e on the modes, less what the design's own EE mass makes of the path (w_ff), and the
         sine's (J T)^T s."""
         n, w = self.model.n, self.filter.disturbance
-        k = min(max(self._k, 0), len(self.w_ff) - 1)
-        return (w[:2 + n] - self.w_ff[k, :2 + n]) + self.filter.map @ w[2 + n:4 + n]
+        return (w[:2 + n] - self.w_ff[self._k, :2 + n]) + self.filter.map @ w[2 + n:4 + n]
 
