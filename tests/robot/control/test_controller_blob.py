@@ -25,7 +25,7 @@ from parameter_sets import controller_parameters
 
 KERNEL = Path(native.__file__).resolve().parent / "kernel"
 SOURCES = ("robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c",
-           "disturbance_filter.c")
+           "disturbance_filter.c", "tracking_law.c")
 
 # the C caller: settings, blob and the inputs from files, u of every sample to stdout (hex floats: exact)
 CALLER = r"""
@@ -139,7 +139,8 @@ def caller(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("kind, measurement", [("ff", "ideal"), ("fl", "sensors"), ("nlc", "ideal"),
                                                ("nlc-dob", "sensors"), ("nlc-mdob", "ideal"),
-                                               ("nlc-mdob", "sensors"), ("nlc-kf", "ideal"), ("nlc-kf", "sensors")])
+                                               ("nlc-mdob", "sensors"), ("nlc-kf", "ideal"), ("nlc-kf", "sensors"),
+                                               ("lq-kf", "sensors")])
 def test_a_c_caller_with_only_the_blob_gives_the_python_u(params, model, caller, tmp_path, kind, measurement):
     ctrl = build_controller({**params, "controller": kind, "measurement": measurement}, model=model)
     inputs, outputs = closed_loop_inputs(ctrl, params, model, 300)
