@@ -6,6 +6,7 @@ next runs on the same sources), and the builds in it are made under a file
 lock, so the first worker builds and the others wait for it and use its build.
 """
 import hashlib
+import os
 import shutil
 from pathlib import Path
 
@@ -61,3 +62,24 @@ def c_lugre_fmu(request) -> Path:
     folder = Path(request.config.cache.mkdir("flexlambda_c_lugre"))
     with project.file_lock(folder / ".lock"):
         return build_c_lugre_fmu(folder)
+
+
+@pytest.fixture(scope="session")
+def once_per_run(tmp_path_factory):
+    """``once_per_run(name, make)``: the folder that ``make(folder)`` filled, made by the first xdist
+    worker that asks for ``name``; the others wait for it and get the same folder. A module fixture
+    alone is set up again on each worker that takes one of the module's tests (worksteal splits a
+    module), and a whole study is too dear to compute twice."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the run's folder, above the workers' own ones
+    def once(name: str, make) -> Path:
+        folder, done = base / name, base / f"{name}.done"
+        with project.file_lock(base / f"{name}.lock"):
+            if not done.exists():  # a worker that failed to make it left no mark: the next one tries again
+                shutil.rmtree(folder, ignore_errors=True)
+                folder.mkdir()
+                make(folder)
+                done.touch()
+        return folder
+    return once

@@ -186,6 +186,7 @@ def test_ecos_exits_cleanly_20_of_20_times(native_build, flavour):
     assert all(series and len(series["plant::x_ee"]) == 21 for _, _, series in runs)
 
 
+@pytest.mark.slow  # a fmutool process per FMU: 3-6 s a flavour
 @pytest.mark.parametrize("flavour", FLAVOURS)
 def test_fmu_manipulation_toolboxs_checker_finds_nothing(native_build, flavour):
     import shutil

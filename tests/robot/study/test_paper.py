@@ -34,9 +34,10 @@ def _claims(out: Path) -> dict[str, str]:
 # -- reference only: every claim decided ------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def reference_study(tmp_path_factory) -> Path:
-    tmp = tmp_path_factory.mktemp("reference")
-    return _paper(tmp, "--reference-only", "--scenario", "undisturbed", "--scenario", "ee_force")
+def reference_study(once_per_run) -> Path:
+    """One reduced study for the run, shared by the xdist workers that take these tests."""
+    args = ("--reference-only", "--scenario", "undisturbed", "--scenario", "ee_force")
+    return once_per_run("reference_study", lambda folder: _paper(folder, *args)) / "paper"
 
 
 @pytest.mark.slow
