@@ -60,9 +60,12 @@ def test_a_command_imports_its_own_module_and_no_other_commands(command):
     modules = imported_by(command, "--help")
     own = COMMANDS[command][0]
     assert own in modules
-    # another command's module only when the command's own module uses it (hil-emulator serves as serve does)
-    others = {module for name, (module, _) in COMMANDS.items() if name != command} - imported_with(own)
-    assert not modules & others, f"flexlambda {command} imports {sorted(modules & others)}"
+    # another command's module only when the command's own module uses it (hil-emulator serves as serve does);
+    # what the own module imports alone takes a second interpreter, started only when there is one to excuse
+    others = modules & {module for name, (module, _) in COMMANDS.items() if name != command}
+    if others:
+        others -= imported_with(own)
+    assert not others, f"flexlambda {command} imports {sorted(others)}"
 
 
 def test_every_command_starts_with_one_blas_thread_unless_the_user_chose(monkeypatch):

@@ -38,7 +38,10 @@ def flavour_dir(robot_build, flavour: str):
     return robot_build if flavour == "python" else robot_build / flavour
 
 
-@pytest.fixture(scope="module", params=FLAVOURS)
+# The Python FMUs' archives start an interpreter's worth of FMUs in each tool (1-2 s a run): the fast
+# loop runs the native twins' archives, packed by the same code.
+@pytest.fixture(scope="module", params=[pytest.param(f, marks=pytest.mark.slow) if f == "python" else f
+                                        for f in FLAVOURS])
 def flavour(request):
     return request.param
 
