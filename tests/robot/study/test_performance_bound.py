@@ -49,11 +49,16 @@ def test_a_stronger_drive_lowers_the_bound():
     assert 0.0 < bounds[1]
 
 
+@pytest.fixture(scope="module")
+def bound() -> float:
+    """The 150 N drive's bound on the EE force step: one linear program for both measurements."""
+    return minimum_peak(limited(ee_force_step(component_parameters("ee_force", "nlc")), 150.0),
+                        error_scale=1e-3).bound
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("measurement", ["ideal", "sensors"])
-def test_no_controller_beats_the_bound(measurement):
-    bound = minimum_peak(limited(ee_force_step(component_parameters("ee_force", "nlc")), 150.0),
-                         error_scale=1e-3).bound
+def test_no_controller_beats_the_bound(bound, measurement):
     for controller in ("fl", "nlc", "nlc-dob", "nlc-mdob"):
         params = component_parameters("ee_force", controller, [f"controller.measurement={measurement}"])
         summary = run_reference(params, scenario="ee_force", lyapunov=False).summary
