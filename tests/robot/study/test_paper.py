@@ -17,8 +17,10 @@ CLAIM_HEADING = re.compile(r"^## (HOLDS|FAILS|NOT EVALUATED): (.+)$", re.M)
 
 
 def _paper(tmp_path: Path, *args: str) -> Path:
+    """One warm worker: the xdist workers keep both cores busy already, and a second one only adds its
+    start (the results do not depend on the count; the pool's own tests run several)."""
     out = tmp_path / "paper"
-    assert main(["paper", "--out", str(out), "--no-progress", *args]) == 0
+    assert main(["paper", "--out", str(out), "--no-progress", "--workers", "1", *args]) == 0
     return out
 
 
