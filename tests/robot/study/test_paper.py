@@ -17,8 +17,10 @@ CLAIM_HEADING = re.compile(r"^## (HOLDS|FAILS|NOT EVALUATED): (.+)$", re.M)
 
 
 def _paper(tmp_path: Path, *args: str) -> Path:
+    """One warm worker: the xdist workers keep both cores busy already, and a second one only adds its
+    start (the results do not depend on the count; the pool's own tests run several)."""
     out = tmp_path / "paper"
-    assert main(["paper", "--out", str(out), "--no-progress", *args]) == 0
+    assert main(["paper", "--out", str(out), "--no-progress", "--workers", "1", *args]) == 0
     return out
 
 
@@ -34,9 +36,10 @@ def _claims(out: Path) -> dict[str, str]:
 # -- reference only: every claim decided ------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def reference_study(tmp_path_factory) -> Path:
-    tmp = tmp_path_factory.mktemp("reference")
-    return _paper(tmp, "--reference-only", "--scenario", "undisturbed", "--scenario", "ee_force")
+def reference_study(once_per_run) -> Path:
+    """One reduced study for the run, shared by the xdist workers that take these tests."""
+    args = ("--reference-only", "--scenario", "undisturbed", "--scenario", "ee_force")
+    return once_per_run("reference_study", lambda folder: _paper(folder, *args)) / "paper"
 
 
 @pytest.mark.slow
