@@ -87,9 +87,12 @@ DURATIONS = "flexlambda/durations"
 UNKNOWN_SECONDS = {True: 5.0, False: 0.2}  # a test not timed yet: slow-marked or not
 
 
+def pytest_configure(config):
+    if getattr(config, "cache", None) is None:  # the builds (FMUs, C hosts, the wheel) are kept there
+        raise pytest.UsageError("the suite keeps its builds in pytest's cache: run it without -p no:cacheprovider")
+
+
 def pytest_collection_modifyitems(config, items):
-    if config.cache is None:
-        return
     known = config.cache.get(DURATIONS, {})
     totals: dict[str, float] = {}
     for item in items:
