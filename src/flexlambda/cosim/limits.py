@@ -16,6 +16,8 @@ from .errors import UserError
 
 @dataclass(frozen=True)
 class Bound:
+    """A size bound: its environment variable, its default and what it counts."""
+
     env: str
     default: int
     what: str  # for the message: "... is more than the limit of N WHAT"

@@ -45,6 +45,8 @@ class StepObserver(Protocol):
 
 @dataclass
 class Timing:
+    """Wall time one component spent in doStep, get and set, and how many calls."""
+
     doStep_s: float = 0.0
     get_s: float = 0.0
     set_s: float = 0.0
@@ -56,6 +58,8 @@ class Timing:
 
 @dataclass
 class LoopStatistics:
+    """What a step loop did: steps, wall time, per-component timing, iterations."""
+
     steps: int = 0
     wall_time_s: float = 0.0
     timing: dict[str, Timing] = field(default_factory=dict)

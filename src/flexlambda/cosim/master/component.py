@@ -33,6 +33,8 @@ class Variable:
 
 @dataclass
 class Capabilities:
+    """What an FMU declares it can do, as the master needs it."""
+
     can_get_and_set_state: bool = False
     can_serialize_state: bool = False
     can_handle_variable_step: bool = True

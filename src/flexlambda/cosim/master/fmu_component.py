@@ -42,10 +42,12 @@ def _status_label(status: int) -> str:
     return _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
 
 
-def read_interface(filename: str | Path):
-    """(model description, variables by name, capabilities) of an FMU file or extracted directory."""
+def read_interface(filename: str | Path, label: str | Path | None = None):
+    """(model description, variables by name, capabilities) of an FMU file or extracted directory;
+    ``label`` names it in the errors (default: ``filename``)."""
     import fmpy
 
+    label = filename if label is None else label
     if Path(filename).is_file():  # fmpy reads modelDescription.xml whole: check the archive's sizes first
         try:
             check_archive(filename)
@@ -54,9 +56,9 @@ def read_interface(filename: str | Path):
     try:
         md = fmpy.read_model_description(str(filename), validate=False)
     except Exception as exc:  # fmpy raises plain Exceptions for unreadable archives
-        raise ComponentError(f"{filename}: cannot read modelDescription.xml: {exc}") from None
+        raise ComponentError(f"{label}: cannot read modelDescription.xml: {exc}") from None
     if md.coSimulation is None:
-        raise ComponentError(f"{filename}: not a co-simulation FMU")
+        raise ComponentError(f"{label}: not a co-simulation FMU")
     fmi3 = md.fmiVersion.startswith("3")
     units = {}
     variables: dict[str, Variable] = {}
@@ -201,6 +203,11 @@ class ExtractionCache:
         finally:
             self._store = previous
 
+    @property
+    def keeping(self) -> bool:
+        """Whether extractions are kept for later processes now (inside ``kept_in``)."""
+        return self._store is not None
+
     def digest(self, filename: str) -> str:
         """The hash of the archive's bytes: read, or recorded for a file of a kept copy still as unpacked."""
         known = self._known.get(os.path.abspath(filename))
@@ -299,14 +306,22 @@ class LocalFMU(Component):
     def __init__(self, name: str, filename: str | Path, unzip_dir: str | Path | None = None):
         self.name = name
         self.filename = str(filename)
-        self.model_description, self.variables, self.capabilities, self.unit_definitions = \
-            read_interface(filename)
+        self._unzip_dir = unzip_dir
+        self._extraction: str | None = None  # the digest of a folder from EXTRACTIONS
+        if unzip_dir is None and EXTRACTIONS.keeping:
+            # The kept copy, checked when it was unpacked, is taken now: its modelDescription.xml is
+            # read from disk, neither the archive's directory checked nor the FMU's zip opened again.
+            self._acquire()
+        try:
+            self.model_description, self.variables, self.capabilities, self.unit_definitions = \
+                read_interface(self._unzip_dir if self._extraction is not None else filename, label=filename)
+        except BaseException:
+            self._give_back()
+            raise
         self._fmi3 = self.model_description.fmiVersion.startswith("3")
         # FMI 3.0 enumerations are Int64 variables (get/setInt64); its Int32 ones are the master's Integer.
         self._fmi3_int64_vrs = {v.value_reference for v in self.variables.values()
                                 if self._fmi3 and v.type == "Enumeration"}
-        self._unzip_dir = unzip_dir
-        self._extraction: str | None = None  # the digest of a folder from EXTRACTIONS
         self._fmu = None
         self._instance = None
         self._native: NativeCalls | None = None  # set by instantiate
@@ -339,10 +354,7 @@ class LocalFMU(Component):
         from fmpy.fmi3 import FMU3Slave
 
         if self._unzip_dir is None:
-            try:
-                self._unzip_dir, self._extraction = EXTRACTIONS.acquire(self.filename)
-            except ArchiveError as exc:
-                raise ComponentError(f"{self.name}: {exc}") from None
+            self._acquire()
         md = self.model_description
         kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
@@ -419,6 +431,15 @@ class LocalFMU(Component):
                 fmu.freeLibrary()
             finally:
                 self._keepalive.clear()
+        self._give_back()
+
+    def _acquire(self) -> None:
+        try:
+            self._unzip_dir, self._extraction = EXTRACTIONS.acquire(self.filename)
+        except ArchiveError as exc:
+            raise ComponentError(f"{self.name}: {exc}") from None
+
+    def _give_back(self) -> None:
         if self._extraction is not None:
             EXTRACTIONS.release(self._unzip_dir, self._extraction)
             self._unzip_dir, self._extraction = None, None

@@ -11,7 +11,10 @@ that what is on disk always says how far the run got.
 - ``write_summary`` replaces ``summary.json`` atomically (a temporary file,
   fsync, rename): a reader sees the old summary or the new one, never half of
   one. A run writes one with ``"completed": false`` when it starts and the
-  final one when it ends.
+  final one when it ends. The first needs to outlive only the process (a kill,
+  a crash), as the rows do, so it is renamed into place without the fsync that
+  costs a loaded disk milliseconds; the final one is on the disk before it is
+  renamed.
 """
 from __future__ import annotations
 
@@ -139,8 +142,9 @@ class ResultFile:
                 pass
 
 
-def write_summary(out_dir: str | Path, summary: dict) -> None:
-    """Replace ``summary.json`` atomically; UserError with one line on failure."""
+def write_summary(out_dir: str | Path, summary: dict, *, durable: bool = True) -> None:
+    """Replace ``summary.json`` atomically; UserError with one line on failure. ``durable``: its
+    bytes are on the disk (fsync) before it replaces the old one, not only in the kernel's cache."""
     out = Path(out_dir)
     try:
         fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary-", suffix=".json")
@@ -148,7 +152,8 @@ def write_summary(out_dir: str | Path, summary: dict) -> None:
             with os.fdopen(fd, "w") as handle:
                 handle.write(json.dumps(summary, indent=2, default=_json_default) + "\n")
                 handle.flush()
-                os.fsync(handle.fileno())
+                if durable:
+                    os.fsync(handle.fileno())
             os.replace(tmp, out / SUMMARY_NAME)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

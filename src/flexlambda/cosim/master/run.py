@@ -48,6 +48,8 @@ class InternalError(CosimulationError):
 
 @dataclass
 class Result:
+    """A finished run: the recorded columns and the summary."""
+
     names: list[str]
     data: np.ndarray
     summary: dict
@@ -184,7 +186,8 @@ def _prepare(ssp, started, output, *, scenario, params, step, stop, start, algor
                     safe=_safe_state(spec).merged(extra_safe), started=started, output=output,
                     keep=keep or output is None, summary_extra=dict(summary_extra or {}))
     if output is not None:  # until the run ends, the folder says that it has not
-        write_summary(output.path, {**_summary_head(prepared), "completed": False, "status": "running"})
+        write_summary(output.path, {**_summary_head(prepared), "completed": False, "status": "running"},
+                      durable=False)
     return prepared
 
 

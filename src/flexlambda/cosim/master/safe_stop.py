@@ -33,6 +33,8 @@ SAFE_CALL_TIMEOUT = 1.0
 
 @dataclass(frozen=True)
 class SafeState:
+    """The inputs commanded after a failure, by [COMPONENT.]INPUT."""
+
     values: dict[str, float | int | bool | str] = field(default_factory=dict)
 
     @classmethod
@@ -94,6 +96,8 @@ def read_safe_state(ssd_path: str | Path) -> SafeState:
 
 @dataclass
 class SafeStopReport:
+    """What a safe stop achieved: the values each component accepted, and what did not arrive."""
+
     commanded: dict[str, dict] = field(default_factory=dict)  # component -> the values it accepted
     unreachable: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)  # component -> why the command did not arrive

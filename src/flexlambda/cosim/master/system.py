@@ -123,6 +123,8 @@ class Coupling:
 
 @dataclass
 class System:
+    """The built system: its components, parameters, and the couplings between them."""
+
     spec: SystemStructure
     components: dict[str, Component]
     parameters: dict[str, dict[str, Any]]

@@ -15,6 +15,8 @@ from ..units import Unit
 
 @dataclass(frozen=True)
 class Connector:
+    """A connector of a component or of the system (ssd:Connector)."""
+
     name: str
     kind: str  # input, output, inout, parameter, calculatedParameter
     type: str | None = None  # Real, Integer, Boolean, String, Enumeration, Binary; None when not given
@@ -23,6 +25,8 @@ class Connector:
 
 @dataclass(frozen=True)
 class ParameterValue:
+    """One parameter value of a parameter set (ssv:Parameter) or an inline binding."""
+
     name: str
     type: str  # Real, Integer, Boolean, String, Enumeration
     value: Any
@@ -31,6 +35,8 @@ class ParameterValue:
 
 @dataclass
 class ParameterBinding:
+    """A parameter set bound to a component or the system (ssd:ParameterBinding)."""
+
     source: Path | None  # the .ssv file, None for inline values
     prefix: str = ""
     values: dict[str, ParameterValue] = field(default_factory=dict)
@@ -50,6 +56,8 @@ class LinearTransformation:
 
 @dataclass(frozen=True)
 class Connection:
+    """A connection from one connector to another (ssd:Connection)."""
+
     # An empty element name means a connector of the system itself.
     start_element: str
     start_connector: str
@@ -73,6 +81,8 @@ class Connection:
 
 @dataclass
 class ComponentSpec:
+    """A component of the system (ssd:Component): its FMU or URI, connectors and parameters."""
+
     name: str
     source: str  # resolved file path, or a URI such as remote://HOST:PORT kept verbatim
     type: str | None = None
@@ -86,12 +96,16 @@ class ComponentSpec:
 
 @dataclass
 class DefaultExperiment:
+    """The SSD's default experiment: start and stop time, when given."""
+
     start_time: float | None = None
     stop_time: float | None = None
 
 
 @dataclass
 class SystemStructure:
+    """A whole SSP system as read from its SSD (and archive): what the master builds on."""
+
     name: str
     components: dict[str, ComponentSpec]
     connections: list[Connection]
