@@ -164,6 +164,24 @@ def test_an_fmu_runs_from_its_kept_copy_and_the_next_instance_reuses_it(integrat
     EXTRACTIONS.clear()
 
 
+def test_an_fmu_of_the_store_is_described_from_its_kept_copy_and_gives_it_back_unused(
+        integrator_fmu, tmp_path, unpacked, monkeypatch):
+    EXTRACTIONS.clear()
+    outside = LocalFMU("a", integrator_fmu)  # described from the archive
+    with EXTRACTIONS.kept_in(tmp_path / "store"):
+        LocalFMU("a", integrator_fmu).free()  # unpacks the kept copy, never instantiated
+        opened = []
+        real_zip = zipfile.ZipFile
+        monkeypatch.setattr(zipfile, "ZipFile", lambda file, *a, **k: opened.append(file) or real_zip(file, *a, **k))
+        inside = LocalFMU("a", integrator_fmu)
+        assert opened == []  # neither the archive's directory checked again nor its modelDescription.xml unzipped
+        assert (inside.variables, inside.capabilities) == (outside.variables, outside.capabilities)
+        monkeypatch.setattr(zipfile, "ZipFile", real_zip)
+        assert run(inside) == run(outside)
+        assert unpacked == [integrator_fmu.name]  # the kept copy only: the unused instance gave it back
+    EXTRACTIONS.clear()
+
+
 def test_a_store_that_cannot_be_written_is_no_error(integrator_fmu, tmp_path, unpacked):
     blocked = tmp_path / "not-a-folder"
     blocked.write_text("a file where the store would be")
