@@ -55,8 +55,7 @@ def test_the_gains_stabilize_the_path_and_regulate_a_constant_load(controller):
     constant EE force, known, leaves no EE error in steady state under the gain's disturbance part."""
     c, model = controller, controller.model  # the design's model (lq_design_mass_factor)
     nx = c.filter.nx
-    Phi, Gamma, G, C, _, _, w_ff, _ = sampled_path(model, c.flexible, c.h, len(c.gains),
-                                                   lambda q: c.observer.coordinate_map(model.constraint(q)[1]), 40.0)
+    Phi, Gamma, G, C, _, _, w_ff, _ = sampled_path(model, c.flexible, c.h, len(c.gains), 40.0)
     for k in range(0, len(c.gains), 50):
         Pa, Ga, _, _ = augmented(Phi[k], Gamma[k], G[k], C[k])
         assert np.abs(np.linalg.eigvals(Pa + Ga @ c.gains[k, :, :nx + 2])).max() < 1.0

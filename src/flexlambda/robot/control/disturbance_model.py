@@ -26,10 +26,10 @@ from __future__ import annotations
 import numpy as np
 
 from ...cosim.errors import UserError
-from ..model.linearize import linearize
+from ..model.linearize import hold_sampled, linearize
 from ..model.robot import RobotModel
 from ..model.sensors import SensorParameters, gauge_coefficients
-from .estimators import _FLOOR, _discretize
+from .estimators import _FLOOR
 
 PARAMETERS = {"drift": "kf_cart_drift", "force_noise": "estimator_force_noise",
               "ee_force_noise": "estimator_ee_force_noise", "load_drift": "kf_load_drift",
@@ -94,7 +94,7 @@ def filter_gain(model: RobotModel, h: float, x0: np.ndarray, T: np.ndarray, C: n
 
     lin, E_modal, G_ee = input_columns(model, x0, T)
     n = model.n
-    Ad, Gd = _discretize(lin.A, np.hstack([lin.B, E_modal, G_ee]), h)
+    Ad, Gd = hold_sampled(lin.A, np.hstack([lin.B, E_modal, G_ee]), h)
     Bd, Emd, Eed = Gd[:, :2], Gd[:, 2:2 + n], Gd[:, 2 + n:]
     nx = Ad.shape[0]
     nd = 2 + n + 4

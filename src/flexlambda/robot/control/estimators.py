@@ -46,24 +46,13 @@ import numpy as np
 from ...cosim.errors import UserError
 from ..model import native
 from ..model.block_structs import DELAY_MAX, EstimatorState, state_view
-from ..model.linearize import linearize
+from ..model.linearize import hold_sampled, linearize
 from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
 from ..model.sensors import SensorParameters, gauge_coefficients
 
 # Variances below which a channel counts as exact: the filter's R stays well conditioned.
 _FLOOR = np.array([1e-14, 1e-14, 1e-10, 1e-10, 1e-18, 1e-18])
-
-
-def _discretize(A: np.ndarray, G: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """exp(A h) and int_0^h exp(A s) ds G (an input held over the sample)."""
-    nx, ni = A.shape[0], G.shape[1]
-    block = np.zeros((nx + ni, nx + ni))
-    block[:nx, :nx], block[:nx, nx:] = A, G
-    from scipy.linalg import expm  # here: only the sensors mode designs an estimator
-
-    E = expm(block * h)
-    return E[:nx, :nx], E[:nx, nx:]
 
 
 def measurement_matrix(model: RobotModel, gauges: np.ndarray) -> np.ndarray:
@@ -89,7 +78,7 @@ def kalman_gain(model: RobotModel, h: float, pose, C: np.ndarray, R: np.ndarray,
     eps = 1e-6
     G_ee = np.column_stack([(model.state_derivative(x0, (0.0, 0.0), e) - model.state_derivative(x0, (0.0, 0.0), -e))
                             / (2 * eps) for e in (np.array([eps, 0.0]), np.array([0.0, eps]))])
-    Ad, Gd = _discretize(lin.A, np.hstack([lin.B, G_ee]), h)
+    Ad, Gd = hold_sampled(lin.A, np.hstack([lin.B, G_ee]), h)
     nx = Ad.shape[0]
     # the augmented model: d is held over the sample like the drive force
     Az = np.block([[Ad, Gd[:, :2]], [np.zeros((2, nx)), np.eye(2)]])

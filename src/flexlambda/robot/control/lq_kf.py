@@ -35,7 +35,6 @@ from ..cache import cache_dir, cached_arrays
 from ..model.robot import RobotModel
 from .disturbance_model import weights_from as filter_weights
 from .nlc_kf import NlcKalman
-from .observers import MomentumObserver
 from .tracking_design import tracking_gains, weights_from
 
 _DESIGN_VERSION = 3  # part of the cache key: the design's code
@@ -75,14 +74,10 @@ class LqKalman(NlcKalman):
         """The law's tables (cached): at the block's construction, so that its blob carries them."""
         model, params, omega = self.model, self._design_params, self._omega
         rows = self._last_row + 1
-        observer = MomentumObserver(model, self.h, self.h)  # for its coordinate map T = dq/dp
-
-        def coordinate_map(q):
-            return observer.coordinate_map(model.constraint(q)[1])
 
         key = _design_key(model, self.flexible, self.h, rows, params, omega)
         tables = cached_arrays(cache_dir() / f"lq-kf-{key}.npz",
-                               lambda: tracking_gains(model, self.flexible, self.h, rows, coordinate_map, params, omega))
+                               lambda: tracking_gains(model, self.flexible, self.h, rows, params, omega))
         self.gains, self.x_ff, self.u_ff, self.w_ff = (np.ascontiguousarray(tables[name])
                                                        for name in ("gains", "x_ff", "u_ff", "w_ff"))
 

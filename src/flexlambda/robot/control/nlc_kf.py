@@ -39,33 +39,25 @@ from .controllers import NlcMomentumObserver
 from .design import DESIGN
 from .disturbance_model import filter_gain, gauges_of, oscillator, sensor_noise, weights_from
 from .estimators import measurement_matrix
-from .observers import MomentumObserver
-
-
-def _observer_coordinate_map(model, h: float):
-    """T = dq/dp at q, as nlc-mdob's observer takes it (the design's linearization needs it)."""
-    observer = MomentumObserver(model, h, h)
-    return lambda q: observer.coordinate_map(model.constraint(q)[1])
+from .observers import coordinate_map_at
 
 
 class DisturbanceFilter:
     """q, q' and the disturbance [d (2), e (n), s (2), s'/omega (2)] from the sensor channels.
 
-    ``coordinate_map(q)`` gives T = dq/dp at q for the design (nlc-mdob's observer
-    has it; by default one of our own). The per-sample step is the kernel's
+    The per-sample step is the kernel's
     (lr_kf_estimate); :attr:`z` and :attr:`map` are views of its state, the
     controller block's once :meth:`bind` is given its filter.
     """
 
-    def __init__(self, model, h: float, params: dict, pose, coordinate_map=None):
+    def __init__(self, model, h: float, params: dict, pose):
         self.model, self.h = model, h
         weights = weights_from(params)
         self.gauges = gauges_of(model, params)
         C = measurement_matrix(model, self.gauges)
         R = sensor_noise(params, weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)
-        coordinate_map = coordinate_map or _observer_coordinate_map(model, h)
-        K, _ = filter_gain(model, h, x0, coordinate_map(model.expand(x0)[0]).copy(), C, R, weights)
+        K, _ = filter_gain(model, h, x0, coordinate_map_at(model, model.expand(x0)[0]), C, R, weights)
         n = model.n
         self.nx = 2 * (2 + n)
         self.nz = K.shape[0]

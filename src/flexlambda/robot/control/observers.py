@@ -50,6 +50,11 @@ def coordinate_map(C: np.ndarray, T: np.ndarray | None = None, select: np.ndarra
     return T
 
 
+def coordinate_map_at(model, q: np.ndarray) -> np.ndarray:
+    """T = dq/dp at the configuration q of ``model`` (a new array)."""
+    return coordinate_map(model.constraint(q)[1])
+
+
 class PaperObserver:
     """Eq. (15), sampled. The nlc-dob controller advances it in the kernel
     (lr_nlc_dob_law), which reads and updates :attr:`block` in place."""

@@ -35,11 +35,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...cosim.errors import UserError
-from ..model.linearize import linearize
+from ..model.linearize import hold_sampled, linearize
 from ..model.robot import RobotModel
 from .disturbance_model import input_columns, oscillator
-from .estimators import _discretize
 from .feedforward import FeedforwardTable
+from .observers import coordinate_map_at
 
 PARAMETERS = {"ee_error": "lq_ee_error", "speed": "lq_speed", "elastic_rate": "lq_elastic_rate", "force": "lq_force",
               "force_rate": "lq_force_rate"}
@@ -55,7 +55,7 @@ def weights_from(params: dict) -> dict:
     return w
 
 
-def sampled_path(model: RobotModel, table: FeedforwardTable, h: float, rows: int, coordinate_map, omega: float):
+def sampled_path(model: RobotModel, table: FeedforwardTable, h: float, rows: int, omega: float):
     """Phi, Gamma, G (the disturbance's columns), C, x_ff, u_ff (the held force) and w_ff at each of ``rows``
     samples.
 
@@ -88,8 +88,8 @@ def sampled_path(model: RobotModel, table: FeedforwardTable, h: float, rows: int
             continue
         previous = key
         lin = linearize(model, x_mid, table.u[mid])
-        _, E_modal, G_ee = input_columns(model, x_mid, coordinate_map(model.expand(x_mid)[0]).copy())
-        Phi[k], Gd = _discretize(lin.A, np.hstack([lin.B, E_modal, G_ee]), h)
+        _, E_modal, G_ee = input_columns(model, x_mid, coordinate_map_at(model, model.expand(x_mid)[0]))
+        Phi[k], Gd = hold_sampled(lin.A, np.hstack([lin.B, E_modal, G_ee]), h)
         Gamma[k] = Gd[:, :2]
         G[k, :, :2 + n] = np.hstack([Gd[:, :2], Gd[:, 2:2 + n]])  # d on the carts, e on the mode
         G[k, :, 2 + n:4 + n] = Gd[:, 2 + n:]  # the sine, held over the sample as the filter predicts it
@@ -163,12 +163,12 @@ def stationary_gain(model: RobotModel, Phi, Gamma, G, C, A_w, w: dict, h: float)
     return riccati_step(P, Pxw, Pa, Ga, Wa, A_w, Q, R, N)[0]
 
 
-def tracking_gains(model: RobotModel, table: FeedforwardTable, h: float, rows: int, coordinate_map,
-                   params: dict, omega: float) -> dict[str, np.ndarray]:
+def tracking_gains(model: RobotModel, table: FeedforwardTable, h: float, rows: int, params: dict,
+                   omega: float) -> dict[str, np.ndarray]:
     """K (rows, 2, nx + 2 + nw) with du_k = K_k [x_k - x_ff_k; du_{k-1}; w_k - w_ff_k], and x_ff, u_ff, w_ff at
     each sample."""
     w = weights_from(params)
-    Phi, Gamma, G, C, x_ff, u_ff, w_ff, A_w = sampled_path(model, table, h, rows, coordinate_map, omega)
+    Phi, Gamma, G, C, x_ff, u_ff, w_ff, A_w = sampled_path(model, table, h, rows, omega)
     nx, nw = G.shape[1:]
     K = np.empty((rows, 2, nx + 2 + nw))
     plant = [augmented(Phi[-1], Gamma[-1], G[-1], C[-1])]

@@ -55,6 +55,18 @@ def linearize(model: RobotModel, x0, u0=(0.0, 0.0), eps: float = 1e-6) -> Linear
     return LinearPlant(A, B, C, np.zeros((2, 2)), x0, u0, E)
 
 
+def hold_sampled(A: np.ndarray, G: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """exp(A h) and int_0^h exp(A s) ds G: the linearization sampled over h for inputs held over the
+    sample (zero-order hold), as the controller's commands and the load's mean force act."""
+    from scipy.linalg import expm  # here: only designs and the bound sample a linearization
+
+    nx, ni = A.shape[0], G.shape[1]
+    block = np.zeros((nx + ni, nx + ni))
+    block[:nx, :nx], block[:nx, nx:] = A, G
+    E = expm(block * h)
+    return E[:nx, :nx], E[:nx, nx:]
+
+
 def elastic_indices(model: RobotModel) -> np.ndarray:
     """Positions of qe and qe' in the independent state."""
     m = 2 + model.n

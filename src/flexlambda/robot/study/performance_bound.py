@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...cosim.errors import UserError
-from ..model.linearize import linearize
+from ..model.linearize import hold_sampled, linearize
 from ..model.loads import EEForceParameters, ee_force_average
 from ..model.robot import RobotModel
 
@@ -157,16 +157,6 @@ class StepProblem:
     start: tuple  # (x at the onset, the model, the step's load parameters, the path at t): for a replay
 
 
-def _discretize(A, B, E, h):
-    from scipy.linalg import expm
-
-    nx = A.shape[0]
-    M = np.zeros((nx + 4, nx + 4))
-    M[:nx, :nx], M[:nx, nx:nx + 2], M[:nx, nx + 2:] = A, B, E
-    F = expm(M * h)
-    return F[:nx, :nx], F[:nx, nx:nx + 2], F[:nx, nx + 2:]
-
-
 WINDOW = 0.15  # [s] after the onset
 
 
@@ -209,7 +199,8 @@ def ee_force_step(parameters: dict[str, dict], window: float = WINDOW, stop: flo
             break
         x_mid, u_mid = state_at(k * per + per // 2)
         lin = linearize(model, x_mid, u_mid)
-        Phi[j], Gamma[j], Psi = _discretize(lin.A, lin.B, lin.E, h)
+        Phi[j], held = hold_sampled(lin.A, np.hstack([lin.B, lin.E]), h)
+        Gamma[j], Psi = held[:, :2], held[:, 2:]
         W[j] = Psi @ np.asarray(ee_force_average(k * h, h, step_only))
         u_hold[j] = holds[min(k, len(holds) - 1)]
     # the input over the onset's sample was decided at its start, before the force: free from the next

@@ -122,13 +122,10 @@ void lr_kf_reset(lr_kf *k) {
 
 int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, double *q, double *qd) {
     lr_kf_state *st = k->live;
-    const int n = k->n, m = 2 + n, nx = k->nx, nz = k->nz;
+    const int n = k->n, nx = k->nx, nz = k->nz;
     double *z = st->z, *w = z + nx;
-    if (!st->started) { /* the first reading: s, s' from the encoders, qe from the gauges, the rest 0 */
-        memset(z, 0, sizeof(double) * nz);
-        z[0] = y[0]; z[1] = y[1];
-        z[m] = y[2]; z[m + 1] = y[3];
-        lr_matvec(k->gauge_inv, n, 2, y + 4, z + 2);
+    if (!st->started) {
+        lr_first_reading(y, k->gauge_inv, n, z, nz);
         st->started = 1;
     } else {
         double F[2], f[2], sine[4];

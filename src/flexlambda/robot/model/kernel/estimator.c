@@ -26,6 +26,14 @@ int lr_estimator_init(lr_estimator *e, const double *p, const double *K, const d
     return 0;
 }
 
+void lr_first_reading(const double *y, const double *gauge_inv, int n, double *z, int nz) {
+    const int m = 2 + n;
+    memset(z, 0, sizeof(double) * nz);
+    z[0] = y[0]; z[1] = y[1];
+    z[m] = y[2]; z[m + 1] = y[3];
+    lr_matvec(gauge_inv, n, 2, y + 4, z + 2);
+}
+
 /* z advanced over one sample under the drive force u, d held: one RK4 step of the plant */
 static int predict(const lr_estimator *e, double *z, const double *u) {
     const int nx = e->nx;
@@ -35,13 +43,10 @@ static int predict(const lr_estimator *e, double *z, const double *u) {
 
 int lr_estimator_estimate(lr_estimator *e, const double *y, double *q, double *qd) {
     lr_estimator_state *s = e->live;
-    const int n = e->n, m = 2 + n, nx = e->nx, nz = nx + 2;
+    const int n = e->n, nx = e->nx, nz = nx + 2;
     double z[LR_NZMAX];
-    if (!s->has_z) { /* the first reading: s, s' from the encoders, qe from the gauges, the rest 0 */
-        memset(z, 0, sizeof z);
-        z[0] = y[0]; z[1] = y[1];
-        z[m] = y[2]; z[m + 1] = y[3];
-        lr_matvec(e->gauge_inv, n, 2, y + 4, z + 2);
+    if (!s->has_z) {
+        lr_first_reading(y, e->gauge_inv, n, z, LR_NZMAX);
     } else {
         memcpy(z, s->z, sizeof(double) * nz);
         int err = predict(e, z, s->inputs[0]);

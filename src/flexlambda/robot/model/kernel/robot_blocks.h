@@ -211,6 +211,9 @@ typedef struct lr_estimator {
 /* The arrays are kept by pointer (they must outlive the estimator). */
 int lr_estimator_init(lr_estimator *e, const double *p, const double *K, const double *C, const double *gauge_inv,
                       int n, double h, int delay_samples);
+/* The state a filter starts from at its first reading y (6): s and s' from the encoders, qe from
+ * the gauges (gauge_inv, n x 2), the rest of z (nz) zero: the robot starts at rest. */
+void lr_first_reading(const double *y, const double *gauge_inv, int n, double *z, int nz);
 /* q, qd (nq each) at this sample from its reading y (6). */
 int lr_estimator_estimate(lr_estimator *e, const double *y, double *q, double *qd);
 /* The drive force u (2) applied from this sample on (after the limit). */
