@@ -55,22 +55,21 @@ class ControllerBlock:
         if q is not None:
             self._q[:] = q
             self._qd[:] = qd
-        err = self._sample_fn(self.address, k, t, None, *self._sample_args)
-        if err == OFF_SAMPLE:
-            self._ref[:] = reference(t)
-            err = self._sample_fn(self.address, k, t, self._ref_address, *self._sample_args)
-        if err:
-            raise native.KernelError(err, f"controller at t = {t:.6g} s")
-        return self._out[:2].copy()
+        return self._call(self._sample_fn, self._sample_args, k, t, reference)
 
     def update(self, k: int, t: float, q, qd, reference) -> np.ndarray:
         """The law alone on (q, qd) at sample k (the estimator untouched)."""
         self._q[:] = q
         self._qd[:] = qd
-        err = self._update_fn(self.address, k, t, None, *self._update_args)
+        return self._call(self._update_fn, self._update_args, k, t, reference)
+
+    def _call(self, fn, args, k: int, t: float, reference) -> np.ndarray:
+        """The kernel call at sample k, given the reference only where the block asks for it (t off the
+        sample instants); u (2)."""
+        err = fn(self.address, k, t, None, *args)
         if err == OFF_SAMPLE:
             self._ref[:] = reference(t)
-            err = self._update_fn(self.address, k, t, self._ref_address, *self._update_args)
+            err = fn(self.address, k, t, self._ref_address, *args)
         if err:
             raise native.KernelError(err, f"controller at t = {t:.6g} s")
         return self._out[:2].copy()
