@@ -65,6 +65,19 @@ def matrix_parameter(params: dict, name: str, rows: int, cols: int) -> np.ndarra
         raise UserError(f"controller: missing gain {exc.args[0]} (for a {rows}x{cols} {name})") from None
 
 
+def rest_blend(positions: np.ndarray, path, start: float, end: float) -> np.ndarray:
+    """w_k in [0, 1] per sample: 0 until the EE has come ``start`` of the way along the straight path
+    (``positions`` the desired EE positions, ``path`` the TrajectoryParameters), 1 from ``end`` on,
+    linear in the path position between."""
+    if not 0.0 <= start < end <= 1.0:
+        raise UserError(f"controller: rest_blend_from ({start:g}) and rest_blend_to ({end:g}) must satisfy "
+                        "0 <= from < to <= 1")
+    a = np.array([path.x_start, path.y_start])
+    d = np.array([path.x_end, path.y_end]) - a
+    along = (positions - a) @ d / (d @ d)
+    return np.clip((along - start) / (end - start), 0.0, 1.0)
+
+
 class SampledController:
     """Common part: the model, the tables, the blob and the kernel's controller block.
 
@@ -274,6 +287,25 @@ class NonlinearController(SampledController):
         self.K_P, self.K_D = self._gains[:nq], self._gains[nq:]
         self._settings.KP[:nq * nq] = self.K_P.ravel().tolist()
         self._settings.KD[:nq * nq] = self.K_D.ravel().tolist()
+        self.rest_gains = self.gain_blend = None
+        if self.measurement == "sensors":  # the gains' schedule (docs/control.md §4, "Spillover")
+            self.rest_gains = np.vstack([matrix_parameter(params, "KPR", nq, nq),
+                                         matrix_parameter(params, "KDR", nq, nq)])
+            self.gain_blend = rest_blend(self._path_rows[:, :2], self.traj.parameters,
+                                         float(params["rest_blend_from"]), float(params["rest_blend_to"]))
+
+    def gains_at(self, k: int) -> np.ndarray:
+        """[K_P; K_D] (2 nq x nq) the block's law takes at sample k."""
+        if self.gain_blend is None:
+            return self._gains
+        w = self.gain_blend[min(max(k, 0), len(self.gain_blend) - 1)]
+        return self._gains if w == 0.0 else self._gains + w * (self.rest_gains - self._gains)
+
+    def blob_sections(self) -> dict[str, np.ndarray]:
+        sections = super().blob_sections()
+        if self.gain_blend is not None:
+            sections.update(rest_gains=self.rest_gains, gain_blend=self.gain_blend[:, None])
+        return sections
 
     def law(self, q, qd, q_d, qd_d, qdd_d, Q=None) -> np.ndarray:
         """Eq. (5) at (q, qd) towards (q_d, q_d', q_d''), less a known applied generalized force Q."""

@@ -57,6 +57,11 @@ static int filter_init(lr_controller *c, const void *blob, size_t blob_size) {
     return 0;
 }
 
+/* the kinds whose law is eq. (5) with the gains [K_P, K_D] (on the sensors: scheduled along the path) */
+static int gained(int kind) {
+    return kind == LR_KIND_NLC || kind == LR_KIND_NLC_DOB || kind == LR_KIND_NLC_MDOB || kind == LR_KIND_NLC_KF;
+}
+
 /* the kinds whose filter (nlc-kf's) reads the sensors in place of the state estimator */
 static int filtered(int kind) { return kind == LR_KIND_NLC_KF || kind == LR_KIND_LQ_KF; }
 
@@ -93,6 +98,11 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
         return LR_E_SECTION;
     memcpy(c->gains, s->KP, sizeof(double) * nq * nq);
     memcpy(c->gains + nq * nq, s->KD, sizeof(double) * nq * nq);
+    if (s->measurement == LR_MEAS_SENSORS && gained(s->kind)) { /* the gains' schedule towards the rest gains */
+        c->rest_gains = section(blob, blob_size, "rest_gains", 2 * nq, nq);
+        c->gain_blend = section(blob, blob_size, "gain_blend", c->rows, 1);
+        if (!c->rest_gains || !c->gain_blend) return LR_E_SECTION;
+    }
     const double h = c->h;
     double *obs = c->state.observer;
     switch (s->kind) {
@@ -251,6 +261,15 @@ int lr_controller_update(lr_controller *c, long k, double t, const double *ref, 
     return 0;
 }
 
+/* [K_P, K_D] of sample k: the settings' where no schedule blends them (ideal measurement, w_k = 0) */
+static const double *gains_at(lr_controller *c, long k) {
+    if (!c->gain_blend) return c->gains;
+    const double w = c->gain_blend[k < 0 ? 0 : (k < c->rows - 1 ? k : c->rows - 1)];
+    if (w == 0.0) return c->gains;
+    for (int i = 0; i < 2 * c->nq * c->nq; ++i) c->blended[i] = c->gains[i] + w * (c->rest_gains[i] - c->gains[i]);
+    return c->blended;
+}
+
 static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample) {
     const int nq = c->nq, kind = c->settings.kind;
     const double m = c->settings.u_max;
@@ -258,6 +277,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
     const double *x = c->scratch;
     const double *hold = (k >= 0 && k < c->holds) ? c->hold_corr + 2 * k : NULL;
     const double h1 = hold ? hold[0] : 0.0, h2 = hold ? hold[1] : 0.0;
+    const double *gains = gains_at(c, k); /* eq. (5)'s kinds: on the sensors, scheduled */
     double law[8], u1, u2;
     switch (kind) {
     case LR_KIND_FF: {
@@ -272,7 +292,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
         st->u[1] = limit(law[1] + h2, m);
         break;
     case LR_KIND_NLC:
-        if (lr_nlc_law(c->p, x, ref, c->gains, NULL, law)) return LR_E_MODEL;
+        if (lr_nlc_law(c->p, x, ref, gains, NULL, law)) return LR_E_MODEL;
         st->u[0] = limit(law[0] + h1, m);
         st->u[1] = limit(law[1] + h2, m);
         break;
@@ -280,7 +300,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
         /* u = law - d_hat, then the kernel advances d_hat (eq. 15) over the sample that starts now */
         double *d = st->observer + 8;
         const double before[2] = {d[0], d[1]};
-        if (lr_nlc_dob_law(c->p, x, ref, c->gains, st->observer, law)) return LR_E_MODEL;
+        if (lr_nlc_dob_law(c->p, x, ref, gains, st->observer, law)) return LR_E_MODEL;
         u1 = law[0] + h1;
         u2 = law[1] + h2;
         st->u[0] = limit(u1, m);
@@ -307,7 +327,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
         const double *path = path_at(c, k, t, on_sample, path_off);
         /* the desired state re-solved for the filtered load, then the law with the estimate as a known force */
         if (lr_load_reference(c->p, ref, path, st->load, est, c->ref_row)) return LR_E_MODEL;
-        if (lr_nlc_law(c->p, x, c->ref_row, c->gains, Q, law)) return LR_E_MODEL;
+        if (lr_nlc_law(c->p, x, c->ref_row, gains, Q, law)) return LR_E_MODEL;
         /* the observer commits the applied (limited) force, so a saturated drive does not wind it up */
         st->u[0] = limit(law[0] + h1, m);
         st->u[1] = limit(law[1] + h2, m);
@@ -335,7 +355,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
             known += map[2 * i] * sine[0] + map[2 * i + 1] * sine[1]; /* numpy's map @ s: plain sums */
             Q[i < 2 ? i : i + 2] = known;
         }
-        if (lr_nlc_law(c->p, x, c->ref_row, c->gains, Q, law)) return LR_E_MODEL;
+        if (lr_nlc_law(c->p, x, c->ref_row, gains, Q, law)) return LR_E_MODEL;
         st->u[0] = limit(law[0] + h1, m);
         st->u[1] = limit(law[1] + h2, m);
         st->d_hat[0] = w[0];

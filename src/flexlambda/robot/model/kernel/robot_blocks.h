@@ -117,6 +117,9 @@ int lr_tracking_law(int nx, int nw, const double *K, const double *x_ff, const d
  *   "est_gain"     (nx+2) x 6  the steady-state Kalman gain K on z = [x, d]
  *   "est_c"        6 x nx      y = C x
  *   "gauge_inv"    n x 2       pinv(gauges): qe of the first reading
+ *   "rest_gains"   2nq x nq    [K_P; K_D] at rest at the end pose (eq. (5)'s laws on the sensors)
+ *   "gain_blend"   R x 1       w_k: the laws of eq. (5) take (1 - w_k) [K_P; K_D] + w_k rest_gains
+ *                              at sample k (control/controllers.py, docs/control.md §4)
  *   -- nlc-kf's filter (nz = nx + 2 + n + 4; control/nlc_kf.py):
  *   "kf_gain"      nz x 6      the steady-state Kalman gain K on z = [x, d, e, s, s'/omega]
  *   "kf_c"         6 x nx      y = C x
@@ -311,6 +314,8 @@ typedef struct lr_controller {
     const double *lq_gains, *lq_x_ff, *lq_u_ff, *lq_w_ff; /* lq-kf: the lq_* sections, lq_rows each */
     int lq_rows, lq_nw;
     double gains[2 * LR_NQMAX * LR_NQMAX]; /* [KP, KD] as the kernel takes them */
+    const double *rest_gains, *gain_blend; /* measurement = sensors, eq. (5)'s kinds: the gains' schedule */
+    double blended[2 * LR_NQMAX * LR_NQMAX]; /* the gains of this sample where the schedule blends them */
     lr_estimator estimator;
     lr_kf kf;                         /* nlc-kf's and lq-kf's filter (its state: state.kf) */
     double scratch[4 * LR_NQMAX];     /* x = [q, qd] and the load's reference row */
