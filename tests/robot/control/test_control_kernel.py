@@ -237,3 +237,29 @@ def test_nlc_mdob_state_round_trip(make, model):
     for k in range(40, 60):
         q, qd = tab.q[k * per], tab.qd[k * per] * 1.01
         assert np.array_equal(a.update(k * H, q, qd), b.update(k * H, q, qd))
+
+
+def test_on_the_sensors_the_update_takes_the_gains_blended_along_the_path(model):
+    """update() in the sensors' gains schedule: (1 - w) [K_P; K_D] + w [K_PR; K_DR], w linear in the
+    path position between rest_blend_from and rest_blend_to."""
+    params = {**load_parameter_set("robot"), **load_parameter_set("sensors"), **load_parameter_set("gains"),
+              **load_parameter_set("controller"), "sample_time": H, "u_max": 1e12, "measurement": "sensors",
+              "controller": "nlc"}
+    c = build_controller(params, model=model)
+    nq = model.nq
+    path = c.traj.parameters
+    start, end = np.array([path.x_start, path.y_start]), np.array([path.x_end, path.y_end])
+    rest_P = np.array([[params[f"KPR_{r + 1}_{k + 1}"] for k in range(nq)] for r in range(nq)])
+    rest_D = np.array([[params[f"KDR_{r + 1}_{k + 1}"] for k in range(nq)] for r in range(nq)])
+    weights = set()
+    for t, q, qd in random_states(model, c.table, 200, seed=5):
+        k = c.sample_index(t)
+        along = (c.traj.evaluate(t)[0] - start) @ (end - start) / ((end - start) @ (end - start))
+        w = min(max((along - params["rest_blend_from"]) / (params["rest_blend_to"] - params["rest_blend_from"]),
+                    0.0), 1.0)
+        weights.add(0.0 if w == 0.0 else 1.0 if w == 1.0 else 0.5)
+        K_P, K_D = c.K_P + w * (rest_P - c.K_P), c.K_D + w * (rest_D - c.K_D)
+        q_d, qd_d, qdd_d, _ = c.table.sample(t)
+        want = numpy_nlc_law(model, K_P, K_D, q, qd, q_d, qd_d, qdd_d) + c.hold_correction(k)
+        assert_close(c.update(t, q, qd), want, f"w = {w:.3f} at t = {t}")
+    assert weights == {0.0, 0.5, 1.0}  # before, inside and after the blend

@@ -1,28 +1,53 @@
-"""One-mode controllers on the sensors with a three-mode plant: the cases that diverged on the
-gauges at 0.45 / 0.34 m (study/stability.py says what stable means)."""
+"""One-mode controllers on the sensors with a plant of more modes (study/stability.py says what stable
+means), and the linearized loop that says why the gains' schedule is needed (study/spillover.py)."""
+import numpy as np
 import pytest
 
+from flexlambda.robot.control.controllers import build_controller
+from flexlambda.robot.control.kinds import KINDS
 from flexlambda.robot.study.reference import run_reference
-from flexlambda.robot.study.stability import error_bound, instability
+from flexlambda.robot.study.spillover import continuous_poles, sampled_loop
+from flexlambda.robot.study.stability import instability
 from flexlambda.robot.study.system import component_parameters
 
 
-def summary(controller: str, n_modes: int, *extra: str) -> dict:
-    params = component_parameters("combined", controller,
-                                  ["controller.measurement=sensors", f"plant.n_modes={n_modes}", *extra])
-    return run_reference(params, scenario="combined", lyapunov=False).summary
+def parameters(scenario: str, controller: str, n_modes: int) -> dict:
+    return component_parameters(scenario, controller, ["controller.measurement=sensors", f"plant.n_modes={n_modes}"])
+
+
+def summary(scenario: str, controller: str, n_modes: int) -> dict:
+    return run_reference(parameters(scenario, controller, n_modes), scenario=scenario, lyapunov=False).summary
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller", ["nlc-dob", "nlc-kf"])
-def test_a_three_mode_plant_stays_bounded_on_the_sensor_gauges(controller):
-    one, three = summary(controller, 1), summary(controller, 3)
-    assert three["e_abs_max"] <= error_bound(one)  # it finishes, near the one-mode run
-
-
-@pytest.mark.slow
-def test_gauges_trusted_less_keep_nlc_dob_off_the_drive_limit():
-    trust = "controller.estimator_gauge_noise=5e-6"
-    one, three = summary("nlc-dob", 1, trust), summary("nlc-dob", 3, trust)
+@pytest.mark.parametrize("scenario", ["undisturbed", "combined"])
+@pytest.mark.parametrize("controller", KINDS)
+def test_every_controller_is_stable_on_a_three_mode_plant(controller, scenario):
+    one, three = summary(scenario, controller, 1), summary(scenario, controller, 3)
     assert instability(three, one) is None
-    assert three["time_at_limit_s"] < 0.01
+
+
+@pytest.fixture(scope="module")
+def loop():
+    """nlc on the sensors and the parameters of a three-mode plant; its end pose."""
+    params = parameters("undisturbed", "nlc", 3)
+    ctrl = build_controller(params["controller"])
+    path = ctrl.traj.parameters
+    return ctrl, params["plant"], (path.x_end, path.y_end)
+
+
+@pytest.mark.slow  # the controller and two linearizations: about 2 s
+def test_the_shipped_gains_lose_the_third_mode_at_the_end_pose_the_schedule_keeps_it(loop):
+    ctrl, plant, end = loop
+    shipped = continuous_poles(sampled_loop(plant, ctrl, end, ctrl.blended_gains(0.0)), ctrl.h)
+    scheduled = continuous_poles(sampled_loop(plant, ctrl, end, ctrl.gains_along(1.0)), ctrl.h)
+    growing = shipped[shipped.real > 0]
+    assert len(growing) == 1 and 40 < growing[0].imag / (2 * np.pi) < 50  # the third mode, near 47 Hz
+    assert scheduled.real.max() < 0
+
+
+@pytest.mark.slow
+def test_the_schedule_leaves_the_gains_alone_where_the_loads_act(loop):
+    ctrl, _, _ = loop
+    assert np.array_equal(ctrl.gains_along(0.5), ctrl.blended_gains(0.0))
+    assert np.allclose(ctrl.gains_along(1.0), ctrl.rest_gains, rtol=1e-12, atol=0)

@@ -65,17 +65,21 @@ def matrix_parameter(params: dict, name: str, rows: int, cols: int) -> np.ndarra
         raise UserError(f"controller: missing gain {exc.args[0]} (for a {rows}x{cols} {name})") from None
 
 
-def rest_blend(positions: np.ndarray, path, start: float, end: float) -> np.ndarray:
-    """w_k in [0, 1] per sample: 0 until the EE has come ``start`` of the way along the straight path
-    (``positions`` the desired EE positions, ``path`` the TrajectoryParameters), 1 from ``end`` on,
-    linear in the path position between."""
+def path_position(positions: np.ndarray, path) -> np.ndarray:
+    """How far along the straight path (0 at its start, 1 at its end) each EE position (rows) lies;
+    ``path`` the TrajectoryParameters."""
+    a = np.array([path.x_start, path.y_start])
+    d = np.array([path.x_end, path.y_end]) - a
+    return (np.asarray(positions, float) - a) @ d / (d @ d)
+
+
+def rest_blend(along, start: float, end: float) -> np.ndarray:
+    """The rest gains' weight w at path positions ``along``: 0 until ``start``, 1 from ``end`` on,
+    linear between."""
     if not 0.0 <= start < end <= 1.0:
         raise UserError(f"controller: rest_blend_from ({start:g}) and rest_blend_to ({end:g}) must satisfy "
                         "0 <= from < to <= 1")
-    a = np.array([path.x_start, path.y_start])
-    d = np.array([path.x_end, path.y_end]) - a
-    along = (positions - a) @ d / (d @ d)
-    return np.clip((along - start) / (end - start), 0.0, 1.0)
+    return np.clip((np.asarray(along, float) - start) / (end - start), 0.0, 1.0)
 
 
 class SampledController:
@@ -291,15 +295,23 @@ class NonlinearController(SampledController):
         if self.measurement == "sensors":  # the gains' schedule (docs/control.md §4, "Spillover")
             self.rest_gains = np.vstack([matrix_parameter(params, "KPR", nq, nq),
                                          matrix_parameter(params, "KDR", nq, nq)])
-            self.gain_blend = rest_blend(self._path_rows[:, :2], self.traj.parameters,
-                                         float(params["rest_blend_from"]), float(params["rest_blend_to"]))
+            self._rest_blend = float(params["rest_blend_from"]), float(params["rest_blend_to"])
+            self.gain_blend = rest_blend(path_position(self._path_rows[:, :2], self.traj.parameters),
+                                         *self._rest_blend)
+
+    def blended_gains(self, w: float) -> np.ndarray:
+        """(1 - w) [K_P; K_D] + w [K_PR; K_DR] (2 nq x nq), as the kernel blends them."""
+        return self._gains if w == 0.0 else self._gains + w * (self.rest_gains - self._gains)
 
     def gains_at(self, k: int) -> np.ndarray:
         """[K_P; K_D] (2 nq x nq) the block's law takes at sample k."""
         if self.gain_blend is None:
             return self._gains
-        w = self.gain_blend[min(max(k, 0), len(self.gain_blend) - 1)]
-        return self._gains if w == 0.0 else self._gains + w * (self.rest_gains - self._gains)
+        return self.blended_gains(self.gain_blend[min(max(k, 0), len(self.gain_blend) - 1)])
+
+    def gains_along(self, along: float) -> np.ndarray:
+        """[K_P; K_D] the law takes at rest at that path position (the sensors' schedule; else the shipped)."""
+        return self._gains if self.gain_blend is None else self.blended_gains(float(rest_blend(along, *self._rest_blend)))
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         sections = super().blob_sections()
@@ -307,9 +319,15 @@ class NonlinearController(SampledController):
             sections.update(rest_gains=self.rest_gains, gain_blend=self.gain_blend[:, None])
         return sections
 
-    def law(self, q, qd, q_d, qd_d, qdd_d, Q=None) -> np.ndarray:
-        """Eq. (5) at (q, qd) towards (q_d, q_d', q_d''), less a known applied generalized force Q."""
-        out = self._buffers.nlc_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), self._gains_address, Q)
+    def law(self, q, qd, q_d, qd_d, qdd_d, Q=None, gains=None) -> np.ndarray:
+        """Eq. (5) at (q, qd) towards (q_d, q_d', q_d''), less a known applied generalized force Q;
+        ``gains`` [K_P; K_D] in place of the shipped ones."""
+        if gains is None:
+            address_ = self._gains_address
+        else:
+            self._law_gains = np.ascontiguousarray(gains, float)
+            address_ = address(self._law_gains)
+        out = self._buffers.nlc_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), address_, Q)
         return np.array(out[:2])
 
 

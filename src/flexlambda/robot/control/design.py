@@ -20,6 +20,6 @@ DESIGN = {
     # the shipped gains' cart loop meets the link's third mode (docs/control.md §4, "Spillover").
     "rest_pose": (-0.81, -0.3),  # the paper's end point
     "rest_force": 15.0,  # N, the drive force weight of the rest design (the others as above)
-    "rest_blend_from": 0.75,  # path position (0 start, 1 end) where the blend begins
-    "rest_blend_to": 0.95,  # and where the rest gains hold alone
+    "rest_blend_from": 0.99,  # path position (0 start, 1 end) where the blend begins
+    "rest_blend_to": 1.0,  # and where the rest gains hold alone (at rest)
 }
