@@ -2,6 +2,7 @@
 
     python bench/bench_plant_modes.py [--modes 1 2 3] [--controllers ff fl ...] [--param C.V=X ...]
     python bench/bench_plant_modes.py --loop [--modes 1 2 3] [--param C.V=X ...]
+    python bench/bench_plant_modes.py --shipped-gains ...   # the rest gains = the shipped: no schedule
 
 The monolithic reference (study/reference.py, the co-simulation's experiment)
 with ``controller.measurement=sensors`` and ``plant.n_modes=N``: the
@@ -32,6 +33,7 @@ os.environ.update(blas_environment())  # before numpy loads: the BLAS rounding o
 
 from flexlambda.cosim.errors import UserError  # noqa: E402
 from flexlambda.robot.control.kinds import KINDS  # noqa: E402
+from flexlambda.robot.parameters import load_parameter_set  # noqa: E402
 from flexlambda.robot.study.reference import run_reference  # noqa: E402
 from flexlambda.robot.study.spillover import continuous_poles, least_damped, sampled_loop  # noqa: E402
 from flexlambda.robot.study.stability import instability  # noqa: E402
@@ -107,7 +109,13 @@ def main() -> None:
     parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                         help="a further override of every run (repeatable)")
     parser.add_argument("--loop", action="store_true", help="the linearized sampled loop's poles instead")
+    parser.add_argument("--shipped-gains", action="store_true",
+                        help="the rest gains set to the shipped K_P, K_D: the sensors' runs without the schedule")
     args = parser.parse_args()
+    if args.shipped_gains:
+        gains = load_parameter_set("gains")
+        args.param += [f"controller.{name[:2]}R{name[2:]}={gains[name]!r}" for name in gains
+                       if name.startswith(("KP_", "KD_"))]
     if args.loop:
         loop_table(args.modes, args.param)
         return
