@@ -136,6 +136,11 @@ def shipped_gains(model: RobotModel) -> dict:
     for name, mat in (("KP", K_P), ("KD", K_D), ("H", H), ("P", P), ("KPR", K_PR), ("KDR", K_DR)):
         for (r, c), v in np.ndenumerate(mat):
             values[f"{name}_{r + 1}_{c + 1}"] = float(v)
+    # The rest gains are baked into the native Controller's blob, which checks them against its
+    # parameters as the modelDescription states them: to 16 significant digits.
+    for name in values:
+        if name.startswith(("KPR_", "KDR_")):
+            values[name] = float(f"{values[name]:.16g}")
     return values
 
 
