@@ -311,7 +311,9 @@ class NonlinearController(SampledController):
 
     def gains_along(self, along: float) -> np.ndarray:
         """[K_P; K_D] the law takes at rest at that path position (the sensors' schedule; else the shipped)."""
-        return self._gains if self.gain_blend is None else self.blended_gains(float(rest_blend(along, *self._rest_blend)))
+        if self.gain_blend is None:
+            return self._gains
+        return self.blended_gains(float(rest_blend(along, *self._rest_blend)))
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         sections = super().blob_sections()
@@ -323,11 +325,11 @@ class NonlinearController(SampledController):
         """Eq. (5) at (q, qd) towards (q_d, q_d', q_d''), less a known applied generalized force Q;
         ``gains`` [K_P; K_D] in place of the shipped ones."""
         if gains is None:
-            address_ = self._gains_address
+            gains_address = self._gains_address
         else:
             self._law_gains = np.ascontiguousarray(gains, float)
-            address_ = address(self._law_gains)
-        out = self._buffers.nlc_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), address_, Q)
+            gains_address = address(self._law_gains)
+        out = self._buffers.nlc_law(q, qd, self._reference_row(q_d, qd_d, qdd_d), gains_address, Q)
         return np.array(out[:2])
 
 

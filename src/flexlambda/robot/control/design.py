@@ -16,9 +16,9 @@ DESIGN = {
     "fl_zeta": 1.0,
     "observer_tau": 0.008,  # s, time constant of the momentum observer
     "load_tau": 0.015,  # s, low-pass of the estimate the desired configuration is re-solved for
-    # On the sensors the law's gains blend into a softer design at rest at the path's end, where
-    # the shipped gains' cart loop meets the link's third mode (docs/control.md §4, "Spillover").
-    "rest_pose": (-0.81, -0.3),  # the paper's end point
+    # On the sensors the law's gains blend into a softer design at rest at the path's end
+    # (controller.ssv's x_ee_end, y_ee_end), where the shipped gains' cart loop meets the link's
+    # third mode (docs/control.md §4, "Spillover").
     "rest_force": 15.0,  # N, the drive force weight of the rest design (the others as above)
     "rest_blend_from": 0.99,  # path position (0 start, 1 end) where the blend begins
     "rest_blend_to": 1.0,  # and where the rest gains hold alone (at rest)

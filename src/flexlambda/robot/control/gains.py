@@ -14,6 +14,11 @@ nq x nq matrices: the elastic coordinate's error feeds the drives, which the
 stability of the non-minimum-phase loop needs. Away from the design pose the
 law's M(q) and f(q, qd) keep the loop close to the designed one.
 
+On the sensors the laws blend, over the path's last part, into rest gains
+K_PR, K_DR: the same design at the path's end with a lower drive-force
+weight, whose cart loop stays clear of the link's third mode (spillover,
+docs/control.md §4; control/controllers.py blends them).
+
 The values are written into ssp/gains.ssv by ``python -m
 flexlambda.robot.control.gains`` (so the design is in code, its result in the
 parameter files, as the project keeps parameters).
@@ -123,12 +128,17 @@ def design_dob(model: RobotModel, pose, stiffness: float):
 
 
 def shipped_gains(model: RobotModel) -> dict:
-    """Every gain of every controller, by the procedures above."""
+    """Every gain of every controller, by the procedures above (the rest gains at the end of the
+    shipped path, controller.ssv)."""
+    from ..parameters import load_parameter_set
+
     d = DESIGN
+    path = load_parameter_set("controller")
+    rest_pose = (float(path["x_ee_end"]), float(path["y_ee_end"]))
     K_P, K_D, _, _ = design_nlc_gains(model, d["pose"], ee_error=d["ee_error"], ee_speed=d["ee_speed"],
                                       elastic=d["elastic"], force=d["force"])
     H, P = design_dob(model, d["pose"], d["dob_stiffness"])
-    K_PR, K_DR, _, _ = design_nlc_gains(model, d["rest_pose"], ee_error=d["ee_error"], ee_speed=d["ee_speed"],
+    K_PR, K_DR, _, _ = design_nlc_gains(model, rest_pose, ee_error=d["ee_error"], ee_speed=d["ee_speed"],
                                         elastic=d["elastic"], force=d["rest_force"])
     values = {"fl_omega": d["fl_omega"], "fl_zeta": d["fl_zeta"], "observer_tau": d["observer_tau"],
               "load_tau": d["load_tau"], "rest_blend_from": d["rest_blend_from"],
