@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from flexlambda.robot.study.performance_bound import (SampledSystem, ee_force_step, limited, minimum_peak)
+from flexlambda.robot.study.performance_bound import (Detection, SampledSystem, detection, ee_force_step, evidence,
+                                                        limited, minimum_peak, sensing_limited)
 from flexlambda.robot.study.reference import run_reference
 from flexlambda.robot.study.system import component_parameters
 
@@ -64,3 +65,61 @@ def test_no_controller_beats_the_bound(bound, measurement):
         summary = run_reference(params, scenario="ee_force", lyapunov=False).summary
         assert summary["u_peak"] <= 150.0 + 1e-9
         assert summary["e_abs_max"] > bound, controller
+
+
+# -- the bound on the sensors -------------------------------------------------------------
+
+def test_a_channel_without_noise_tells_the_step_once_it_moves():
+    response = np.array([[0.0, 0.0], [0.0, 1e-12], [0.0, 2e-12]])
+    found = Detection.of(response, np.array([1.0, 0.0]), confidence=0.99)
+    assert found.evidence[0] == 0.0 and np.isinf(found.evidence[1])
+    assert found.first == 1
+
+
+def test_the_evidence_adds_the_readings_in_noise_units():
+    response = np.array([[0.0], [3.0], [4.0]])
+    d = evidence(response, np.array([4.0]))
+    assert d[1] == pytest.approx(1.5) and d[2] == pytest.approx(np.hypot(1.5, 2.0))
+
+
+def sensed_integrator_bounds(noises, N=20, u_max=2.5, confidence=0.95):
+    """An integrator whose position is read with Gaussian noise: the sensing bound per noise RMS."""
+    system = integrator(N, u_max)
+    response = np.arange(N + 1)[:, None] * H  # its position under the step alone
+    full = minimum_peak(system).bound
+    bounds = []
+    for noise in noises:
+        seen = Detection.of(response, np.array([noise * noise]), confidence)
+        bounds.append(minimum_peak(sensing_limited(system, seen.first)).bound)
+    return full, bounds
+
+
+def test_the_sensing_bound_rises_with_the_noise_and_is_the_full_one_without():
+    full, bounds = sensed_integrator_bounds([1e-9, 1e-4, 3e-4, 1e-3])
+    assert bounds[0] == full
+    assert all(a <= b for a, b in zip(bounds, bounds[1:]))
+    assert bounds[-1] > full
+
+
+def test_a_surer_test_reacts_later():
+    system, response = integrator(20, 2.5), np.arange(21)[:, None] * H
+    firsts = [Detection.of(response, np.array([1e-6]), c).first for c in (0.6, 0.9, 0.999)]
+    assert all(a <= b for a, b in zip(firsts, firsts[1:])) and firsts[0] < firsts[-1]
+    assert minimum_peak(sensing_limited(system, firsts[-1])).bound > minimum_peak(system).bound
+
+
+@pytest.mark.slow
+def test_the_robots_sensing_bound_rises_with_the_sensors_noise():
+    params = component_parameters("ee_force", "nlc")
+    problem = ee_force_step(params, window=0.03)
+    system = limited(problem, 150.0)
+    full = minimum_peak(system, error_scale=1e-3).bound
+    bounds = []
+    for scale in (1e-6, 0.5, 1.0, 2.0):
+        sensors = dict(params["plant"], strain_noise=scale * float(params["plant"]["strain_noise"]),
+                       encoder_resolution=scale * float(params["plant"]["encoder_resolution"]))
+        seen = detection(problem, sensors)
+        bounds.append(minimum_peak(sensing_limited(system, seen.first), error_scale=1e-3).bound)
+    assert bounds[0] == full
+    assert all(a <= b for a, b in zip(bounds, bounds[1:]))
+    assert bounds[2] > full

@@ -49,10 +49,7 @@ def weights_from(params: dict) -> dict:
 
 def sensor_noise(params: dict, gauge_noise: float) -> np.ndarray:
     """R: the encoders' quantization (variance r^2/12) and the gauges' noise, at least ``gauge_noise``."""
-    s = SensorParameters.from_mapping(params)
-    r, rv = s.encoder_resolution, s.velocity_resolution
-    gauge = max(s.strain_noise, gauge_noise) ** 2
-    return np.diag(np.maximum([r * r / 12, r * r / 12, rv * rv / 12, rv * rv / 12, gauge, gauge], _FLOOR))
+    return np.diag(np.maximum(SensorParameters.from_mapping(params).reading_variances(gauge_noise), _FLOOR))
 
 
 def gauges_of(model: RobotModel, params: dict) -> np.ndarray:

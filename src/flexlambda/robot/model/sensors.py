@@ -87,6 +87,13 @@ class SensorParameters:
     def gauge_positions(self) -> tuple[float, float]:
         return self.xi_gauge1, self.xi_gauge2
 
+    def reading_variances(self, gauge_noise: float = 0.0) -> np.ndarray:
+        """The six channels' noise variances: an encoder's rounding as uniform noise over its
+        resolution (r^2 / 12), a gauge's RMS squared, or ``gauge_noise``'s if that is larger."""
+        r, rv = self.encoder_resolution, self.velocity_resolution
+        gauge = max(self.strain_noise, gauge_noise) ** 2
+        return np.array([r * r / 12, r * r / 12, rv * rv / 12, rv * rv / 12, gauge, gauge])
+
 
 def gauge_coefficients(params: Mapping, positions, n_modes: int | None = None) -> np.ndarray:
     """Strain per unit modal coordinate at the gauges, (len(positions), n): row g is (h/2) φ_i''(ξ_g).

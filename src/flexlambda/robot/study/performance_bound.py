@@ -38,6 +38,26 @@ program over the input sequence answers it (scipy.optimize.linprog, HiGHS).
 The sine of eq. (19) is not part of it: the bound is that of the step
 alone, the deviation from the run without it.
 
+**On the sensors** (``detection``): a controller that reads the encoders
+and the gauges cannot react to a step it cannot yet tell from their noise.
+In the linearized plant what the readings say of the step does not depend
+on the input (its effect on them is known and can be taken off), so the
+evidence after the readings 1..j is the step's own reading response g_i
+(open loop, delayed by the sensors' delay) against the noise:
+d'_j^2 = sum_i g_i^T R^-1 g_i, R the sensors' variances (an encoder's
+rounding as uniform noise of variance r^2 / 12, which holds while the carts
+move many resolutions per sample, as mid-motion; the gauges' RMS squared).
+d' is the distance between the readings with and without the step in noise
+standard deviations: a test between the two that errs with probability
+1 - c either way needs d' >= 2 z_c. The sensing bound lets the input act
+from the first sample whose readings reach that (``free_from``). Everything
+left out favours the controller: it is told the step's onset, shape and
+direction, the state before the step exactly, the sine not at all, so it
+detects no later than any real one; it is a bound for controllers that do
+not act on a step before they can tell it at confidence c (one that does
+acts as often on noise alone). With the noise to zero the first reading
+tells it and the bound is the full-information one.
+
 Command: ``flexlambda bound`` (the table of docs/results.md, "The physical
 limit"; ``--controllers`` adds every controller's ``ee_force`` result as a
 multiple of the bound).
@@ -45,7 +65,7 @@ multiple of the bound).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -76,6 +96,11 @@ class PeakBound:
     peak: float  # the Euclidean peak of the LP's own input: an input reaches at most this
     u: np.ndarray  # (N, nu) that input
     e: np.ndarray  # (N + 1, ny) and its error
+
+
+def sensing_limited(system: SampledSystem, first: int) -> SampledSystem:
+    """The system whose input may react only from the sample ``first`` on (or later, if it already did)."""
+    return replace(system, free_from=max(system.free_from, first))
 
 
 def _unit_directions(ny: int, directions: int) -> np.ndarray:
@@ -207,6 +232,54 @@ def ee_force_step(parameters: dict[str, dict], window: float = WINDOW, stop: flo
     system = SampledSystem(Phi, Gamma, W, C, np.full((N, 2), -np.inf), np.full((N, 2), np.inf), free_from=1)
     path = np.array([table.r[min((k0 + j) * per, len(table.t) - 1)] for j in range(N + 1)])
     return StepProblem(system, u_hold, h * np.arange(k0, K + 1), h, (state_at(k0 * per)[0], model, step_only, path))
+
+
+@dataclass(frozen=True)
+class Detection:
+    """How soon the sensors tell the step: d' after each reading, and the first sample that may react."""
+
+    evidence: np.ndarray  # (N + 1,) d'_j after the readings 1..j (d'_0 = 0)
+    threshold: float  # 2 z_c
+    first: int | None  # the first j with d'_j >= threshold (None: not within the window)
+
+    @classmethod
+    def of(cls, response: np.ndarray, variances: np.ndarray, confidence: float) -> "Detection":
+        """From the step's readings (rows g_j, j = 0..N, the reading at the onset first) and their noise."""
+        from scipy.stats import norm
+
+        if not 0.5 < confidence < 1.0:
+            raise UserError(f"bound: the confidence must lie between 0.5 and 1, got {confidence:g}")
+        d = evidence(response, variances)
+        threshold = 2.0 * float(norm.ppf(confidence))
+        reached = np.nonzero(d >= threshold)[0]
+        return cls(d, threshold, int(reached[0]) if len(reached) else None)
+
+
+def evidence(response: np.ndarray, variances: np.ndarray) -> np.ndarray:
+    """d'_j = sqrt(sum_{i <= j} g_i^T R^-1 g_i) for readings g_i (rows, i = 0..N) with independent noise of
+    ``variances``; a channel without noise that moves is infinite evidence."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(response != 0.0, response * response / variances, 0.0)
+    return np.sqrt(np.cumsum(share.sum(axis=1)))
+
+
+def detection(problem: StepProblem, sensor_params: dict, confidence: float = 0.95) -> Detection:
+    """When the step's readings differ from those without it by 2 z_c noise standard deviations
+    (sensor_params: the plant's sensors, sensors.ssv)."""
+    from ..control.estimators import measurement_matrix
+    from ..model.sensors import SensorParameters, gauge_coefficients
+
+    sensors = SensorParameters.from_mapping(sensor_params)
+    model = problem.start[1]
+    readings = measurement_matrix(model, gauge_coefficients(model.params, sensors.gauge_positions, model.n))
+    s = problem.system
+    x = np.zeros((len(s.C), s.Phi.shape[1]))
+    for k in range(len(s.Phi)):
+        x[k + 1] = s.Phi[k] @ x[k] + s.w[k]
+    delay = int(round(sensors.measurement_delay / problem.h))
+    response = np.zeros((len(x), readings.shape[0]))
+    response[delay:] = x[:len(x) - delay] @ readings.T
+    return Detection.of(response, sensors.reading_variances(), confidence)
 
 
 def limited(problem: StepProblem, u_max: float) -> SampledSystem:
