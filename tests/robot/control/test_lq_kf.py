@@ -14,7 +14,7 @@ import pytest
 from flexlambda.cosim.errors import UserError
 from flexlambda.robot.control.blob import read_blob
 from flexlambda.robot.control.controllers import build_controller
-from flexlambda.robot.control.tracking_design import augmented, sampled_path, weights_from
+from flexlambda.robot.control.tracking_design import augmented, sampled_path, tracking_gains, weights_from
 from flexlambda.robot.model.native import address, load
 from flexlambda.robot.model.plant import Plant, equilibrium_state
 from flexlambda.robot.model.sensors import SensorModel
@@ -69,6 +69,18 @@ def test_the_gains_stabilize_the_path_and_regulate_a_constant_load(controller):
         x = Phi[k] @ x + Gamma[k] @ du + G[k] @ w
     open_loop = np.linalg.norm(C[k] @ np.linalg.solve(np.eye(nx) - Phi[k] + 1e-9 * np.eye(nx), G[k] @ w))
     assert np.linalg.norm(C[k] @ x) < 1e-3 * open_loop
+
+
+def test_the_modal_feedforward_share_scales_only_the_modal_load_columns(controller, params):
+    c, model = controller, controller.model
+    nx, n = c.filter.nx, model.n
+    full, half = (tracking_gains(model, c.flexible, c.h, 4, {**params, "lq_modal_feedforward": share}, 40.0)["gains"]
+                  for share in (1.0, 0.5))
+    modal = np.zeros(full.shape[2], bool)
+    modal[nx + 2 + 2:nx + 2 + 2 + n] = True
+    assert np.abs(full[:, :, modal]).min() > 0
+    np.testing.assert_array_equal(half[:, :, modal], 0.5 * full[:, :, modal])
+    np.testing.assert_array_equal(half[:, :, ~modal], full[:, :, ~modal])
 
 
 def test_bad_design_parameters_are_refused(params):

@@ -37,7 +37,7 @@ from .disturbance_model import weights_from as filter_weights
 from .nlc_kf import NlcKalman
 from .tracking_design import tracking_gains, weights_from
 
-_DESIGN_VERSION = 3  # part of the cache key: the design's code
+_DESIGN_VERSION = 4  # part of the cache key: the design's code
 
 
 def _design_key(model, table, h: float, rows: int, params: dict, omega: float) -> str:

@@ -42,7 +42,7 @@ from .feedforward import FeedforwardTable
 from .observers import coordinate_map_at
 
 PARAMETERS = {"ee_error": "lq_ee_error", "speed": "lq_speed", "elastic_rate": "lq_elastic_rate", "force": "lq_force",
-              "force_rate": "lq_force_rate"}
+              "force_rate": "lq_force_rate", "modal_feedforward": "lq_modal_feedforward"}
 
 
 def weights_from(params: dict) -> dict:
@@ -176,4 +176,8 @@ def tracking_gains(model: RobotModel, table: FeedforwardTable, h: float, rows: i
     for k in range(rows - 1, -1, -1):
         Pa, Ga, Wa, _ = augmented(Phi[k], Gamma[k], G[k], C[k])
         K[k], P, Pxw = riccati_step(P, Pxw, Pa, Ga, Wa, A_w, *cost(model, C[k], w, h))
+    # only a share of the modal load's optimal feedforward: with an EE lighter than the design's the
+    # filter takes the missing inertia for a modal load, and its full feedforward closes a loop through it
+    # (docs/control.md §10); the share leaves P, P_xw and every other column as they are
+    K[:, :, nx + 2 + 2:nx + 2 + 2 + model.n] *= w["modal_feedforward"]
     return {"gains": K, "x_ff": x_ff, "u_ff": u_ff, "w_ff": w_ff}
