@@ -1,4 +1,6 @@
 """The physical limit's linear program (study/performance_bound.py)."""
+import json
+
 import numpy as np
 import pytest
 
@@ -123,3 +125,16 @@ def test_the_robots_sensing_bound_rises_with_the_sensors_noise():
     assert bounds[0] == full
     assert all(a <= b for a, b in zip(bounds, bounds[1:]))
     assert bounds[2] > full
+
+
+@pytest.mark.slow
+def test_the_bound_command_gives_both_bounds(tmp_path, capsys):
+    from flexlambda.cli import main
+
+    out = tmp_path / "bound.json"
+    assert main(["bound", "--limits", "150", "--window", "0.03", "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    row, = figures["limits"]
+    assert figures["first_reacting_sample"] > 1  # the default sensors do not tell the step at once
+    assert row["sensing_bound"] > row["bound"] > 0.0
+    assert "bound on the sensors" in capsys.readouterr().out
