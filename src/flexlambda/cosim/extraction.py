@@ -156,7 +156,7 @@ class ExtractionStore:
     """Unpacked archives kept in a folder for later processes, by the hash of the archive's bytes.
 
     ``<folder>/<digest>/files`` is the unpacked archive, ``<digest>/snapshot.json``
-    its files as unpacked. Safe with concurrent processes: an archive is unpacked
+    its files as unpacked, and beside them what callers derived from them (``beside``). Safe with concurrent processes: an archive is unpacked
     into a folder of its own and renamed into place whole, so a reader sees a
     complete copy or none; two processes that unpack the same archive at once
     keep the first copy. Safe against changes: a copy is used only while it holds
@@ -170,6 +170,12 @@ class ExtractionStore:
     """
 
     FILES, SNAPSHOT, DIGESTS = "files", "snapshot.json", "digests.json"
+
+    @classmethod
+    def beside(cls, folder: str | Path, name: str) -> Path:
+        """Where a caller may keep a file ``name`` of its own beside the copy ``folder`` (what it derived
+        from the copy's files): it goes when the copy goes."""
+        return Path(folder).parent / name
 
     def __init__(self, folder: str | Path, keep: int = 16):
         self.folder, self.keep = Path(folder), keep

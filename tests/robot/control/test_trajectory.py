@@ -82,3 +82,14 @@ def test_scalar_and_array_evaluation_agree(trajectory):
     for i, ti in enumerate(t):
         for k, value in enumerate(trajectory.evaluate(float(ti))):
             assert value == pytest.approx(arrays[k][i], rel=1e-12, abs=1e-12), (ti, k)
+
+
+def test_the_reference_at_all_samples_is_each_instants_to_the_bit(trajectory):
+    """at_samples (a controller's path rows in one pass) equals evaluate at each instant as a float, bit for
+    bit, before, during and after the motion and at its ends."""
+    t = np.concatenate([np.arange(1001) * 1e-3, [0.2, 0.7, 0.2 + 1e-12, 0.7 - 1e-12, -1.0, 5.0]])
+    sampled = trajectory.at_samples(t)
+    for i, ti in enumerate(t):
+        one = trajectory.evaluate(float(ti))
+        for k in range(5):
+            assert sampled[k][i].tobytes() == one[k].tobytes(), (ti, k)

@@ -24,11 +24,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..extraction import (ArchiveError, ExtractionStore, Snapshot, check_archive, extract_to_temporary, file_digest, snapshot,
+from ..extraction import (ArchiveError, ExtractionStore, Snapshot, extract_to_temporary, file_digest, snapshot,
                           unchanged)
 from ..pythonfmu_compat.wrapper_guard import reset_guard
-from ..value_types import fmi2_type
-from .component import Capabilities, Component, ComponentError, NativeCalls, Variable
+from .component import Component, ComponentError, NativeCalls
+from .fmu_interface import KEPT_NAME, kept_interface, read_interface
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -40,55 +40,6 @@ def _address(function) -> int:
 
 def _status_label(status: int) -> str:
     return _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
-
-
-def read_interface(filename: str | Path, label: str | Path | None = None):
-    """(model description, variables by name, capabilities) of an FMU file or extracted directory;
-    ``label`` names it in the errors (default: ``filename``)."""
-    import fmpy
-
-    label = filename if label is None else label
-    if Path(filename).is_file():  # fmpy reads modelDescription.xml whole: check the archive's sizes first
-        try:
-            check_archive(filename)
-        except ArchiveError as exc:
-            raise ComponentError(str(exc)) from None
-    try:
-        md = fmpy.read_model_description(str(filename), validate=False)
-    except Exception as exc:  # fmpy raises plain Exceptions for unreadable archives
-        raise ComponentError(f"{label}: cannot read modelDescription.xml: {exc}") from None
-    if md.coSimulation is None:
-        raise ComponentError(f"{label}: not a co-simulation FMU")
-    fmi3 = md.fmiVersion.startswith("3")
-    units = {}
-    variables: dict[str, Variable] = {}
-    for v in md.modelVariables:
-        type_name = fmi2_type(v.type) if fmi3 else v.type
-        unit = v.unit if getattr(v, "unit", None) else (v.declaredType.unit if v.declaredType is not None
-                                                        and getattr(v.declaredType, "unit", None) else None)
-        variables[v.name] = Variable(name=v.name, value_reference=v.valueReference, type=type_name,
-                                     causality=v.causality or "local", variability=v.variability or "continuous",
-                                     unit=unit, start=v.start)
-    dependencies: dict[str, list[str] | None] = {}
-    for unknown in md.outputs:
-        deps = unknown.dependencies
-        dependencies[unknown.variable.name] = (None if deps is None else
-                                               [d.name for d in deps if d.causality == "input"])
-    for v in variables.values():
-        if v.causality == "output" and v.name not in dependencies:
-            dependencies[v.name] = None
-    cs = md.coSimulation
-    fixed_step = cs.fixedInternalStepSize if fmi3 else None
-    if fixed_step is None and not cs.canHandleVariableCommunicationStepSize and md.defaultExperiment is not None:
-        fixed_step = md.defaultExperiment.stepSize
-    capabilities = Capabilities(fixed_step=float(fixed_step) if fixed_step else None,
-                                can_get_and_set_state=bool(cs.canGetAndSetFMUstate),
-                                can_serialize_state=bool(cs.canSerializeFMUstate),
-                                can_handle_variable_step=bool(cs.canHandleVariableCommunicationStepSize),
-                                fmi_version=md.fmiVersion, output_dependencies=dependencies)
-    for unit in md.unitDefinitions:
-        units[unit.name] = unit
-    return md, variables, capabilities, units
 
 
 # fmpy's logger proxy (which formats the printf-style FMI 2.0 messages) keeps
@@ -269,6 +220,13 @@ class ExtractionCache:
                 self._exit_registered = True
         return folder, digest
 
+    def beside(self, folder: str, digest: str, name: str) -> Path | None:
+        """For a kept copy (``acquire``'s ``folder``, ``digest``) that this process holds: where to keep a
+        file ``name`` derived from it (``ExtractionStore.beside``); None for a folder of this process alone."""
+        with self._lock:
+            kept = self._kept_in_use.get(digest) == folder
+        return ExtractionStore.beside(folder, name) if kept else None
+
     def release(self, folder: str, digest: str) -> None:
         """Back to the cache once its instance is freed, or removed if the FMU changed it."""
         with self._lock:
@@ -313,12 +271,15 @@ class LocalFMU(Component):
             # read from disk, neither the archive's directory checked nor the FMU's zip opened again.
             self._acquire()
         try:
-            self.model_description, self.variables, self.capabilities, self.unit_definitions = \
-                read_interface(self._unzip_dir if self._extraction is not None else filename, label=filename)
+            kept = self._extraction and EXTRACTIONS.beside(self._unzip_dir, self._extraction, KEPT_NAME)
+            # A kept copy's interface was parsed by an earlier process already: its file beside the copy.
+            self.header, self.variables, self.capabilities, self.unit_definitions = (
+                kept_interface(self._unzip_dir, kept, filename) if kept else
+                read_interface(self._unzip_dir if self._extraction is not None else filename, label=filename))
         except BaseException:
             self._give_back()
             raise
-        self._fmi3 = self.model_description.fmiVersion.startswith("3")
+        self._fmi3 = self.header.fmi_version.startswith("3")
         # FMI 3.0 enumerations are Int64 variables (get/setInt64); its Int32 ones are the master's Integer.
         self._fmi3_int64_vrs = {v.value_reference for v in self.variables.values()
                                 if self._fmi3 and v.type == "Enumeration"}
@@ -355,9 +316,8 @@ class LocalFMU(Component):
 
         if self._unzip_dir is None:
             self._acquire()
-        md = self.model_description
-        kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        kwargs = dict(guid=self.header.guid, unzipDirectory=str(self._unzip_dir),
+                      modelIdentifier=self.header.model_identifier, instanceName=self.name)
         try:
             self._fmu = (FMU3Slave if self._fmi3 else FMU2Slave)(**kwargs)
         except Exception as exc:

@@ -135,7 +135,7 @@ class SampledController:
         self._last_row = len(picks) - 1
         # the EE's [pos, vel, acc] at the same instants (nlc-mdob's re-solved reference)
         self._path_rows = np.ascontiguousarray(
-            [np.concatenate(self.traj.evaluate(k * self.h)[:3]) for k in range(self._last_row + 1)])
+            np.hstack(self.traj.at_samples(np.arange(self._last_row + 1) * self.h)[:3]))
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         """What the kernel's controller reads ahead-computed (model/kernel/robot_blocks.h names them)."""

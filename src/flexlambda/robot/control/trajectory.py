@@ -77,19 +77,33 @@ def time_law(tau: np.ndarray | float) -> np.ndarray:
     return values
 
 
-def _time_law_scalar(tau: float) -> tuple[float, ...]:
-    # One time instant, as a controller samples it: plain floats are ~20x faster than numpy here.
-    if tau <= 0.0:
-        return (0.0, 0.0, 0.0, 0.0, 0.0)
-    if tau >= 1.0:
-        return (1.0, 0.0, 0.0, 0.0, 0.0)
+def _horner(tau):
+    """The five rows of the law at τ inside (0, 1) by Horner's rule, for a float or an array of τ
+    alike, with the same roundings: what makes a sampled reference the per-instant one to the bit."""
     values = []
     for row in _LAW_ROWS:
         acc = 0.0
         for c in row:
             acc = acc * tau + c
         values.append(acc)
-    return tuple(values)
+    return values
+
+
+def _time_law_scalar(tau: float) -> tuple[float, ...]:
+    # One time instant, as a controller samples it: plain floats are ~20x faster than numpy here.
+    if tau <= 0.0:
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    if tau >= 1.0:
+        return (1.0, 0.0, 0.0, 0.0, 0.0)
+    return tuple(_horner(tau))
+
+
+def _time_law_samples(tau: np.ndarray) -> list[np.ndarray]:
+    # Many instants, each as _time_law_scalar gives it.
+    inside = (tau > 0.0) & (tau < 1.0)
+    values = _horner(tau)
+    return [np.where(inside, values[0], np.where(tau >= 1.0, 1.0, 0.0)),
+            *(np.where(inside, value, 0.0) for value in values[1:])]
 
 
 class Trajectory:
@@ -121,15 +135,27 @@ class Trajectory:
         pos = (1.0 - s[0]) * self.start + s[0] * self.end  # exactly the end points when held
         return (pos, s[1] * self.delta, s[2] * self.delta, s[3] * self.delta, s[4] * self.delta)
 
+    def at_samples(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``evaluate`` at each instant of ``t`` (shape (n,)) as one float, to the bit, in one pass
+        (a controller's reference at all its samples): (position, ..., snap), each shape (n, 2)."""
+        p = self.parameters
+        law = _time_law_samples((np.asarray(t, dtype=float) - p.t_m) / p.T)
+        return tuple(np.column_stack(pair) for pair in self._motion(law))
+
     def _evaluate_scalar(self, t: float) -> tuple[np.ndarray, ...]:
         p = self.parameters
-        law = _time_law_scalar((t - p.t_m) / p.T)
+        return tuple(np.array(pair) for pair in self._motion(_time_law_scalar((t - p.t_m) / p.T)))
+
+    def _motion(self, law) -> list[tuple]:
+        """(x, y) of the position and of its four time derivatives from the time law's five rows (floats,
+        or arrays alike): one instant's arithmetic, for one instant or many."""
+        p = self.parameters
         x0, y0, x1, y1 = p.x_start, p.y_start, p.x_end, p.y_end
         s = law[0]
-        out = [np.array(((1.0 - s) * x0 + s * x1, (1.0 - s) * y0 + s * y1))]
+        pairs = [((1.0 - s) * x0 + s * x1, (1.0 - s) * y0 + s * y1)]
         dx, dy = x1 - x0, y1 - y0
         scale = 1.0
         for k in range(1, 5):
             scale /= p.T
-            out.append(np.array((law[k] * scale * dx, law[k] * scale * dy)))
-        return tuple(out)
+            pairs.append((law[k] * scale * dx, law[k] * scale * dy))
+        return pairs
