@@ -118,6 +118,13 @@ def file_digest(path: str | Path) -> str:
     return sha.hexdigest()
 
 
+def _identity(path: str | Path) -> tuple[str, list[int]]:
+    """(absolute path, [device, inode, size, modification time, change time in ns]) of a file."""
+    status = os.stat(path)
+    return (os.path.abspath(path),
+            [status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns])
+
+
 # -- what an unpacked folder holds --------------------------------------------------
 
 Snapshot = dict  # file relative to the folder -> (size, modification time in ns)
@@ -177,8 +184,47 @@ class ExtractionStore:
         from the copy's files): it goes when the copy goes."""
         return Path(folder).parent / name
 
+    # archive -> the hash of its bytes, with the file's identity then (device, inode, size, modification
+    # and change time; the change time no program sets): a later process that finds the file as it was
+    # need not read it again. Only a file unchanged for SETTLED seconds is recorded, so that a rewrite
+    # within the clock's resolution (the same times, the same size) cannot go unseen.
+    ARCHIVES, ARCHIVES_KEPT, SETTLED = "archives.json", 64, 1.0
+
     def __init__(self, folder: str | Path, keep: int = 16):
         self.folder, self.keep = Path(folder), keep
+
+    def known_digest(self, archive: str | Path) -> str | None:
+        """The hash recorded for ``archive`` while its file is the one hashed then, else None."""
+        try:
+            key, identity = _identity(archive)
+            recorded = json.loads((self.folder / self.ARCHIVES).read_text())[key]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        if isinstance(recorded, list) and len(recorded) == 2 and recorded[0] == identity and \
+                isinstance(recorded[1], str) and len(recorded[1]) == 64:
+            return recorded[1]
+        return None
+
+    def record_digest(self, archive: str | Path, digest: str) -> None:
+        """Record the hash of ``archive``'s bytes for ``known_digest`` (a store that cannot be written: not)."""
+        try:
+            key, identity = _identity(archive)
+            if time.time_ns() - max(identity[3], identity[4]) < self.SETTLED * 1e9:
+                return
+            try:
+                records = json.loads((self.folder / self.ARCHIVES).read_text())
+                records = records if isinstance(records, dict) else {}
+            except (OSError, ValueError):
+                records = {}
+            records.pop(key, None)
+            records[key] = [identity, digest]  # the most recent last; the oldest go first
+            text = json.dumps(dict(list(records.items())[-self.ARCHIVES_KEPT:]))
+            self.folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+            temporary = self.folder / f".{self.ARCHIVES}.{os.getpid()}-{threading.get_ident()}"
+            temporary.write_text(text)
+            os.replace(temporary, self.folder / self.ARCHIVES)  # a reader sees the whole file or the last one
+        except OSError:
+            pass
 
     def acquire(self, archive: str | Path, digest: str, *, with_digests: bool = False) -> str | None:
         """The folder of a checked copy of ``archive`` (whose hash is ``digest``), unpacked first if
@@ -247,7 +293,7 @@ class ExtractionStore:
 
     def _prune(self, keep: Path) -> None:
         try:
-            entries = [(p.stat().st_mtime, p) for p in self.folder.iterdir() if p != keep]
+            entries = [(p.stat().st_mtime, p) for p in self.folder.iterdir() if p != keep and p.name != self.ARCHIVES]
         except OSError:
             return
         copies = sorted((entry for entry in entries if not entry[1].name.startswith(".")), reverse=True)

@@ -219,3 +219,68 @@ def test_a_kept_ssp_is_read_from_its_copy_and_its_fmus_hashes_are_known_while_th
         assert EXTRACTIONS.digest(mass) == real_digest(mass) and hashed == [Path(mass).name]
         read_system(ssp, kept_copy=EXTRACTIONS.kept_copy)
         assert unpacked == ["two.ssp", "two.ssp"]
+
+
+@pytest.fixture
+def hashed(monkeypatch):
+    """The archives whose bytes were hashed, in order."""
+    calls = []
+    real = extraction.file_digest
+    monkeypatch.setattr("flexlambda.cosim.master.fmu_component.file_digest",
+                        lambda path: calls.append(Path(path).name) or real(path))
+    return calls
+
+
+def settled(monkeypatch, seconds: float = 0.05) -> None:
+    """Files count as settled after ``seconds`` (instead of the store's SETTLED), and this long has passed."""
+    import time
+
+    monkeypatch.setattr(ExtractionStore, "SETTLED", seconds)
+    time.sleep(1.2 * seconds)
+
+
+def test_an_archive_as_it_was_hashed_is_not_read_again_by_a_later_process(tmp_path, hashed, monkeypatch):
+    path = archive(tmp_path / "a.zip")
+    settled(monkeypatch)
+    with EXTRACTIONS.kept_in(tmp_path / "store"):
+        first = EXTRACTIONS.digest(str(path))
+        assert EXTRACTIONS.digest(str(path)) == first == extraction.file_digest(path)
+    assert hashed == ["a.zip"]
+    with EXTRACTIONS.kept_in(tmp_path / "other"):  # a store that has not seen it hashes it
+        EXTRACTIONS.digest(str(path))
+    assert hashed == ["a.zip", "a.zip"]
+
+
+def test_an_archive_rewritten_in_place_with_the_same_size_is_hashed_anew(tmp_path, hashed, monkeypatch):
+    path = archive(tmp_path / "a.zip")
+    settled(monkeypatch)
+    with EXTRACTIONS.kept_in(tmp_path / "store"):
+        before = EXTRACTIONS.digest(str(path))
+        data = bytearray(path.read_bytes())
+        data[-1] ^= 1
+        with open(path, "r+b") as f:  # the same inode, the same size
+            f.write(data)
+        assert EXTRACTIONS.digest(str(path)) == extraction.file_digest(path) != before
+    assert hashed == ["a.zip", "a.zip"]
+
+
+def test_an_archive_just_written_is_not_recorded(tmp_path, hashed):
+    path = archive(tmp_path / "a.zip")
+    with EXTRACTIONS.kept_in(tmp_path / "store"):
+        EXTRACTIONS.digest(str(path))
+        EXTRACTIONS.digest(str(path))
+    assert hashed == ["a.zip", "a.zip"]  # within SETTLED of its change, a rewrite could keep its times
+
+
+@pytest.mark.parametrize("spoil", ["", "{not json", "[]", '{"KEY": [[1, 2], "x"]}', '{"KEY": "x"}'],
+                         ids=["empty", "not-json", "not-an-object", "wrong-identity", "not-a-record"])
+def test_a_spoiled_record_of_hashes_is_no_error_and_is_replaced(tmp_path, hashed, monkeypatch, spoil):
+    path = archive(tmp_path / "a.zip")
+    settled(monkeypatch)
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / ExtractionStore.ARCHIVES).write_text(spoil.replace("KEY", str(path)))
+    with EXTRACTIONS.kept_in(store):
+        assert EXTRACTIONS.digest(str(path)) == extraction.file_digest(path)
+        assert EXTRACTIONS.digest(str(path)) == extraction.file_digest(path)
+    assert hashed == ["a.zip"]

@@ -160,7 +160,8 @@ class ExtractionCache:
         return self._store is not None
 
     def digest(self, filename: str) -> str:
-        """The hash of the archive's bytes: read, or recorded for a file of a kept copy still as unpacked."""
+        """The hash of the archive's bytes: read, or recorded for a file of a kept copy still as unpacked,
+        or (inside ``kept_in``) recorded by the store for the file as it still is."""
         known = self._known.get(os.path.abspath(filename))
         if known is not None:
             try:
@@ -169,7 +170,13 @@ class ExtractionCache:
                 status = None
             if status is not None and [status.st_size, status.st_mtime_ns] == known[0]:
                 return known[1]
-        return file_digest(filename)
+        store = self._store
+        digest = store.known_digest(filename) if store is not None else None
+        if digest is None:
+            digest = file_digest(filename)
+            if store is not None:
+                store.record_digest(filename, digest)
+        return digest
 
     def kept_copy(self, archive: str | Path) -> str | None:
         """Inside ``kept_in``: the folder of a checked copy of ``archive`` (an .ssp: for reading only) in
