@@ -30,7 +30,8 @@ CONNECTOR_KINDS = ("input", "output", "inout", "parameter", "calculatedParameter
 
 
 def _local(element) -> str:
-    return etree.QName(element).localname
+    tag = element.tag  # "{namespace}name" for an element: its name without asking lxml for a QName
+    return tag.rpartition("}")[2] if isinstance(tag, str) else etree.QName(element).localname
 
 
 def _describe(element) -> str:
@@ -154,7 +155,10 @@ def _connectors(path: Path, owner) -> dict[str, Connector]:
     return connectors
 
 
-def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit]) -> list[ParameterBinding]:
+def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit],
+              read: dict[Path, tuple[dict, dict]]) -> list[ParameterBinding]:
+    """The owner's parameter bindings; ``read``: the .ssv files read so far (path -> values, units), each
+    read once however many components bind it."""
     bindings = []
     for binding in owner.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
         if binding.find("ssd:ParameterMapping", NS) is not None:
@@ -164,10 +168,12 @@ def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit]) -> list
         source = binding.get("source")
         if source:
             ssv_path = Path(_resolve_source(base_dir, source))
-            root = _parse_xml(ssv_path, f"parameter set (referenced at line {binding.sourceline} of {path})")
-            values = _parameter_set(ssv_path, root)
-            units.update({k: v for k, v in _units_in(ssv_path, root).items() if k not in units})
-            bindings.append(ParameterBinding(source=ssv_path, prefix=prefix, values=values))
+            if ssv_path not in read:
+                root = _parse_xml(ssv_path, f"parameter set (referenced at line {binding.sourceline} of {path})")
+                read[ssv_path] = _parameter_set(ssv_path, root), _units_in(ssv_path, root)
+            values, set_units = read[ssv_path]
+            units.update({k: v for k, v in set_units.items() if k not in units})
+            bindings.append(ParameterBinding(source=ssv_path, prefix=prefix, values=dict(values)))
         else:
             inline = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS)
             if inline is None:
@@ -188,6 +194,7 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
     units = _units_in(ssd_path, root)
 
     components: dict[str, ComponentSpec] = {}
+    read: dict[Path, tuple[dict, dict]] = {}
     elements = system.find("ssd:Elements", NS)
     for element in (elements if elements is not None else []):
         if not isinstance(element.tag, str):
@@ -203,7 +210,7 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
         components[name] = ComponentSpec(
             name=name, source=_resolve_source(base_dir, source), type=element.get("type"),
             connectors=_connectors(ssd_path, element),
-            parameter_bindings=_bindings(ssd_path, base_dir, element, units))
+            parameter_bindings=_bindings(ssd_path, base_dir, element, units, read))
 
     system_connectors = _connectors(ssd_path, system)
     connections = []
@@ -244,7 +251,7 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
     if default is not None:
         experiment = DefaultExperiment(start_time=_float(ssd_path, default, "startTime"),
                                        stop_time=_float(ssd_path, default, "stopTime"))
-    system_bindings = _bindings(ssd_path, base_dir, system, units)
+    system_bindings = _bindings(ssd_path, base_dir, system, units, read)
     return SystemStructure(name=system.get("name") or root.get("name") or ssd_path.stem,
                            components=components, connections=connections,
                            parameter_bindings=system_bindings, units=units,
