@@ -155,7 +155,7 @@ def test_an_fmu_runs_from_its_kept_copy_and_the_next_instance_reuses_it(integrat
         first = LocalFMU("a", integrator_fmu)
         assert run(first) == expected
         assert run(LocalFMU("a", integrator_fmu)) == expected
-    kept = list((tmp_path / "store").iterdir())
+    kept = [p for p in (tmp_path / "store").iterdir() if p.is_dir()]  # the copies (besides: archives.json)
     assert len(kept) == 1 and unpacked.count(integrator_fmu.name) == 2  # this process's folder, the kept one
     assert EXTRACTIONS.cached() == []
     EXTRACTIONS.clear()  # what the exit does: the kept copy stays for the next process

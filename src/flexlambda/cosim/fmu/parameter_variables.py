@@ -13,7 +13,7 @@ imported (:func:`parameter_units` of :func:`adapter_resource`): in the FMU
 they lie next to the adapter module, in its resources; while the FMU is being
 built, ``flexlambda build`` names their folder in $FLEXLAMBDA_FMU_RESOURCES.
 
-ElementTree, not lxml (nor the SSP reader, which uses lxml): this runs inside
+ElementTree, not lxml (nor the SSP reader, which the FMUs do not carry): this runs inside
 the FMU, in a host Python that may have nothing but numpy and scipy.
 """
 from __future__ import annotations

@@ -79,14 +79,14 @@ def _value(text: str) -> float | bool:
 
 def read_safe_state(ssd_path: str | Path) -> SafeState:
     """The safe-state annotation of an SSD file (empty when it has none)."""
-    from lxml import etree
+    import xml.etree.ElementTree as ET  # the standard library's, as the SSP reader's: no lxml in a run
 
-    root = etree.parse(str(ssd_path)).getroot()
+    root = ET.parse(str(ssd_path)).getroot()
     values = {}
-    for annotation in root.iter("{*}Annotation"):
+    for annotation in root.iterfind(".//{*}Annotation"):
         if annotation.get("type") != ANNOTATION_TYPE:
             continue
-        for entry in annotation.iter("{*}Input"):
+        for entry in annotation.iterfind(".//{*}Input"):
             name, value = entry.get("name"), entry.get("value")
             if not name or value is None:
                 raise ValueError(f"{ssd_path}: a safe-state Input needs a name and a value")

@@ -1,17 +1,19 @@
 """Read SSP 1.0 system structures (.ssd, .ssp archives) and parameter sets (.ssv).
 
 Every problem with the input becomes a ``UserError`` with one line that names
-the file and the element, so the command line can print it as it is.
+the file and the element, so the command line can print it as it is. The
+files are parsed with the standard library (expat into ElementTree elements
+that know their lines), so that a run imports no lxml.
 """
 from __future__ import annotations
 
 import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 from typing import Callable
 from urllib.parse import unquote, urlparse
-
-from lxml import etree
+from xml.parsers import expat
 
 from ..errors import UserError
 from ..extraction import ArchiveError, extract_archive
@@ -30,8 +32,7 @@ CONNECTOR_KINDS = ("input", "output", "inout", "parameter", "calculatedParameter
 
 
 def _local(element) -> str:
-    tag = element.tag  # "{namespace}name" for an element: its name without asking lxml for a QName
-    return tag.rpartition("}")[2] if isinstance(tag, str) else etree.QName(element).localname
+    return element.tag.rpartition("}")[2]  # the tag is "{namespace}name"
 
 
 def _describe(element) -> str:
@@ -39,13 +40,35 @@ def _describe(element) -> str:
     return f"<{_local(element)}{f' name={name!r}' if name else ''}> (line {element.sourceline})"
 
 
+class _Element(ET.Element):
+    """An ElementTree element that knows the line it starts on, which the one-line errors name."""
+
+    __slots__ = ("sourceline",)
+
+
 def _parse_xml(path: Path, what: str):
+    """The root element of an XML file, its elements with their lines: the standard library's expat
+    building ElementTree elements (elements and attributes only: the SSP files carry nothing else)."""
     if not path.is_file():
         raise UserError(f"{path}: {what} not found")
+    parser = expat.ParserCreate(namespace_separator="}")  # names as "namespace}name"
+    builder = ET.TreeBuilder(element_factory=_Element)
+
+    def start(tag: str, attributes: dict) -> None:
+        if "}" in "".join(attributes):  # a namespaced attribute (none in SSP's own), named as ElementTree does
+            attributes = {"{" + k if "}" in k else k: v for k, v in attributes.items()}
+        builder.start("{" + tag if "}" in tag else tag, attributes).sourceline = parser.CurrentLineNumber
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = builder.end
     try:
-        return etree.parse(str(path)).getroot()
-    except etree.XMLSyntaxError as exc:
+        with open(path, "rb") as file:
+            parser.ParseFile(file)
+    except expat.ExpatError as exc:
         raise UserError(f"{path}: malformed XML: {exc}") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    return builder.close()
 
 
 def _float(path: Path, element, attribute: str, default: float | None = None) -> float | None:
@@ -64,7 +87,7 @@ def _parameter_value(path: Path, parameter) -> ParameterValue:
     name = parameter.get("name")
     if not name:
         raise UserError(f"{path}: {_describe(parameter)}: parameter without a name")
-    elements = [child for child in parameter if isinstance(child.tag, str) and _local(child) in TYPE_NAMES]
+    elements = [child for child in parameter if _local(child) in TYPE_NAMES]
     if len(elements) != 1:
         raise UserError(f"{path}: parameter {name!r} (line {parameter.sourceline}): "
                         f"expected one of {', '.join(TYPE_NAMES)} as its value element")
@@ -149,7 +172,7 @@ def _connectors(path: Path, owner) -> dict[str, Connector]:
                             f"{', '.join(CONNECTOR_KINDS)} (got kind={kind!r})")
         type_name = unit = None
         for child in connector:
-            if isinstance(child.tag, str) and child.tag.startswith(f"{{{SSC}}}") and _local(child) in TYPE_NAMES:
+            if child.tag.startswith(f"{{{SSC}}}") and _local(child) in TYPE_NAMES:
                 type_name, unit = _local(child), child.get("unit")
         connectors[name] = Connector(name=name, kind=kind, type=type_name, unit=unit)
     return connectors
@@ -197,8 +220,6 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
     read: dict[Path, tuple[dict, dict]] = {}
     elements = system.find("ssd:Elements", NS)
     for element in (elements if elements is not None else []):
-        if not isinstance(element.tag, str):
-            continue
         if _local(element) != "Component":
             raise UserError(f"{ssd_path}: {_describe(element)}: only Component elements are supported "
                             "(nested systems and signal dictionaries are not)")
