@@ -78,11 +78,13 @@ def test_a_run_from_the_caches_imports_no_rare_module_and_writes_the_same_result
     cache = tmp_path / "cache"
     cold = _run(robot_fmus["ssp"], tmp_path / "cold", cache)
     assert "scipy.linalg" in cold  # the strip's modes were computed: the cache was empty
-    kept = sorted(p.name for p in (cache / "fmus").iterdir())
+    kept = sorted(p.name for p in (cache / "fmus").iterdir() if p.is_dir())
     assert len(kept) == 5  # the four FMUs' extractions and the .ssp's copy
     warm = _run(robot_fmus["ssp"], tmp_path / "warm", cache)
     assert not {name.split(".")[0] for name in warm} & set(RARE)
-    assert sorted(p.name for p in (cache / "fmus").iterdir()) == kept
+    # no XML parsed by lxml: the SSP files by the standard library's, the FMUs' interfaces kept beside them
+    assert "lxml" in cold and "lxml" not in warm
+    assert sorted(p.name for p in (cache / "fmus").iterdir() if p.is_dir()) == kept
     assert (tmp_path / "warm" / "result.csv").read_bytes() == (tmp_path / "cold" / "result.csv").read_bytes()
     summaries = [json.loads((tmp_path / run / "summary.json").read_text()) for run in ("cold", "warm")]
     assert summaries[0]["completed"] and summaries[1]["e_abs_max"] == summaries[0]["e_abs_max"]
