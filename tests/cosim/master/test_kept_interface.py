@@ -99,9 +99,17 @@ def _other_format(text: str) -> str:
     return json.dumps(data)
 
 
+def _malformed_with_its_hash(text: str) -> str:
+    data = json.loads(text)
+    data["interface"]["variables"] = [[]]  # no interface at all, hashed as if it were one
+    data["sha256"] = fmu_interface._digest(data["interface"])
+    return json.dumps(data)
+
+
 @pytest.mark.parametrize("spoil", [lambda text: text[: len(text) // 2], lambda text: "", lambda text: "\0\xff",
-                                   lambda text: "[]", _edited, _other_format],
-                         ids=["cut-short", "empty", "not-json", "not-an-object", "edited", "another-format"])
+                                   lambda text: "[]", _edited, _other_format, _malformed_with_its_hash],
+                         ids=["cut-short", "empty", "not-json", "not-an-object", "edited", "another-format",
+                              "malformed-with-its-hash"])
 def test_a_kept_file_not_whole_or_not_ours_is_parsed_anew_silently_and_replaced(integrator_fmu, tmp_path, parsed,
                                                                                 spoil, capfd):
     store = tmp_path / "store"

@@ -23,6 +23,8 @@ from .component import Capabilities, ComponentError, Variable
 
 KEPT_NAME = "interface.json"  # beside a copy in the extraction store
 _FORMAT = 1
+# what reading a kept file raises when it is missing, not whole, or not what this module wrote
+_NOT_OURS = (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError)
 
 
 class Header(NamedTuple):
@@ -34,6 +36,8 @@ class Header(NamedTuple):
 
 
 class FMUInterface(NamedTuple):
+    """What the master knows of an FMU before loading it."""
+
     header: Header
     variables: dict[str, Variable]
     capabilities: Capabilities
@@ -92,7 +96,7 @@ def kept_interface(folder: str | Path, kept: Path, label: str | Path) -> FMUInte
     and kept there for the next process (a folder that cannot be written is no error)."""
     try:
         return _loaded(kept.read_text(encoding="utf-8"))
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except _NOT_OURS:
         pass  # none yet, or one that is not whole or not ours: read anew below
     interface = read_interface(folder, label)
     content = _plain(interface)
@@ -100,7 +104,7 @@ def kept_interface(folder: str | Path, kept: Path, label: str | Path) -> FMUInte
     try:
         if _plain(_loaded(text)) != content:
             return interface  # something the file cannot hold exactly: read again next time
-    except (ValueError, KeyError, TypeError, AttributeError):
+    except _NOT_OURS:
         return interface
     temporary = kept.with_name(f"{kept.name}.{os.getpid()}.tmp")
     try:
@@ -136,7 +140,7 @@ def _text(content: dict) -> str:
 
 
 def _loaded(text: str) -> FMUInterface:
-    """The interface a kept file holds; ValueError (or KeyError, TypeError) for one not whole or not ours."""
+    """The interface a kept file holds; one of _NOT_OURS for a file not whole or not ours."""
     from fmpy.model_description import BaseUnit, DisplayUnit, Unit
 
     data = json.loads(text)
