@@ -1,17 +1,19 @@
 """Read SSP 1.0 system structures (.ssd, .ssp archives) and parameter sets (.ssv).
 
 Every problem with the input becomes a ``UserError`` with one line that names
-the file and the element, so the command line can print it as it is.
+the file and the element, so the command line can print it as it is. The
+files are parsed with the standard library (expat into ElementTree elements
+that know their lines), so that a run imports no lxml.
 """
 from __future__ import annotations
 
 import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 from typing import Callable
 from urllib.parse import unquote, urlparse
-
-from lxml import etree
+from xml.parsers import expat
 
 from ..errors import UserError
 from ..extraction import ArchiveError, extract_archive
@@ -30,7 +32,7 @@ CONNECTOR_KINDS = ("input", "output", "inout", "parameter", "calculatedParameter
 
 
 def _local(element) -> str:
-    return etree.QName(element).localname
+    return element.tag.rpartition("}")[2]  # the tag is "{namespace}name"
 
 
 def _describe(element) -> str:
@@ -38,13 +40,35 @@ def _describe(element) -> str:
     return f"<{_local(element)}{f' name={name!r}' if name else ''}> (line {element.sourceline})"
 
 
+class _Element(ET.Element):
+    """An ElementTree element that knows the line it starts on, which the one-line errors name."""
+
+    __slots__ = ("sourceline",)
+
+
 def _parse_xml(path: Path, what: str):
+    """The root element of an XML file, its elements with their lines: the standard library's expat
+    building ElementTree elements (elements and attributes only: the SSP files carry nothing else)."""
     if not path.is_file():
         raise UserError(f"{path}: {what} not found")
+    parser = expat.ParserCreate(namespace_separator="}")  # names as "namespace}name"
+    builder = ET.TreeBuilder(element_factory=_Element)
+
+    def start(tag: str, attributes: dict) -> None:
+        if "}" in "".join(attributes):  # a namespaced attribute (none in SSP's own), named as ElementTree does
+            attributes = {"{" + k if "}" in k else k: v for k, v in attributes.items()}
+        builder.start("{" + tag if "}" in tag else tag, attributes).sourceline = parser.CurrentLineNumber
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = builder.end
     try:
-        return etree.parse(str(path)).getroot()
-    except etree.XMLSyntaxError as exc:
+        with open(path, "rb") as file:
+            parser.ParseFile(file)
+    except expat.ExpatError as exc:
         raise UserError(f"{path}: malformed XML: {exc}") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    return builder.close()
 
 
 def _float(path: Path, element, attribute: str, default: float | None = None) -> float | None:
@@ -63,7 +87,7 @@ def _parameter_value(path: Path, parameter) -> ParameterValue:
     name = parameter.get("name")
     if not name:
         raise UserError(f"{path}: {_describe(parameter)}: parameter without a name")
-    elements = [child for child in parameter if isinstance(child.tag, str) and _local(child) in TYPE_NAMES]
+    elements = [child for child in parameter if _local(child) in TYPE_NAMES]
     if len(elements) != 1:
         raise UserError(f"{path}: parameter {name!r} (line {parameter.sourceline}): "
                         f"expected one of {', '.join(TYPE_NAMES)} as its value element")
@@ -148,13 +172,16 @@ def _connectors(path: Path, owner) -> dict[str, Connector]:
                             f"{', '.join(CONNECTOR_KINDS)} (got kind={kind!r})")
         type_name = unit = None
         for child in connector:
-            if isinstance(child.tag, str) and child.tag.startswith(f"{{{SSC}}}") and _local(child) in TYPE_NAMES:
+            if child.tag.startswith(f"{{{SSC}}}") and _local(child) in TYPE_NAMES:
                 type_name, unit = _local(child), child.get("unit")
         connectors[name] = Connector(name=name, kind=kind, type=type_name, unit=unit)
     return connectors
 
 
-def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit]) -> list[ParameterBinding]:
+def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit],
+              read: dict[Path, tuple[dict, dict]]) -> list[ParameterBinding]:
+    """The owner's parameter bindings; ``read``: the .ssv files read so far (path -> values, units), each
+    read once however many components bind it."""
     bindings = []
     for binding in owner.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
         if binding.find("ssd:ParameterMapping", NS) is not None:
@@ -164,10 +191,12 @@ def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit]) -> list
         source = binding.get("source")
         if source:
             ssv_path = Path(_resolve_source(base_dir, source))
-            root = _parse_xml(ssv_path, f"parameter set (referenced at line {binding.sourceline} of {path})")
-            values = _parameter_set(ssv_path, root)
-            units.update({k: v for k, v in _units_in(ssv_path, root).items() if k not in units})
-            bindings.append(ParameterBinding(source=ssv_path, prefix=prefix, values=values))
+            if ssv_path not in read:
+                root = _parse_xml(ssv_path, f"parameter set (referenced at line {binding.sourceline} of {path})")
+                read[ssv_path] = _parameter_set(ssv_path, root), _units_in(ssv_path, root)
+            values, set_units = read[ssv_path]
+            units.update({k: v for k, v in set_units.items() if k not in units})
+            bindings.append(ParameterBinding(source=ssv_path, prefix=prefix, values=dict(values)))
         else:
             inline = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS)
             if inline is None:
@@ -188,10 +217,9 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
     units = _units_in(ssd_path, root)
 
     components: dict[str, ComponentSpec] = {}
+    read: dict[Path, tuple[dict, dict]] = {}
     elements = system.find("ssd:Elements", NS)
     for element in (elements if elements is not None else []):
-        if not isinstance(element.tag, str):
-            continue
         if _local(element) != "Component":
             raise UserError(f"{ssd_path}: {_describe(element)}: only Component elements are supported "
                             "(nested systems and signal dictionaries are not)")
@@ -203,7 +231,7 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
         components[name] = ComponentSpec(
             name=name, source=_resolve_source(base_dir, source), type=element.get("type"),
             connectors=_connectors(ssd_path, element),
-            parameter_bindings=_bindings(ssd_path, base_dir, element, units))
+            parameter_bindings=_bindings(ssd_path, base_dir, element, units, read))
 
     system_connectors = _connectors(ssd_path, system)
     connections = []
@@ -244,7 +272,7 @@ def _read_ssd(ssd_path: Path) -> SystemStructure:
     if default is not None:
         experiment = DefaultExperiment(start_time=_float(ssd_path, default, "startTime"),
                                        stop_time=_float(ssd_path, default, "stopTime"))
-    system_bindings = _bindings(ssd_path, base_dir, system, units)
+    system_bindings = _bindings(ssd_path, base_dir, system, units, read)
     return SystemStructure(name=system.get("name") or root.get("name") or ssd_path.stem,
                            components=components, connections=connections,
                            parameter_bindings=system_bindings, units=units,
