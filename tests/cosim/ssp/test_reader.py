@@ -178,3 +178,22 @@ def test_wrong_value_type_in_ssv(system_dir):
 def test_wrong_namespace(system_dir):
     (system_dir / "SystemStructure.ssd").write_text(SSD.replace("SSP1/SystemStructureDescription", "SSP9/X"))
     one_line_error(system_dir, "expected an ssd:SystemStructureDescription")
+
+
+LAUGHS = """<!DOCTYPE ssv:ParameterSet [
+ <!ENTITY l0 "ha">""" + "".join(f'\n <!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 10)) + "\n]>\n"
+
+
+def test_entity_expansion_bomb_is_refused_in_one_line(system_dir):
+    # a billion laughs in a parameter's value: the parser stops it, it never reaches memory
+    (system_dir / "system.ssv").write_text(LAUGHS + SSV.replace('value="fast"', 'value="&l9;"'))
+    one_line_error(system_dir, "system.ssv", "malformed XML")
+
+
+def test_external_entity_is_never_read(system_dir, tmp_path):
+    secret = tmp_path / "secret.txt"
+    secret.write_text("top-secret")
+    doctype = f'<!DOCTYPE ssv:ParameterSet [<!ENTITY e SYSTEM "{secret.as_uri()}">]>\n'
+    (system_dir / "system.ssv").write_text(doctype + SSV.replace('value="fast"', 'value="&e;"'))
+    message = one_line_error(system_dir, "system.ssv", "malformed XML")
+    assert "top-secret" not in message
