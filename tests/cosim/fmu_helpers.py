@@ -26,3 +26,17 @@ def run_isolated(code: str, *args: str, timeout: float = 60) -> subprocess.Compl
     script = _PRELUDE + textwrap.dedent(code)
     return subprocess.run([sys.executable, "-I", "-S", "-c", script, *args], capture_output=True,
                           text=True, timeout=timeout)
+
+
+def edited_model_description(source: Path, target: Path, old: bytes, new: bytes) -> Path:
+    """``source`` copied to ``target`` with the first ``old`` of its modelDescription.xml made ``new``."""
+    import zipfile
+
+    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                assert old in data, f"{source}: no {old!r} in its modelDescription.xml"
+                data = data.replace(old, new, 1)
+            zout.writestr(item, data)
+    return target

@@ -7,6 +7,7 @@ import pytest
 from flexlambda.cosim.command_line import main
 from flexlambda.cosim.fmu.checks import check_path
 from flexlambda.cosim.fmu.ssp_pack import pack_ssp
+from fmu_helpers import edited_model_description
 
 
 SSD = """<?xml version="1.0" encoding="UTF-8"?>
@@ -131,13 +132,8 @@ def test_broken_fmu_zip(tmp_path, integrator_fmu, capsys):
 
 
 def test_model_structure_index_pointing_nowhere(tmp_path, integrator_fmu):
-    bad = tmp_path / "Bad.fmu"
-    with zipfile.ZipFile(integrator_fmu) as zin, zipfile.ZipFile(bad, "w") as zout:
-        for info in zin.infolist():
-            data = zin.read(info)
-            if info.filename == "modelDescription.xml":
-                data = data.replace(b'<Unknown index="4" dependencies="1"/>', b'<Unknown index="42"/>', 1)
-            zout.writestr(info, data)
+    bad = edited_model_description(integrator_fmu, tmp_path / "Bad.fmu",
+                                   b'<Unknown index="4" dependencies="1"/>', b'<Unknown index="42"/>')
     _one_finding(bad, "ModelStructure/Outputs refers to variable index '42', but there are 5 variables")
 
 

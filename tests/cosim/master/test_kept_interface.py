@@ -1,7 +1,6 @@
 """An FMU's interface kept beside its kept copy (master/fmu_interface.py): read from there by the next
 process, parsed anew for a changed FMU or copy, and for a kept file cut short, edited or not ours."""
 import json
-import zipfile
 from pathlib import Path
 
 import attrs
@@ -10,6 +9,7 @@ import pytest
 from flexlambda.cosim.master import fmu_component, fmu_interface
 from flexlambda.cosim.master.fmu_component import EXTRACTIONS, LocalFMU
 from flexlambda.cosim.master.fmu_interface import KEPT_NAME, read_interface
+from fmu_helpers import edited_model_description
 
 
 @pytest.fixture
@@ -50,13 +50,7 @@ def kept_file(store: Path) -> Path:
 
 def changed_fmu(source: Path, target: Path) -> Path:
     """``source`` with another start value of its input ``u``: another FMU, whose interface differs."""
-    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'<Real start="0" unit="N"/>', b'<Real start="7" unit="N"/>', 1)
-            zout.writestr(item, data)
-    return target
+    return edited_model_description(source, target, b'<Real start="0" unit="N"/>', b'<Real start="7" unit="N"/>')
 
 
 def test_the_next_process_reads_the_kept_interface_instead_of_the_xml(integrator_fmu, tmp_path, parsed):
