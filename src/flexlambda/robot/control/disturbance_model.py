@@ -29,7 +29,6 @@ from ...cosim.errors import UserError
 from ..model.linearize import hold_sampled, linearize
 from ..model.robot import RobotModel
 from ..model.sensors import SensorParameters, gauge_coefficients
-from .estimators import _FLOOR
 
 PARAMETERS = {"drift": "kf_cart_drift", "force_noise": "estimator_force_noise",
               "ee_force_noise": "estimator_ee_force_noise", "load_drift": "kf_load_drift",
@@ -45,11 +44,6 @@ def weights_from(params: dict) -> dict:
             and w["ee_force_noise"] >= 0):
         raise UserError("controller: nlc-kf's filter parameters must be positive numbers")
     return w
-
-
-def sensor_noise(params: dict, gauge_noise: float) -> np.ndarray:
-    """R: the encoders' quantization (variance r^2/12) and the gauges' noise, at least ``gauge_noise``."""
-    return np.diag(np.maximum(SensorParameters.from_mapping(params).reading_variances(gauge_noise), _FLOOR))
 
 
 def gauges_of(model: RobotModel, params: dict) -> np.ndarray:

@@ -55,6 +55,12 @@ from ..model.sensors import SensorParameters, gauge_coefficients
 _FLOOR = np.array([1e-14, 1e-14, 1e-10, 1e-10, 1e-18, 1e-18])
 
 
+def sensor_noise(sensors: SensorParameters, gauge_noise: float = 0.0) -> np.ndarray:
+    """R: the sensors' noise variances (SensorParameters.reading_variances), the gauges' at least
+    ``gauge_noise``'s, each at least _FLOOR's."""
+    return np.diag(np.maximum(sensors.reading_variances(gauge_noise), _FLOOR))
+
+
 def measurement_matrix(model: RobotModel, gauges: np.ndarray) -> np.ndarray:
     """C (6 x 2(2 + n)) with y = C x for the independent state x."""
     m = 2 + model.n
@@ -123,12 +129,10 @@ class StateEstimator:
         if abs(delay - self.delay_samples) > 1e-6:
             raise UserError(f"estimator: measurement_delay ({sensors.measurement_delay:g} s) must be a whole "
                             f"number of samples ({h:g} s)")
-        r, rv = sensors.encoder_resolution, sensors.velocity_resolution
         gauge_noise = float(params["estimator_gauge_noise"])
         if not (gauge_noise >= 0 and math.isfinite(gauge_noise)):
             raise UserError(f"estimator: estimator_gauge_noise must be a finite number >= 0, got {gauge_noise}")
-        gauge = max(sensors.strain_noise, gauge_noise) ** 2
-        R = np.diag(np.maximum([r * r / 12, r * r / 12, rv * rv / 12, rv * rv / 12, gauge, gauge], _FLOOR))
+        R = sensor_noise(sensors, gauge_noise)
         self.C = measurement_matrix(model, self.gauges)
         force_rms, ee_rms = float(params["estimator_force_noise"]), float(params["estimator_ee_force_noise"])
         drift = float(params["estimator_drift"])

@@ -35,9 +35,11 @@ from ..model import native
 from ..model.block_structs import KfState, state_view
 from ..model.native import address
 from ..model.plant import equilibrium_state
+from ..model.sensors import SensorParameters
 from .controllers import NlcMomentumObserver
 from .design import DESIGN
-from .disturbance_model import filter_gain, gauges_of, oscillator, sensor_noise, weights_from
+from .disturbance_model import filter_gain, gauges_of, oscillator, weights_from
+from .estimators import sensor_noise
 from .estimators import measurement_matrix
 from .observers import coordinate_map_at
 
@@ -55,7 +57,7 @@ class DisturbanceFilter:
         weights = weights_from(params)
         self.gauges = gauges_of(model, params)
         C = measurement_matrix(model, self.gauges)
-        R = sensor_noise(params, weights["gauge_noise"])
+        R = sensor_noise(SensorParameters.from_mapping(params), weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)
         K, _ = filter_gain(model, h, x0, coordinate_map_at(model, model.expand(x0)[0]), C, R, weights)
         n = model.n
