@@ -33,21 +33,15 @@ from ..pythonfmu_compat.wrapper_guard import FOLLOW_RESOURCES
 _GUARD_MODULE = tuple(wrapper_guard.__name__.split(".")[1:])
 
 
-def _guard_snippet(package: str) -> str:
-    return (f"\n\n# Added by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why.\n"
+def _slave_stub(package: str, adapter_module: str, class_name: str) -> str:
+    """The slave module pythonfmu's wrapper names: FOLLOW_RESOURCES, the slave class from the adapter's
+    module, the guard. The wrapper compiles and runs this source a second time at every instantiation
+    (wrapper_guard, 1), so it is these few lines, not the adapter."""
+    return (f"# Written by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why."
+            + FOLLOW_RESOURCES.format(package=package)
+            + f"from {adapter_module} import {class_name}  # noqa: F401\n"
             f"from {'.'.join((package, *_GUARD_MODULE))} import balance_module_dict as _flexlambda_balance\n"
-            f"_flexlambda_balance(globals(), locals())\n")
-
-
-def _with_prologue(adapter: str, package: str) -> str:
-    """The adapter with FOLLOW_RESOURCES before its first import of the bundled package."""
-    lines = adapter.splitlines(keepends=True)
-    for i, line in enumerate(lines):
-        if line.startswith((f"from {package}", f"import {package}")):
-            prologue = (f"# Added by flexlambda's FMU builder; see {package}/cosim/pythonfmu_compat/wrapper_guard.py for why."
-                        + FOLLOW_RESOURCES.format(package=package))
-            return "".join(lines[:i]) + prologue + "".join(lines[i:])
-    return adapter
+            f"_flexlambda_balance(globals(), locals(), {adapter_module!r})\n")
 
 
 def _slave_class(module_name: str):
@@ -187,23 +181,27 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
     # Its own module name, too: the C wrapper imports the slave module by name, so two
     # FMUs whose adapters share a file name would otherwise share one module.
     module_name = f"{source.stem}_{hashlib.sha256((package + adapter).encode()).hexdigest()[:8]}"
-    adapter = _with_prologue(adapter, package) + _guard_snippet(package)
+    # The adapter is a module of its own; the slave module the wrapper names only imports its class.
+    adapter_module = f"{module_name}_adapter"
 
     with tempfile.TemporaryDirectory(prefix="flexlambda_fmu_") as tmp:
         stage = Path(tmp)
         (stage / "src").mkdir()
         copy_package(root, stage / "src", package, files)
+        adapter_file = stage / "src" / f"{adapter_module}.py"
+        adapter_file.write_text(adapter, encoding="utf-8")
         script = stage / "src" / f"{module_name}.py"
-        script.write_text(adapter, encoding="utf-8")
 
         modules_before = set(sys.modules)
         path_before = list(sys.path)
         sys.path.insert(0, str(stage / "src"))
         try:
-            slave_class = _slave_class(module_name)
+            slave_class = _slave_class(adapter_module)
+            script.write_text(_slave_stub(package, adapter_module, slave_class.__name__), encoding="utf-8")
             declared = Declarations.of(slave_class)
             built = FmuBuilder.build_FMU(script, dest=stage / "out",
-                                         project_files=[stage / "src" / package, *map(Path, project_files)],
+                                         project_files=[stage / "src" / package, adapter_file,
+                                                        *map(Path, project_files)],
                                          documentation_folder=documentation)
         except UserError:
             raise
@@ -213,7 +211,7 @@ def build_fmu(source_py: str | Path, out_dir: str | Path, *,
             # Leave this interpreter as it was: the staged modules are gone with the temp dir.
             sys.path[:] = path_before
             for name in set(sys.modules) - modules_before:
-                if name == module_name or name == package or name.startswith(package + "."):
+                if name in (module_name, adapter_module) or name == package or name.startswith(package + "."):
                     del sys.modules[name]
 
         target = Path(out_dir) / Path(built).name

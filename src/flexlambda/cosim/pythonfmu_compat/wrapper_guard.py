@@ -57,16 +57,19 @@ the wrapper holds no Python object across a dlclose once the instance is freed.
 The fixes belong in the wrapper; until then, our FMUs work around 1-3 from the
 Python side and our master avoids 4:
 
-1. the builder ends every adapter module with a call to
-   :func:`balance_module_dict`, which returns the reference exactly when the
+1. the builder makes the slave module a stub of a few lines that imports the
+   slave class from the adapter, a module of its own (so what ``findClass``
+   compiles and runs again is the stub, not the adapter), and ends it with a
+   call to :func:`balance_module_dict`, which returns the reference exactly when the
    module source runs inside ``findClass`` (the only run whose locals are not
    its globals), so each instantiation is balanced;
 2. ``flexlambda.cosim.fmu.slave.StatefulSlave`` lets no exception out of an FMI
    entry point (it logs the error and reports fmi2Discard from ``do_step``);
-3. the builder puts :data:`FOLLOW_RESOURCES` before the adapter's imports,
-   which points the bundled package at the copy being instantiated, and
-   :func:`balance_module_dict` drops the slave module from ``sys.modules``
-   once the wrapper holds it, so the next instantiation imports it afresh;
+3. the builder puts :data:`FOLLOW_RESOURCES` first in the slave module, before
+   the adapter and the bundled package are imported, which points the bundled
+   package at the copy being instantiated, and :func:`balance_module_dict` drops
+   the slave module and its adapter from ``sys.modules`` once the wrapper holds
+   the class, so the next instantiation imports them afresh;
 4. ``flexlambda.cosim.master.fmu_component.LocalFMU.free`` calls the binary's exported
    ``finalizePythonInterpreter`` between fmi2FreeInstance and the dlclose, while
    the static is alive: the shared_ptr is empty at exit and both exit-time
@@ -102,7 +105,7 @@ _incref.argtypes = [ctypes.py_object]
 _incref.restype = None
 
 
-# Source the builder puts before an adapter's first import of the bundled package
+# Source the builder puts first in the slave module, before the adapter and the bundled package are imported
 # (format with package=...). pythonfmu finds modules through sys.modules, so a
 # second copy of an FMU (a new extraction, the first one deleted) can find the
 # bundled package already imported from a folder that is gone, and a submodule
@@ -122,12 +125,13 @@ for _flexlambda_name, _flexlambda_module in list(_flexlambda_sys.modules.items()
 """
 
 
-def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
+def balance_module_dict(module_globals: dict, module_locals: dict, *adapter_modules: str) -> bool:
     """Give the module's dict the reference ``findClass`` is about to release.
 
-    Call it at the end of the module as ``balance_module_dict(globals(),
-    locals())``. A normal import runs the module with locals == globals and
-    nothing happens; ``findClass``'s second run has separate locals.
+    Call it at the end of the slave module as ``balance_module_dict(globals(),
+    locals(), ADAPTER)``, ADAPTER the module its slave class comes from. A
+    normal import runs the module with locals == globals and nothing happens;
+    ``findClass``'s second run has separate locals.
     """
     if module_locals is module_globals:
         return False
@@ -141,7 +145,8 @@ def balance_module_dict(module_globals: dict, module_locals: dict) -> bool:
     # once the wrapper holds its own reference, makes the next instantiation
     # import it afresh from the resources folder the wrapper has just put first
     # on sys.path; instances alive keep their class and module.
-    sys.modules.pop(module_globals.get("__name__", ""), None)
+    for name in (module_globals.get("__name__", ""), *adapter_modules):
+        sys.modules.pop(name, None)
     # findClass then builds a C++ regex for every class in the MRO of every class the run left in its
     # locals (the imported ones too), about 0.1 ms each: only the classes that can be its pick stay,
     # those that have an Fmi2Slave below them, so what it picks is unchanged.
