@@ -1,6 +1,7 @@
 """Fixtures of the controller tests."""
 import pytest
 
+from flexlambda.robot.control.controllers import build_controller
 from flexlambda.robot.model.robot import RobotModel
 
 
@@ -8,3 +9,9 @@ from flexlambda.robot.model.robot import RobotModel
 def model(params):
     """The controller's model of the module's ``params``."""
     return RobotModel(params)
+
+
+@pytest.fixture(scope="module")
+def controller(params, model):
+    """The controller the module's ``params`` name, on ``model``."""
+    return build_controller(params, model=model)

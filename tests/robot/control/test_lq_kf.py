@@ -28,11 +28,6 @@ def params():
     return controller_parameters(controller="lq-kf", measurement="sensors")
 
 
-@pytest.fixture(scope="module")
-def controller(params, model):
-    return build_controller(params, model=model)
-
-
 def test_kernel_law_is_its_numpy_statement():
     rng = np.random.default_rng(5)
     nx, nw = 6, 7

@@ -30,11 +30,6 @@ def params():
     return controller_parameters(controller="nlc-kf", measurement="sensors")
 
 
-@pytest.fixture(scope="module")
-def controller(params, model):
-    return build_controller(params, model=model)
-
-
 def test_kernel_correction_is_its_numpy_statement():
     rng = np.random.default_rng(3)
     nz, ny, nx = 13, 6, 6

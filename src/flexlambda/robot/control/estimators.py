@@ -71,6 +71,16 @@ def measurement_matrix(model: RobotModel, gauges: np.ndarray) -> np.ndarray:
     return C
 
 
+def filter_model(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A_z, B_z, C_z) of the filter on z = [x, d] from the sampled plant (Ad, Bd) and y = C x:
+    d, a force on each cart, is held over the sample like the drive force."""
+    nx = Ad.shape[0]
+    Az = np.block([[Ad, Bd], [np.zeros((2, nx)), np.eye(2)]])
+    Bz = np.vstack([Bd, np.zeros((2, 2))])
+    Cz = np.hstack([C, np.zeros((C.shape[0], 2))])
+    return Az, Bz, Cz
+
+
 def kalman_gain(model: RobotModel, h: float, pose, C: np.ndarray, R: np.ndarray, force_rms: float,
                 ee_force_rms: float, drift: float) -> tuple[np.ndarray, np.ndarray]:
     """Steady-state gain K ((nx + 2) x 6) and prior covariance P of the filter on [x, d], at rest at ``pose``.
@@ -86,9 +96,7 @@ def kalman_gain(model: RobotModel, h: float, pose, C: np.ndarray, R: np.ndarray,
                             / (2 * eps) for e in (np.array([eps, 0.0]), np.array([0.0, eps]))])
     Ad, Gd = hold_sampled(lin.A, np.hstack([lin.B, G_ee]), h)
     nx = Ad.shape[0]
-    # the augmented model: d is held over the sample like the drive force
-    Az = np.block([[Ad, Gd[:, :2]], [np.zeros((2, nx)), np.eye(2)]])
-    Cz = np.hstack([C, np.zeros((C.shape[0], 2))])
+    Az, _, Cz = filter_model(Ad, Gd[:, :2], C)
     W = np.diag([force_rms**2, force_rms**2, ee_force_rms**2, ee_force_rms**2])
     Q = np.zeros((nx + 2, nx + 2))
     Q[:nx, :nx] = Gd @ W @ Gd.T

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..model.beam import CODE as MODAL_REDUCTION_CODE
 from ..model.robot import RobotModel
-from ..cache import cache_dir, cached_arrays
+from ..cache import cached_arrays, user_cache_file
 from .trajectory import Trajectory
 
 # Part of the cache key: the code of the modal reduction. Its output's last bits vary with the BLAS
@@ -224,8 +224,8 @@ def feedforward(model: RobotModel, traj: Trajectory, t_stop: float, *, kind: str
                 grid: float = 1e-4, cache: Path | None | bool = True) -> FeedforwardTable:
     """The flexible or rigid feedforward, loaded from the cache when one fits."""
     key = cache_key(kind, model, traj, t_stop, grid)
-    folder = cache_dir() if cache is True else (Path(cache) if cache else None)
-    path = folder / f"feedforward-{kind}-{key}.npz" if folder else None
+    name = f"feedforward-{kind}-{key}.npz"
+    path = user_cache_file(name) if cache is True else (Path(cache) / name if cache else None)
     build = flexible_feedforward if kind == "flexible" else rigid_feedforward
     arrays = cached_arrays(path, lambda: build(model, traj, t_stop, grid=grid).__dict__)
     return FeedforwardTable(**arrays)

@@ -31,7 +31,7 @@ import json
 import numpy as np
 
 from ...cosim.errors import UserError
-from ..cache import cache_dir, cached_arrays
+from ..cache import cached_arrays, user_cache_file
 from ..model.robot import RobotModel
 from .disturbance_model import weights_from as filter_weights
 from .nlc_kf import NlcKalman
@@ -76,7 +76,7 @@ class LqKalman(NlcKalman):
         rows = self._last_row + 1
 
         key = _design_key(model, self.flexible, self.h, rows, params, omega)
-        tables = cached_arrays(cache_dir() / f"lq-kf-{key}.npz",
+        tables = cached_arrays(user_cache_file(f"lq-kf-{key}.npz"),
                                lambda: tracking_gains(model, self.flexible, self.h, rows, params, omega))
         self.gains, self.x_ff, self.u_ff, self.w_ff = (np.ascontiguousarray(tables[name])
                                                        for name in ("gains", "x_ff", "u_ff", "w_ff"))

@@ -89,7 +89,8 @@ def prefill_feedforward(files, folder: Path) -> list[Path]:
     keys them by the robot's parameters, the trajectory and the horizon).
     """
     from ..control.controllers import trajectory_from
-    from ..control.feedforward import cache_dir, cache_key, feedforward
+    from ..cache import cache_dir
+    from ..control.feedforward import cache_key, feedforward
     from ..model.robot import RobotModel
 
     robot, merged = default_controller_parameters(files)

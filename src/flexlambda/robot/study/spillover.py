@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.controllers import NonlinearController
-from ..control.estimators import measurement_matrix
+from ..control.estimators import filter_model, measurement_matrix
 from ..model.linearize import hold_sampled, linearize
 from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
@@ -55,10 +55,7 @@ def sampled_loop(plant_params: dict, controller: NonlinearController, pose, gain
     own = linearize(model, x0)
     Ad, Bd = hold_sampled(own.A, own.B, h)
     nx = Ad.shape[0]
-    # the filter's model: d, a force on the carts, held like the drive force (estimators.kalman_gain)
-    Az = np.block([[Ad, Bd], [np.zeros((2, nx)), np.eye(2)]])
-    Bz = np.vstack([Bd, np.zeros((2, 2))])
-    Cz = np.hstack([estimator.C, np.zeros((estimator.C.shape[0], 2))])
+    Az, Bz, Cz = filter_model(Ad, Bd, estimator.C)
     K = estimator.K
     correct = np.eye(nx + 2) - K @ Cz
     LS = np.hstack([law_matrix(controller, x0, gains), np.zeros((2, 2))])  # the law reads x_hat, not d
