@@ -106,9 +106,11 @@ def _old_law(ctrl, k, x=None):
 
 
 def _filter_then_law(ctrl, t, y):
-    """The old sample: the filter's step on the force applied over the last sample, then the law."""
-    ctrl.filter.estimate(y, ctrl.u)
-    return _old_law(ctrl, int(round(t / ctrl.h)))
+    """The old sample: the filter's step on the force applied over the last sample and the known change
+    of its disturbance, then the law."""
+    k = int(round(t / ctrl.h))
+    ctrl.filter.estimate(y, ctrl.u, ctrl.known_step(k))
+    return _old_law(ctrl, k)
 
 
 @pytest.mark.parametrize("measurement", ["ideal", "sensors"])

@@ -44,3 +44,11 @@ def test_an_ee_half_as_heavy_as_the_model_s_keeps_the_loop_stable():
                             lyapunov=False).summary
     assert summary["e_abs_max"] < 8e-3
     assert summary["u_peak"] <= 150.0
+
+
+def test_the_design_s_own_ee_mass_does_not_show_in_the_undisturbed_loop():
+    """The filter predicts what its lighter design EE takes for a disturbance along the path (w_ff) instead
+    of learning it with a lag: on exact channels the undisturbed loop follows the feedforward to within a
+    micrometre (0.44 mm when the filter learned it)."""
+    summary = run_reference(component_parameters("undisturbed", "lq-kf"), lyapunov=False).summary
+    assert summary["e_abs_max"] < 1e-6

@@ -94,6 +94,14 @@ class LqKalman(NlcKalman):
         self._k = min(max(k, 0), len(self.gains) - 1)
         return self._k
 
+    def known_step(self, k: int) -> np.ndarray | None:
+        """The change of [d, e] over the sample that ends at k that the filter predicts rather than
+        learns: w_ff's, the design's own EE mass along the path (kernel/controller_block.c known_step)."""
+        if k < 1:
+            return None
+        m, last = 2 + self.model.n, len(self.w_ff) - 1
+        return self.w_ff[min(k, last), :m] - self.w_ff[min(k - 1, last), :m]
+
     def sample(self, t, y=None, q=None, qd=None):
         """One call of the block (kind LR_KIND_LQ_KF): the filter's step, then the law of the sample's row."""
         self._row(int(round(t / self.h)))

@@ -86,7 +86,8 @@ class DisturbanceFilter:
         m = 2 + self.model.n
         self.z = np.ctypeslib.as_array(self._state.z)[:self.nz]  # [x, d, e, s, s'/omega], a view
         self._map = np.ctypeslib.as_array(self._state.map)[:2 * m].reshape(m, 2)
-        self._estimate_args = (kf_address, address(self._y), address(self._u), address(self._q), address(self._qd))
+        self._estimate_args = (kf_address, address(self._y), address(self._u), None, address(self._q),
+                               address(self._qd))
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         """What the kernel's filter reads ahead-computed (kernel/robot_blocks.h)."""
@@ -138,11 +139,16 @@ class DisturbanceFilter:
             raise native.KernelError(err, "controller: nlc-kf's filter")
         return (float(self._F[0]), float(self._F[1])), (float(self._f[0]), float(self._f[1]))
 
-    def estimate(self, y, u_last) -> tuple[np.ndarray, np.ndarray]:
-        """q, q' at this sample from its reading y; u_last the drive force applied over the last sample."""
+    def estimate(self, y, u_last, w_step=None) -> tuple[np.ndarray, np.ndarray]:
+        """q, q' at this sample from its reading y; u_last the drive force applied over the last sample;
+        w_step (2 + n), if given, the known change of [d, e] over it (lq-kf's ``known_step``)."""
         self._y[:] = y
         self._u[:] = u_last
-        err = self._lib.lr_kf_estimate(*self._estimate_args)
+        args = self._estimate_args
+        if w_step is not None:
+            w_step = np.ascontiguousarray(w_step, float)
+            args = (*args[:3], address(w_step), *args[4:])
+        err = self._lib.lr_kf_estimate(*args)
         if err:
             raise native.KernelError(err, "controller: nlc-kf's filter")
         return self._q.copy(), self._qd.copy()

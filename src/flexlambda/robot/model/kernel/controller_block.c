@@ -212,6 +212,16 @@ static int tableless(int kind) { return kind == LR_KIND_FF || kind == LR_KIND_LQ
 /* the law of the kind at x = [q, qd] (c->scratch), the command limited into the state */
 static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample);
 
+/* lq-kf: the change over the sample that ends at k of what the design's model takes for a
+ * disturbance along the path (the lq_w_ff rows' [d, e], clamped as the law's row), which its
+ * filter predicts rather than learns; NULL for the other kinds and before the first sample */
+static const double *known_step(const lr_controller *c, long k, double *step) {
+    if (c->settings.kind != LR_KIND_LQ_KF || k < 1) return NULL;
+    const long last = c->lq_rows - 1, r = k < last ? k : last, before = k - 1 < last ? k - 1 : last;
+    for (int i = 0; i < 2 + c->n; ++i) step[i] = c->lq_w_ff[r * c->lq_nw + i] - c->lq_w_ff[before * c->lq_nw + i];
+    return step;
+}
+
 int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, const double *y, const double *q,
                          const double *qd, double *u, double *d_hat) {
     const int nq = c->nq;
@@ -226,7 +236,8 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
             lr_matvec(c->gauges, 2, c->n, q + 4, ideal + 4); /* the gauges' strain, numpy's gauges @ qe */
             y = ideal;
         }
-        const int err = lr_kf_estimate(&c->kf, y, c->state.u, x, x + nq);
+        double step[2 + LR_KF_NMAX];
+        const int err = lr_kf_estimate(&c->kf, y, c->state.u, known_step(c, k, step), x, x + nq);
         if (err) return err;
     } else if (c->settings.measurement == LR_MEAS_SENSORS) {
         const int err = lr_estimator_estimate(&c->estimator, y, x, x + nq);

@@ -120,7 +120,8 @@ void lr_kf_reset(lr_kf *k) {
     memcpy(s->map, k->map0, sizeof(double) * 2 * (2 + k->n));
 }
 
-int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, double *q, double *qd) {
+int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double *q,
+                   double *qd) {
     lr_kf_state *st = k->live;
     const int n = k->n, nx = k->nx, nz = k->nz;
     double *z = st->z, *w = z + nx;
@@ -134,6 +135,8 @@ int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, double *q, d
         if (lr_plant_step(k->p, z, F, f, k->h, 1)) return LR_E_MODEL;
         lr_matvec(k->sine, 4, 4, w + 2 + n, sine);
         memcpy(w + 2 + n, sine, sizeof sine);
+        if (w_step)
+            for (int i = 0; i < 2 + n; ++i) w[i] += w_step[i];
         correct(nz, LR_NY, nx, k->C, k->K, y, z);
     }
     if (lr_expand(k->p, z, q, qd)) return LR_E_MODEL;

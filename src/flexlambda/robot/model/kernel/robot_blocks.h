@@ -250,8 +250,10 @@ int lr_kf_init(lr_kf *k, const double *p, const double *K, const double *C, cons
 /* No reading yet: z = 0, the map the design pose's. */
 void lr_kf_reset(lr_kf *k);
 /* q, qd (nq each) at this sample from its reading y (6); u_last (2) the drive force applied
- * over the last sample. */
-int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, double *q, double *qd);
+ * over the last sample; w_step (2 + n), or NULL, the known change of [d, e] over it (added to
+ * the prediction of the random walk). */
+int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double *q,
+                   double *qd);
 /* map (m x 2) = (J T)^T at q: the generalized force on p = [s1, s2, qe] per EE force. */
 int lr_kf_map(const double *p, const double *q, double *map);
 /* The cart forces F (2) and the EE force f (2) that apply u, d, e and the sine w = [d, e, s, .]
