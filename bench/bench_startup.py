@@ -226,8 +226,9 @@ def main() -> int:
             runs.append(phases(ssp, out, scratch))
         if args.keep:
             shutil.copytree(out, Path(args.keep) / "run", dirs_exist_ok=True)
+        files = fmu_files(ssp)  # before the scratch build goes
     walls, cpus = [w for w, _ in wholes], [c for _, c in wholes]
-    print(f"{ssp}: " + ", ".join(f"{name} {count} files" for name, count in fmu_files(ssp).items()))
+    print(f"{ssp}: " + ", ".join(f"{name} {count} files" for name, count in files.items()))
     whole = statistics.median(walls)
     print(f"flexlambda run --scenario combined --controller nlc-dob (0.9 s closed loop, 900 steps); "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
