@@ -52,3 +52,14 @@ def test_the_design_s_own_ee_mass_does_not_show_in_the_undisturbed_loop():
     micrometre (0.44 mm when the filter learned it)."""
     summary = run_reference(component_parameters("undisturbed", "lq-kf"), lyapunov=False).summary
     assert summary["e_abs_max"] < 1e-6
+
+
+def test_the_carts_that_stick_after_the_motion_do_not_hunt():
+    """Under friction at rest the filter's cart force follows the sticking friction fast enough that the
+    law's feedforward of it does not cancel the friction's damping: on the sensors the EE stays within
+    0.2 mm for 2 s (at nlc-kf's cart drift of 10 000 N/s the carts and the first mode ring past 0.5 mm)."""
+    params = component_parameters("friction", "lq-kf", overrides=SENSORS)
+    summary = run_reference(params, scenario="friction", stop=2.0, lyapunov=False).summary
+    assert summary["e_abs_max"] < 0.2e-3
+    slow = component_parameters("friction", "lq-kf", overrides=[*SENSORS, "controller.lq_kf_cart_drift=10000"])
+    assert run_reference(slow, scenario="friction", stop=2.0, lyapunov=False).summary["e_abs_max"] > 0.5e-3
