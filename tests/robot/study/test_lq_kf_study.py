@@ -63,3 +63,12 @@ def test_the_carts_that_stick_after_the_motion_do_not_hunt():
     assert summary["e_abs_max"] < 0.2e-3
     slow = component_parameters("friction", "lq-kf", overrides=[*SENSORS, "controller.lq_kf_cart_drift=10000"])
     assert run_reference(slow, scenario="friction", stop=2.0, lyapunov=False).summary["e_abs_max"] > 0.5e-3
+
+
+def test_a_three_mode_plant_at_rest_stays_off_the_drive_limit():
+    """The one-mode lq-kf on a three-mode plant: after the motion, at rest for 2 s more, the EE stays
+    within a millimetre and the drives never reach their limit (nlc-kf rides it there: docs/results.md)."""
+    params = component_parameters("undisturbed", "lq-kf", overrides=[*SENSORS, "plant.n_modes=3"])
+    summary = run_reference(params, scenario="undisturbed", stop=3.0, lyapunov=False).summary
+    assert summary["e_abs_max"] < 1e-3
+    assert summary["time_at_limit_s"] == 0.0
