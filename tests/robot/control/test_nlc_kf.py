@@ -277,3 +277,33 @@ def test_the_applied_forces_of_two_modes_are_their_numpy_statement():
         np.testing.assert_allclose(got_f, f, rtol=1e-11, atol=1e-12)
         np.testing.assert_allclose(got_F, F, rtol=1e-11, atol=1e-12)
     assert load().lr_kf_applied(3, address(m), address(w), address(u), address(got_F), address(got_f)) != 0
+
+
+def test_at_rest_the_filter_blends_into_its_slower_modal_load(params, model):
+    """On the sensors the filter has a second gain, designed for the slower modal load of
+    kf_rest_load_drift, and its correction takes K + rest (K_rest - K): a share of 0 is the first gain's
+    step bit for bit, a share of 1 the step of a filter designed for the slower load; with the exact state
+    there is no second gain."""
+    from flexlambda.robot.control.nlc_kf import DisturbanceFilter
+
+    pose = DESIGN["pose"]
+    blended = DisturbanceFilter(model, H, params, pose, rest_load_drift=float(params["kf_rest_load_drift"]))
+    fast = DisturbanceFilter(model, H, params, pose)
+    slow = DisturbanceFilter(model, H, {**params, "kf_load_drift": params["kf_rest_load_drift"]}, pose)
+    assert np.array_equal(slow.K, blended.K_rest) and not np.allclose(blended.K, blended.K_rest)
+    assert build_controller(params, model=model).filter.K_rest is not None
+    assert build_controller({**params, "measurement": "ideal"}, model=model).filter.K_rest is None
+    x0 = equilibrium_state(model, params["x_ee_start"], params["y_ee_start"])
+    plant, sensors, hold = Plant(model, x0, 5e-4), SensorModel(params), np.zeros(2)
+    twin = DisturbanceFilter(model, H, params, pose, rest_load_drift=float(params["kf_rest_load_drift"]))
+    for k in range(200):
+        y = sensors.read(k * H, plant.q, plant.qd)
+        blended.estimate(y, hold, rest=0.0)
+        fast.estimate(y, hold)
+        twin.estimate(y, hold, rest=1.0)
+        slow.estimate(y, hold)
+        assert np.array_equal(blended.z, fast.z)
+        np.testing.assert_allclose(twin.z, slow.z, rtol=1e-9, atol=1e-12)
+        hold = -3e4 * (plant.q[:2] - x0[:2]) - 600 * plant.qd[:2]
+        plant.advance(H, hold, (1.0, -1.0) if k >= 100 else (0.0, 0.0))
+    assert not np.allclose(twin.z, fast.z)  # the two gains differ once the load comes

@@ -74,3 +74,16 @@ def test_a_three_mode_plant_at_rest_stays_off_the_drive_limit():
     summary = run_reference(params, scenario="undisturbed", stop=3.0, lyapunov=False).summary
     assert summary["e_abs_max"] < 1e-3
     assert summary["time_at_limit_s"] < 0.01
+
+
+def test_nlc_kf_on_a_three_mode_plant_at_rest_stays_off_the_drive_limit():
+    """nlc-kf's filter slows its modal load at rest (kf_rest_load_drift): on a three-mode plant the loop
+    at the path's end no longer closes through the third mode onto the drive limit (with the fast modal
+    load it rides the limit from about 1 s on)."""
+    params = component_parameters("undisturbed", "nlc-kf", overrides=[*SENSORS, "plant.n_modes=3"])
+    summary = run_reference(params, scenario="undisturbed", stop=3.0, lyapunov=False).summary
+    assert summary["e_abs_max"] < 1e-3
+    assert summary["time_at_limit_s"] < 0.01
+    fast = component_parameters("undisturbed", "nlc-kf",
+                                overrides=[*SENSORS, "plant.n_modes=3", "controller.kf_rest_load_drift=300"])
+    assert run_reference(fast, scenario="undisturbed", stop=3.0, lyapunov=False).summary["time_at_limit_s"] > 0.5

@@ -53,6 +53,7 @@ class LqKalman(NlcKalman):
     """The LQ law on :class:`DisturbanceFilter`'s estimate; see the module docstring."""
 
     kind = kernel_kind = "lq-kf"
+    rest_filter = False  # its loop stays stable at rest with more modes (docs/results.md)
 
     def __init__(self, model, traj, params, **kwargs):
         # the filter's parameters: nlc-kf's, each replaced by its lq_kf_* namesake where one is given

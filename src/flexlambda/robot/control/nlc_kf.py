@@ -50,16 +50,28 @@ class DisturbanceFilter:
     The per-sample step is the kernel's
     (lr_kf_estimate); :attr:`z` and :attr:`map` are views of its state, the
     controller block's once :meth:`bind` is given its filter.
+
+    ``rest_load_drift`` [N/s], if given, designs a second gain :attr:`K_rest` for a
+    slower modal load, which the correction blends into at rest (nlc-kf on the
+    sensors: with more modes than it models its modal load must be slow there,
+    docs/control.md §8).
     """
 
-    def __init__(self, model, h: float, params: dict, pose):
+    def __init__(self, model, h: float, params: dict, pose, rest_load_drift: float | None = None):
         self.model, self.h = model, h
         weights = weights_from(params)
         self.gauges = gauges_of(model, params)
         C = measurement_matrix(model, self.gauges)
         R = sensor_noise(SensorParameters.from_mapping(params), weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)
-        K, _ = filter_gain(model, h, x0, coordinate_map_at(model, model.expand(x0)[0]), C, R, weights)
+        T0 = coordinate_map_at(model, model.expand(x0)[0])
+        K, _ = filter_gain(model, h, x0, T0, C, R, weights)
+        self.K_rest = None
+        if rest_load_drift is not None:
+            if not (rest_load_drift > 0 and np.isfinite(rest_load_drift)):
+                raise UserError("controller: kf_rest_load_drift must be a positive number")
+            self.K_rest = np.ascontiguousarray(
+                filter_gain(model, h, x0, T0, C, R, {**weights, "load_drift": float(rest_load_drift)})[0])
         n = model.n
         self.nx = 2 * (2 + n)
         self.nz = K.shape[0]
@@ -75,6 +87,8 @@ class DisturbanceFilter:
         err = lib.lr_kf_init(address(self._buffer), model._pa, *map(address, self._arrays), n, float(h))
         if err:
             raise native.KernelError(err, "controller: nlc-kf's filter")
+        if self.K_rest is not None:
+            lib.lr_kf_set_rest(address(self._buffer), address(self.K_rest))
         self._y, self._u, self._F, self._f = np.zeros(6), np.zeros(2), np.zeros(2), np.zeros(2)
         self._q, self._qd = np.zeros(model.nq), np.zeros(model.nq)
         self.bind(address(self._buffer))
@@ -86,14 +100,15 @@ class DisturbanceFilter:
         m = 2 + self.model.n
         self.z = np.ctypeslib.as_array(self._state.z)[:self.nz]  # [x, d, e, s, s'/omega], a view
         self._map = np.ctypeslib.as_array(self._state.map)[:2 * m].reshape(m, 2)
-        self._estimate_args = (kf_address, address(self._y), address(self._u), None, address(self._q),
+        self._estimate_args = (kf_address, address(self._y), address(self._u), None, 0.0, address(self._q),
                                address(self._qd))
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         """What the kernel's filter reads ahead-computed (kernel/robot_blocks.h)."""
         K, C, sine, gauge_inverse, map0 = self._arrays
+        rest = {} if self.K_rest is None else {"kf_gain_rest": self.K_rest}
         return {"kf_gain": K, "kf_c": C, "kf_sine": sine, "kf_gauge_inv": gauge_inverse, "kf_gauges": self.gauges,
-                "kf_map0": map0}
+                "kf_map0": map0, **rest}
 
     @property
     def disturbance(self) -> np.ndarray:
@@ -139,15 +154,16 @@ class DisturbanceFilter:
             raise native.KernelError(err, "controller: nlc-kf's filter")
         return (float(self._F[0]), float(self._F[1])), (float(self._f[0]), float(self._f[1]))
 
-    def estimate(self, y, u_last, w_step=None) -> tuple[np.ndarray, np.ndarray]:
+    def estimate(self, y, u_last, w_step=None, rest: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """q, q' at this sample from its reading y; u_last the drive force applied over the last sample;
-        w_step (2 + n), if given, the known change of [d, e] over it (lq-kf's ``known_step``)."""
+        w_step (2 + n), if given, the known change of [d, e] over it (lq-kf's ``known_step``); rest the
+        share of the rest gain :attr:`K_rest` in this correction (the gains' schedule's)."""
         self._y[:] = y
         self._u[:] = u_last
         args = self._estimate_args
-        if w_step is not None:
-            w_step = np.ascontiguousarray(w_step, float)
-            args = (*args[:3], address(w_step), *args[4:])
+        if w_step is not None or rest:
+            w_step = None if w_step is None else np.ascontiguousarray(w_step, float)  # alive over the call
+            args = (*args[:3], None if w_step is None else address(w_step), float(rest), *args[5:])
         err = self._lib.lr_kf_estimate(*args)
         if err:
             raise native.KernelError(err, "controller: nlc-kf's filter")
@@ -166,13 +182,16 @@ class NlcKalman(NlcMomentumObserver):
     """nlc-mdob's law on :class:`DisturbanceFilter`'s estimate; see the module docstring."""
 
     kind = kernel_kind = "nlc-kf"
+    rest_filter = True  # on the sensors its filter's modal load slows at rest (kf_rest_load_drift)
 
     def __init__(self, model, traj, params, **kwargs):
         super().__init__(model, traj, {**params, "load_tau": params["kf_load_tau"]}, **kwargs)
 
     def _configure(self, params):
         super()._configure(params)
-        self.filter = DisturbanceFilter(self.model, self.h, params, DESIGN["pose"])
+        rest = (float(params["kf_rest_load_drift"])
+                if self.rest_filter and str(params["measurement"]) == "sensors" else None)
+        self.filter = DisturbanceFilter(self.model, self.h, params, DESIGN["pose"], rest_load_drift=rest)
 
     def blob_sections(self) -> dict[str, np.ndarray]:
         return {**super().blob_sections(), **self.filter.blob_sections()}

@@ -78,7 +78,8 @@ def load() -> ctypes.CDLL:
             # nlc-kf's filter (kernel/disturbance_filter.c)
             "lr_kf_init": ([P, P, P, P, P, P, P, I, D], I),
             "lr_kf_reset": ([P], None),
-            "lr_kf_estimate": ([P, P, P, P, P, P], I),
+            "lr_kf_set_rest": ([P, P], None),
+            "lr_kf_estimate": ([P, P, P, P, D, P, P], I),
             "lr_kf_map": ([P, P, P], I),
             "lr_kf_applied": ([I, P, P, P, P, P], I),
             "lr_kf_state_ptr": ([P], P),

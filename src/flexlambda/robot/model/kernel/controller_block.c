@@ -52,6 +52,11 @@ static int filter_init(lr_controller *c, const void *blob, size_t blob_size) {
     if (!K || !C || !sine || !gi || !map0 || !c->gauges) return LR_E_SECTION;
     const int status = lr_kf_init(&c->kf, c->p, K, C, sine, gi, map0, n, c->h);
     if (status) return status;
+    if (section_rows(blob, blob_size, "kf_gain_rest") > 0) { /* nlc-kf on the sensors: its gain at rest */
+        const double *K_rest = section(blob, blob_size, "kf_gain_rest", nz, LR_NY);
+        if (!K_rest) return LR_E_SECTION;
+        lr_kf_set_rest(&c->kf, K_rest);
+    }
     c->kf.live = &c->state.kf; /* its state travels with the controller's */
     lr_kf_reset(&c->kf);
     return 0;
@@ -222,6 +227,12 @@ static const double *known_step(const lr_controller *c, long k, double *step) {
     return step;
 }
 
+/* nlc-kf on the sensors: the share of its filter's rest gain at sample k, the gains' schedule's */
+static double rest_share(const lr_controller *c, long k) {
+    if (!c->kf.K_rest || !c->gain_blend) return 0.0;
+    return c->gain_blend[k < 0 ? 0 : (k < c->rows - 1 ? k : c->rows - 1)];
+}
+
 int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, const double *y, const double *q,
                          const double *qd, double *u, double *d_hat) {
     const int nq = c->nq;
@@ -237,7 +248,7 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
             y = ideal;
         }
         double step[2 + LR_KF_NMAX];
-        const int err = lr_kf_estimate(&c->kf, y, c->state.u, known_step(c, k, step), x, x + nq);
+        const int err = lr_kf_estimate(&c->kf, y, c->state.u, known_step(c, k, step), rest_share(c, k), x, x + nq);
         if (err) return err;
     } else if (c->settings.measurement == LR_MEAS_SENSORS) {
         const int err = lr_estimator_estimate(&c->estimator, y, x, x + nq);

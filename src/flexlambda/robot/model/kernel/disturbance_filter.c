@@ -114,14 +114,16 @@ int lr_kf_init(lr_kf *k, const double *p, const double *K, const double *C, cons
     return 0;
 }
 
+void lr_kf_set_rest(lr_kf *k, const double *K_rest) { k->K_rest = K_rest; }
+
 void lr_kf_reset(lr_kf *k) {
     lr_kf_state *s = k->live;
     memset(s, 0, sizeof *s);
     memcpy(s->map, k->map0, sizeof(double) * 2 * (2 + k->n));
 }
 
-int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double *q,
-                   double *qd) {
+int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest,
+                   double *q, double *qd) {
     lr_kf_state *st = k->live;
     const int n = k->n, nx = k->nx, nz = k->nz;
     double *z = st->z, *w = z + nx;
@@ -137,7 +139,13 @@ int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double
         memcpy(w + 2 + n, sine, sizeof sine);
         if (w_step)
             for (int i = 0; i < 2 + n; ++i) w[i] += w_step[i];
-        correct(nz, LR_NY, nx, k->C, k->K, y, z);
+        const double *K = k->K;
+        double blended[LR_KF_NZMAX * LR_NY];
+        if (k->K_rest && rest != 0.0) { /* at rest: the gain of the slower modal load */
+            for (int i = 0; i < nz * LR_NY; ++i) blended[i] = k->K[i] + rest * (k->K_rest[i] - k->K[i]);
+            K = blended;
+        }
+        correct(nz, LR_NY, nx, k->C, K, y, z);
     }
     if (lr_expand(k->p, z, q, qd)) return LR_E_MODEL;
     return lr_kf_map(k->p, q, st->map);

@@ -238,6 +238,7 @@ typedef struct lr_kf_state {
 
 typedef struct lr_kf {
     const double *p, *K, *C, *sine, *gauge_inv, *map0; /* the blob's model_p and kf_* sections */
+    const double *K_rest; /* kf_gain_rest, or NULL: the gain the filter blends into at rest */
     int n, nx, nz;
     double h;
     lr_kf_state state;  /* a stand-alone filter's state */
@@ -249,11 +250,14 @@ int lr_kf_init(lr_kf *k, const double *p, const double *K, const double *C, cons
                const double *gauge_inv, const double *map0, int n, double h);
 /* No reading yet: z = 0, the map the design pose's. */
 void lr_kf_reset(lr_kf *k);
+/* The gain (nz x 6, kept by pointer) the correction blends into at rest, or NULL for none. */
+void lr_kf_set_rest(lr_kf *k, const double *K_rest);
 /* q, qd (nq each) at this sample from its reading y (6); u_last (2) the drive force applied
  * over the last sample; w_step (2 + n), or NULL, the known change of [d, e] over it (added to
- * the prediction of the random walk). */
-int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double *q,
-                   double *qd);
+ * the prediction of the random walk); rest in [0, 1] the share of K_rest in the gain
+ * (K + rest (K_rest - K); 0 without K_rest). */
+int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest,
+                   double *q, double *qd);
 /* map (m x 2) = (J T)^T at q: the generalized force on p = [s1, s2, qe] per EE force. */
 int lr_kf_map(const double *p, const double *q, double *map);
 /* The cart forces F (2) and the EE force f (2) that apply u, d, e and the sine w = [d, e, s, .]
