@@ -127,6 +127,8 @@ int lr_tracking_law(int nx, int nw, const double *K, const double *x_ff, const d
  *   "kf_gauge_inv" n x 2       pinv(gauges): qe of the first reading
  *   "kf_gauges"    2 x n       the strain per modal coordinate (measurement = ideal reads them)
  *   "kf_map0"      m x 2       (J T)^T at the design pose: the map before the first reading
+ *   "kf_gain_rest" nz x 6      optional (nlc-kf on the sensors): the gain for the slower modal load
+ *                              that the correction blends into at rest, with gain_blend's w_k
  *   -- lq-kf's law (nw = nz - nx; control/lq_kf.py): its filter is nlc-kf's, kf_* above
  *   "lq_gains"     L x 2(nx+2+nw)  the gain K_k per sample (2 x (nx + 2 + nw), row-major)
  *   "lq_x_ff"      L x nx      the feedforward's state at the sample
