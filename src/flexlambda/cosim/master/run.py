@@ -428,7 +428,7 @@ def _safe_state(spec) -> SafeState:
         return SafeState()
     try:
         return read_safe_state(spec.ssd_path)
-    except (OSError, ValueError):
+    except (OSError, ValueError, UserError):
         return SafeState()
 
 

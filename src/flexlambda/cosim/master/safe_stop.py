@@ -78,10 +78,11 @@ def _value(text: str) -> float | bool:
 
 
 def read_safe_state(ssd_path: str | Path) -> SafeState:
-    """The safe-state annotation of an SSD file (empty when it has none)."""
-    import xml.etree.ElementTree as ET  # the standard library's, as the SSP reader's: no lxml in a run
+    """The safe-state annotation of an SSD file (empty when it has none); the file parsed as the SSP
+    reader parses it (UserError for one that is not XML)."""
+    from ..ssp.reader import parse_xml
 
-    root = ET.parse(str(ssd_path)).getroot()
+    root = parse_xml(Path(ssd_path), "system structure")
     values = {}
     for annotation in root.iterfind(".//{*}Annotation"):
         if annotation.get("type") != ANNOTATION_TYPE:

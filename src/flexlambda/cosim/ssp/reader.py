@@ -46,7 +46,7 @@ class _Element(ET.Element):
     __slots__ = ("sourceline",)
 
 
-def _parse_xml(path: Path, what: str):
+def parse_xml(path: Path, what: str):
     """The root element of an XML file, its elements with their lines: the standard library's expat
     building ElementTree elements (elements and attributes only: the SSP files carry nothing else)."""
     if not path.is_file():
@@ -121,13 +121,13 @@ def _parameter_set(path: Path, root) -> dict[str, ParameterValue]:
 def read_parameter_set(path: str | Path) -> dict[str, ParameterValue]:
     """The parameters of an .ssv file: name -> ParameterValue (a later duplicate wins)."""
     path = Path(path)
-    return _parameter_set(path, _parse_xml(path, "parameter set"))
+    return _parameter_set(path, parse_xml(path, "parameter set"))
 
 
 def read_parameter_units(path: str | Path) -> dict[str, Unit]:
     """The units an .ssv file defines (its parameters may use them)."""
     path = Path(path)
-    return _units_in(path, _parse_xml(path, "parameter set"))
+    return _units_in(path, parse_xml(path, "parameter set"))
 
 
 def _units_in(path: Path, root) -> dict[str, Unit]:
@@ -192,7 +192,7 @@ def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit],
         if source:
             ssv_path = Path(_resolve_source(base_dir, source))
             if ssv_path not in read:
-                root = _parse_xml(ssv_path, f"parameter set (referenced at line {binding.sourceline} of {path})")
+                root = parse_xml(ssv_path, f"parameter set (referenced at line {binding.sourceline} of {path})")
                 read[ssv_path] = _parameter_set(ssv_path, root), _units_in(ssv_path, root)
             values, set_units = read[ssv_path]
             units.update({k: v for k, v in set_units.items() if k not in units})
@@ -206,7 +206,7 @@ def _bindings(path: Path, base_dir: Path, owner, units: dict[str, Unit],
 
 
 def _read_ssd(ssd_path: Path) -> SystemStructure:
-    root = _parse_xml(ssd_path, "system structure")
+    root = parse_xml(ssd_path, "system structure")
     if root.tag != f"{{{SSD}}}SystemStructureDescription":
         raise UserError(f"{ssd_path}: {_describe(root)}: expected an ssd:SystemStructureDescription "
                         f"(namespace {SSD})")

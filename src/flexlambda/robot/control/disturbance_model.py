@@ -28,7 +28,6 @@ import numpy as np
 from ...cosim.errors import UserError
 from ..model.linearize import hold_sampled, linearize
 from ..model.robot import RobotModel
-from ..model.sensors import SensorParameters, gauge_coefficients
 
 PARAMETERS = {"drift": "kf_cart_drift", "force_noise": "estimator_force_noise",
               "ee_force_noise": "estimator_ee_force_noise", "load_drift": "kf_load_drift",
@@ -44,11 +43,6 @@ def weights_from(params: dict) -> dict:
             and w["ee_force_noise"] >= 0):
         raise UserError("controller: nlc-kf's filter parameters must be positive numbers")
     return w
-
-
-def gauges_of(model: RobotModel, params: dict) -> np.ndarray:
-    s = SensorParameters.from_mapping(params)
-    return gauge_coefficients(model.params, s.gauge_positions, model.n)
 
 
 def oscillator(omega: float, h: float) -> np.ndarray:

@@ -49,7 +49,7 @@ from ..model.block_structs import DELAY_MAX, EstimatorState, state_view
 from ..model.linearize import hold_sampled, linearize
 from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
-from ..model.sensors import SensorParameters, gauge_coefficients
+from ..model.sensors import SensorParameters
 
 # Variances below which a channel counts as exact: the filter's R stays well conditioned.
 _FLOOR = np.array([1e-14, 1e-14, 1e-10, 1e-10, 1e-18, 1e-18])
@@ -131,7 +131,7 @@ class StateEstimator:
         self.model = model
         self.h = h
         sensors = SensorParameters.from_mapping(params)
-        self.gauges = gauge_coefficients(model.params, sensors.gauge_positions, model.n)
+        self.gauges = sensors.gauges(model)
         delay = sensors.measurement_delay / h
         self.delay_samples = int(round(delay))
         if abs(delay - self.delay_samples) > 1e-6:

@@ -38,9 +38,8 @@ from ..model.plant import equilibrium_state
 from ..model.sensors import SensorParameters
 from .controllers import NlcMomentumObserver
 from .design import DESIGN
-from .disturbance_model import filter_gain, gauges_of, oscillator, weights_from
-from .estimators import sensor_noise
-from .estimators import measurement_matrix
+from .disturbance_model import filter_gain, oscillator, weights_from
+from .estimators import measurement_matrix, sensor_noise
 from .observers import coordinate_map_at
 
 
@@ -60,9 +59,10 @@ class DisturbanceFilter:
     def __init__(self, model, h: float, params: dict, pose, rest_load_drift: float | None = None):
         self.model, self.h = model, h
         weights = weights_from(params)
-        self.gauges = gauges_of(model, params)
+        sensors = SensorParameters.from_mapping(params)
+        self.gauges = sensors.gauges(model)
         C = measurement_matrix(model, self.gauges)
-        R = sensor_noise(SensorParameters.from_mapping(params), weights["gauge_noise"])
+        R = sensor_noise(sensors, weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)
         T0 = coordinate_map_at(model, model.expand(x0)[0])
         K, _ = filter_gain(model, h, x0, T0, C, R, weights)

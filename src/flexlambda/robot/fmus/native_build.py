@@ -101,14 +101,14 @@ def plant_resources(ssp_dir: Path) -> dict[str, bytes]:
     from ..control.blob import write_blob
     from ..model.plant import start_state
     from ..model.robot import RobotModel
-    from ..model.sensors import SensorParameters, gauge_coefficients
+    from ..model.sensors import SensorParameters
     from ...cosim.fmu.parameter_variables import declared_parameters
 
     files = [ssp_dir / "robot.ssv", ssp_dir / "sensors.ssv"]
     params = {item.name: item.start for path in files for item in declared_parameters(path)}
     model = RobotModel(params)
     x0 = start_state(model, params)
-    gauges = gauge_coefficients(params, SensorParameters.from_mapping(params).gauge_positions, model.n)
+    gauges = SensorParameters.from_mapping(params).gauges(model)
     blob = write_blob({"model_p": model.p, "x0": x0, "gauges": gauges})
     built = "".join(f"{name} {value!r}\n" for name, value in _numeric_parameters(*files).items())
     return {"plant.blob": blob, "plant_built.txt": built.encode()}

@@ -87,6 +87,11 @@ class SensorParameters:
     def gauge_positions(self) -> tuple[float, float]:
         return self.xi_gauge1, self.xi_gauge2
 
+    def gauges(self, model) -> np.ndarray:
+        """The gauges' strain per modal coordinate (2, n) of ``model`` (a RobotModel: its link and its
+        n modes): gauge_coefficients at these gauges' positions."""
+        return gauge_coefficients(model.params, self.gauge_positions, model.n)
+
     def reading_variances(self, gauge_noise: float = 0.0) -> np.ndarray:
         """The six channels' noise variances: an encoder's rounding as uniform noise over its
         resolution (r^2 / 12), a gauge's RMS squared, or ``gauge_noise``'s if that is larger."""

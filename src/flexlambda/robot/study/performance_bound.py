@@ -267,11 +267,11 @@ def detection(problem: StepProblem, sensor_params: dict, confidence: float = 0.9
     """When the step's readings differ from those without it by 2 z_c noise standard deviations
     (sensor_params: the plant's sensors, sensors.ssv)."""
     from ..control.estimators import measurement_matrix
-    from ..model.sensors import SensorParameters, gauge_coefficients
+    from ..model.sensors import SensorParameters
 
     sensors = SensorParameters.from_mapping(sensor_params)
     model = problem.start[1]
-    readings = measurement_matrix(model, gauge_coefficients(model.params, sensors.gauge_positions, model.n))
+    readings = measurement_matrix(model, sensors.gauges(model))
     s = problem.system
     x = np.zeros((len(s.C), s.Phi.shape[1]))
     for k in range(len(s.Phi)):

@@ -23,7 +23,7 @@ from ..control.estimators import filter_model, measurement_matrix
 from ..model.linearize import hold_sampled, linearize
 from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
-from ..model.sensors import SensorParameters, gauge_coefficients
+from ..model.sensors import SensorParameters
 
 
 def law_matrix(controller: NonlinearController, x0: np.ndarray, gains: np.ndarray, eps: float = 1e-7) -> np.ndarray:
@@ -49,7 +49,7 @@ def sampled_loop(plant_params: dict, controller: NonlinearController, pose, gain
     plant = RobotModel(plant_params)
     lin = linearize(plant, equilibrium_state(plant, *pose))
     Ap, Bp = hold_sampled(lin.A, lin.B, h)
-    gauges = gauge_coefficients(plant_params, SensorParameters.from_mapping(plant_params).gauge_positions, plant.n)
+    gauges = SensorParameters.from_mapping(plant_params).gauges(plant)
     Cp = measurement_matrix(plant, gauges)
     x0 = equilibrium_state(model, *pose)
     own = linearize(model, x0)

@@ -217,21 +217,26 @@ static int tableless(int kind) { return kind == LR_KIND_FF || kind == LR_KIND_LQ
 /* the law of the kind at x = [q, qd] (c->scratch), the command limited into the state */
 static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample);
 
+/* lq-kf: the tables' row of sample k, clamped to them (their last after the motion) */
+static long lq_row(const lr_controller *c, long k) { return k < 0 ? 0 : (k > c->lq_rows - 1 ? c->lq_rows - 1 : k); }
+
 /* lq-kf: the change over the sample that ends at k of what the design's model takes for a
- * disturbance along the path (the lq_w_ff rows' [d, e], clamped as the law's row), which its
- * filter predicts rather than learns; NULL for the other kinds and before the first sample */
+ * disturbance along the path (the lq_w_ff rows' [d, e]), which its filter predicts rather than
+ * learns; NULL for the other kinds and before the first sample */
 static const double *known_step(const lr_controller *c, long k, double *step) {
     if (c->settings.kind != LR_KIND_LQ_KF || k < 1) return NULL;
-    const long last = c->lq_rows - 1, r = k < last ? k : last, before = k - 1 < last ? k - 1 : last;
-    for (int i = 0; i < 2 + c->n; ++i) step[i] = c->lq_w_ff[r * c->lq_nw + i] - c->lq_w_ff[before * c->lq_nw + i];
+    const double *now = c->lq_w_ff + lq_row(c, k) * c->lq_nw, *before = c->lq_w_ff + lq_row(c, k - 1) * c->lq_nw;
+    for (int i = 0; i < 2 + c->n; ++i) step[i] = now[i] - before[i];
     return step;
 }
 
-/* nlc-kf on the sensors: the share of its filter's rest gain at sample k, the gains' schedule's */
-static double rest_share(const lr_controller *c, long k) {
-    if (!c->kf.K_rest || !c->gain_blend) return 0.0;
-    return c->gain_blend[k < 0 ? 0 : (k < c->rows - 1 ? k : c->rows - 1)];
+/* the gains' schedule's weight w_k at sample k (clamped to its rows); 0 without a schedule */
+static double schedule_at(const lr_controller *c, long k) {
+    return c->gain_blend ? c->gain_blend[k < 0 ? 0 : (k < c->rows - 1 ? k : c->rows - 1)] : 0.0;
 }
+
+/* nlc-kf on the sensors: the share of its filter's rest gain at sample k, the gains' schedule's */
+static double rest_share(const lr_controller *c, long k) { return c->kf.K_rest ? schedule_at(c, k) : 0.0; }
 
 int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, const double *y, const double *q,
                          const double *qd, double *u, double *d_hat) {
@@ -285,10 +290,9 @@ int lr_controller_update(lr_controller *c, long k, double t, const double *ref, 
 
 /* [K_P, K_D] of sample k: the settings' where no schedule blends them (ideal measurement, w_k = 0) */
 static const double *gains_at(lr_controller *c, long k) {
-    if (!c->gain_blend) return c->gains;
-    const double w = c->gain_blend[k < 0 ? 0 : (k < c->rows - 1 ? k : c->rows - 1)];
+    const double w = schedule_at(c, k);
     if (w == 0.0) return c->gains;
-    for (int i = 0; i < 2 * c->nq * c->nq; ++i) c->blended[i] = c->gains[i] + w * (c->rest_gains[i] - c->gains[i]);
+    lr_blend(c->gains, c->rest_gains, w, 2 * c->nq * c->nq, c->blended);
     return c->blended;
 }
 
@@ -389,7 +393,7 @@ static int law_step(lr_controller *c, long k, double t, const double *ref, int o
          * control/lq_kf.py's law), on the independent state [s, qe, s', qe'] of x, the filter's
          * disturbance w and the force applied over the last sample */
         const int n = c->n, mm = 2 + n, nx = 2 * mm, nw = c->lq_nw;
-        const long r = k < 0 ? 0 : (k > c->lq_rows - 1 ? c->lq_rows - 1 : k), before = r > 0 ? r - 1 : 0;
+        const long r = lq_row(c, k), before = r > 0 ? r - 1 : 0;
         const double *qd = x + nq, *w = st->kf.z + nx;
         double xi[LR_NXMAX], u_last[2] = {st->u[0], st->u[1]};
         xi[0] = x[0]; xi[1] = x[1]; xi[mm] = qd[0]; xi[mm + 1] = qd[1];

@@ -142,7 +142,7 @@ int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double
         const double *K = k->K;
         double blended[LR_KF_NZMAX * LR_NY];
         if (k->K_rest && rest != 0.0) { /* at rest: the gain of the slower modal load */
-            for (int i = 0; i < nz * LR_NY; ++i) blended[i] = k->K[i] + rest * (k->K_rest[i] - k->K[i]);
+            lr_blend(k->K, k->K_rest, rest, nz * LR_NY, blended);
             K = blended;
         }
         correct(nz, LR_NY, nx, k->C, K, y, z);

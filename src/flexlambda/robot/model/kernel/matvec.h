@@ -40,4 +40,9 @@ static inline void lr_matvec(const double *A, int m, int n, const double *x, dou
     for (int i = 0; i < m; ++i) y[i] = lr_dot(A + i * n, x, n);
 }
 
+/* out (n) = a + w (b - a), element by element: a schedule's blend of two gains */
+static inline void lr_blend(const double *a, const double *b, double w, int n, double *out) {
+    for (int i = 0; i < n; ++i) out[i] = a[i] + w * (b[i] - a[i]);
+}
+
 #endif
