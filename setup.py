@@ -27,6 +27,7 @@ from setuptools.command.build_py import build_py
 ROOT = Path(__file__).resolve().parent
 PROJECT_FOLDERS = ("ssp", "fmus")  # copied into the wheel's flexlambda_project/
 PROJECT_DATA = "flexlambda_project"  # flexlambda.robot.project.INSTALLED_DATA names it too
+LUGRE = "fmus/c/LuGreFriction/sources"  # the C LuGre (its source FMU's), compiled into the kernel too
 
 
 class BuildWithProjectFiles(build_py):
@@ -49,8 +50,10 @@ setup(
             "flexlambda.robot.model._robot_kernel",
             sources=["src/flexlambda/robot/model/kernel/" + name for name in (
                 "robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c",
-                "disturbance_filter.c", "tracking_law.c")],
-            depends=["src/flexlambda/robot/model/kernel/" + name for name in ("robot_blocks.h", "matvec.h")],
+                "disturbance_filter.c", "tracking_law.c", "coupled_span.c")] + [LUGRE + "/lugre.c"],
+            include_dirs=[LUGRE],
+            depends=["src/flexlambda/robot/model/kernel/" + name for name in ("robot_blocks.h", "matvec.h")]
+            + [LUGRE + "/lugre.h"],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
         ),
         Extension(

@@ -39,6 +39,11 @@ class LoadSettings(ctypes.Structure):
         ("enabled", ctypes.c_int)]
 
 
+class LuGreDrive(ctypes.Structure):
+    """LuGreParameters of fmus/c/LuGreFriction/sources/lugre.h (model/friction.py's LuGreParameters)."""
+    _fields_ = [(name, _D) for name in ("sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs")] + [("enabled", ctypes.c_int)]
+
+
 class ControllerSettings(ctypes.Structure):
     _fields_ = [("kind", ctypes.c_int), ("measurement", ctypes.c_int), ("u_max", _D),
                 ("KP", _D * (NQMAX * NQMAX)), ("KD", _D * (NQMAX * NQMAX)), ("H", _D * 4), ("P", _D * 4),
@@ -66,7 +71,7 @@ class ControllerState(ctypes.Structure):
 _MIRRORS = {"controller_settings_size": ControllerSettings, "sensor_settings_size": SensorSettings,
             "load_settings_size": LoadSettings, "sensors_state_bytes": SensorsState,
             "estimator_state_bytes": EstimatorState, "controller_state_bytes": ControllerState,
-            "kf_state_bytes": KfState}
+            "kf_state_bytes": KfState, "lugre_parameters_size": LuGreDrive}
 _checked = False
 
 

@@ -72,10 +72,15 @@ class EEForceParameters:
 _last: list = [None, 0, None, None, None]
 
 
+def kernel_settings(p: EEForceParameters) -> LoadSettings:
+    """The kernel's lr_load_settings of p."""
+    return LoadSettings(p.A_sin, p.omega, p.A_step, p.t_on, p.t_off, p.t_m, p.dir_x, p.dir_y, int(p.enabled))
+
+
 def _kernel_settings(p: EEForceParameters) -> int:
     """The address of the kernel's lr_load_settings of p (built when p is not the last call's)."""
     if _last[0] is not p:
-        settings = LoadSettings(p.A_sin, p.omega, p.A_step, p.t_on, p.t_off, p.t_m, p.dir_x, p.dir_y, int(p.enabled))
+        settings = kernel_settings(p)
         lib = native.load()
         _last[:] = [p, ctypes.addressof(settings), settings, lib.lr_load_force, lib.lr_load_mean]
     return _last[1]

@@ -1,4 +1,4 @@
-"""Loading the compiled kernel (model/kernel/robot_kernel.c, disturbance_filter.c, tracking_law.c) with ctypes.
+"""Loading the compiled kernel (model/kernel/robot_kernel.c, disturbance_filter.c, tracking_law.c, ...) with ctypes.
 
 The kernel is built when the package is installed (setup.py) and travels as a
 plain shared object inside the FMUs, so a host Python without flexlambda can
@@ -16,7 +16,7 @@ _lib = None
 # the blocks' struct sizes the kernel reports (kernel/robot_blocks.h), for buffers and the ctypes mirrors
 SIZES = ("controller_size", "controller_settings_size", "controller_state_bytes", "estimator_size",
          "estimator_state_bytes", "sensors_size", "sensors_state_bytes", "sensor_settings_size", "load_settings_size",
-         "kf_size", "kf_state_bytes")
+         "kf_size", "kf_state_bytes", "lugre_parameters_size")
 
 
 def kernel_path() -> Path:
@@ -49,6 +49,7 @@ def load() -> ctypes.CDLL:
             "lr_plant_outputs": ([P, P, P, P, P, P], I),
             "lr_servo": ([P, P, P, P, P, P, P, P, P, P, P], I),
             "lr_servo_batch": ([P, I, P, P, P, P, P, P, P, P, P], I),
+            "lr_rigid_ee_batch": ([P, I, P, P, P], I),
             "lr_nlc_law": ([P, P, P, P, P, P], I),
             "lr_fl_law": ([P, P, P, D, D, P], I),
             "lr_nlc_dob_law": ([P, P, P, P, P, P], I),
@@ -64,6 +65,7 @@ def load() -> ctypes.CDLL:
             "lr_gaussian": ([ctypes.c_uint64, I, ctypes.c_int64], D),
             "lr_load_force": ([P, D, P], None),
             "lr_load_mean": ([P, D, D, P], I),
+            "lr_coupled_span": ([P, P, P, P, P, P, P, P, P, P, ctypes.c_long, I, D, I, P, P, P], I),
             "lr_estimator_init": ([P, P, P, P, P, I, D, I], I),
             "lr_estimator_estimate": ([P, P, P, P], I),
             "lr_estimator_commit": ([P, P], None),

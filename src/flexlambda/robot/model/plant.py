@@ -110,15 +110,25 @@ class Plant:
         # Element-wise: a third of the time of a slice assignment from a tuple, at every step.
         self._F[0], self._F[1] = F_cart
         self._fee[0], self._fee[1] = f_ee
-        last_h, nsub = self._substeps
-        if h != last_h:
-            nsub = max(1, math.ceil(h / self._internal_step - 1e-9))
-            self._substeps = (h, nsub)
-        if self._step_fn(*self._step_args, float(h), nsub):
+        if self._step_fn(*self._step_args, float(h), self.substeps(h)):
             raise RuntimeError(f"the mechanism cannot close at t = {self.time + h:.6g} s")
         self.time += h
         if self._out_fn(*self._out_args):  # update_outputs, inlined: it runs at every step
             raise RuntimeError("the mechanism cannot close")
+
+    def substeps(self, h: float) -> int:
+        """The Runge-Kutta substeps of a step of h: ceil(h / internal_step), at least one."""
+        last_h, nsub = self._substeps
+        if h != last_h:
+            nsub = max(1, math.ceil(h / self._internal_step - 1e-9))
+            self._substeps = (h, nsub)
+        return nsub
+
+    @property
+    def kernel_buffers(self) -> tuple[int, ...]:
+        """The addresses of the model's parameters, the state and the outputs q, q', r_ee, strain, as the
+        kernel's lr_plant_outputs takes them (model/coupled.py steps the plant in the kernel)."""
+        return self._out_args
 
     @property
     def internal_step(self) -> float:

@@ -86,6 +86,17 @@ class RobotModel:
                         jd.ctypes.data)
         return r, J, jd
 
+    def rigid_ee(self, s1, s2) -> np.ndarray:
+        """(N x 2) EE positions of the rigid mechanism (qe = 0) with the carts at s1, s2 (:meth:`assemble`,
+        then :meth:`ee`, in one kernel call)."""
+        s1, s2 = np.ascontiguousarray(s1, float), np.ascontiguousarray(s2, float)
+        out = np.empty((len(s1), 2))
+        failed = self._lib.lr_rigid_ee_batch(self._pa, len(s1), s1.ctypes.data, s2.ctypes.data, out.ctypes.data)
+        if failed:
+            k = -failed - 1
+            raise ValueError(f"the mechanism cannot close for s1={s1[k]}, s2={s2[k]}")
+        return out
+
     def strain(self, q) -> float:
         q = np.ascontiguousarray(q, float)
         return float(self._lib.lr_strain(self._pa, q.ctypes.data))

@@ -14,20 +14,9 @@ import numpy as np
 from ..model.robot import RobotModel
 
 
-def rigid_ee(model: RobotModel, s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
-    """(n x 2) EE positions of the rigid mechanism (qe = 0) with the carts at s1, s2."""
-    out = np.empty((len(s1), 2))
-    q = np.zeros(model.nq)
-    for k, (a, b) in enumerate(zip(s1, s2)):
-        q[0], q[1] = a, b
-        q[2], q[3] = model.assemble(a, b)
-        out[k] = model.ee(q)[0]
-    return out
-
-
 def add_rigid_ee(columns: dict, model: RobotModel) -> dict:
-    """The run's columns with ``x_ee_rigid``, ``y_ee_rigid`` added."""
-    r = rigid_ee(model, columns["s1"], columns["s2"])
+    """The run's columns with ``x_ee_rigid``, ``y_ee_rigid`` added (RobotModel.rigid_ee)."""
+    r = model.rigid_ee(columns["s1"], columns["s2"])
     return {**columns, "x_ee_rigid": r[:, 0], "y_ee_rigid": r[:, 1]}
 
 

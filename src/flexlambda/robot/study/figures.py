@@ -366,26 +366,50 @@ def disturbance_figure(scenario: str, outcomes, path: Path) -> Path | None:
     return path
 
 
-def write_figures(study, folder: Path) -> list[Path]:
+def write_figures(study, folder: Path, workers: int = 1) -> list[Path]:
+    """Every figure of ``study`` into ``folder``, drawn on up to ``workers`` processes."""
     folder.mkdir(parents=True, exist_ok=True)
     by_scenario: dict[str, list] = {}
     for o in study.grid:
         by_scenario.setdefault(o.task.scenario, []).append(o)
-    written = []
+    jobs: list[tuple] = []  # (figure function, its arguments), in the order the paths are listed
     for scenario, runs in by_scenario.items():
         e_no, s_no = PAPER_FIGURES[scenario]
-        written.append(e_abs_figure(scenario, runs, folder / f"fig{e_no:02d}_e_abs_{scenario}.png"))
-        written.append(strain_figure(scenario, runs, folder / f"fig{s_no:02d}_strain_{scenario}.png"))
-    extras = [deviation_figure(by_scenario, folder / "cosim_deviation.png")]
+        jobs.append((e_abs_figure, scenario, runs, folder / f"fig{e_no:02d}_e_abs_{scenario}.png"))
+        jobs.append((strain_figure, scenario, runs, folder / f"fig{s_no:02d}_strain_{scenario}.png"))
+    jobs.append((deviation_figure, by_scenario, folder / "cosim_deviation.png"))
     if "undisturbed" in by_scenario:
-        extras.append(deflection_figure("undisturbed", by_scenario["undisturbed"], folder / "fl_deflection.png"))
+        jobs.append((deflection_figure, "undisturbed", by_scenario["undisturbed"], folder / "fl_deflection.png"))
     if "ee_force" in by_scenario:
-        extras.append(observer_figure("ee_force", by_scenario["ee_force"], folder / "observers_ee_force.png"))
-    extras += [disturbance_figure(s, [*study.grid, *study.sensor_runs], folder / f"disturbance_{s}.png")
-               for s in ("friction", "ee_force", "combined") if s in by_scenario]
-    for extra in (*extras,
-                  lyapunov_figure(study.lyapunov_runs, folder / "lyapunov_initial_error.png"),
-                  drive_force_figure(study, folder / "drive_forces.png")):
-        if extra is not None:
-            written.append(extra)
-    return written
+        jobs.append((observer_figure, "ee_force", by_scenario["ee_force"], folder / "observers_ee_force.png"))
+    jobs += [(disturbance_figure, s, [*study.grid, *study.sensor_runs], folder / f"disturbance_{s}.png")
+             for s in ("friction", "ee_force", "combined") if s in by_scenario]
+    jobs.append((lyapunov_figure, study.lyapunov_runs, folder / "lyapunov_initial_error.png"))
+    jobs.append((drive_force_figure, study, folder / "drive_forces.png"))
+    return [path for path in _draw(jobs, workers) if path is not None]
+
+
+_JOBS: list[tuple] = []  # the jobs of the figures being drawn: forked processes inherit them, unpickled
+
+
+def _draw_job(index: int):
+    function, *arguments = _JOBS[index]
+    return function(*arguments)
+
+
+def _draw(jobs: list[tuple], workers: int) -> list:
+    """Each job's result, in order; on forked processes when there are several workers (each figure is
+    drawn whole in one process, so the files are those of a serial run)."""
+    import multiprocessing
+
+    global _JOBS
+    if workers < 2 or len(jobs) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [function(*arguments) for function, *arguments in jobs]
+    from concurrent.futures import ProcessPoolExecutor
+
+    _JOBS = jobs
+    try:
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_draw_job, range(len(jobs))))
+    finally:
+        _JOBS = []

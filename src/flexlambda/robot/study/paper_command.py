@@ -40,7 +40,7 @@ def run(args) -> int:
                       measurements=MEASUREMENTS if args.measurement == "both" else ("ideal",))
     claims = evaluate(study.outcomes, scenarios, "reference")
     cosim_claims = evaluate(study.outcomes, scenarios, "cosim") if study.cosimulated else None
-    figures = write_figures(study, args.out / "figures")
+    figures = write_figures(study, args.out / "figures", workers=args.workers)
     paths = write_tables(study, claims, cosim_claims, args.out)
 
     print(cosim_banner(study).replace("**", ""))

@@ -31,7 +31,8 @@ from ..control.controllers import build_controller
 from ..control.observers import PaperObserver
 from ...cosim.errors import UserError
 from ..model.friction import LuGre, LuGreParameters
-from ..model.loads import EEForceParameters, ee_force_average
+from ..model.coupled import CoupledPlant
+from ..model.loads import EEForceParameters
 from ..model.plant import Plant, one_mode_coordinates, start_state
 from ..model.robot import RobotModel
 from ..model.sensors import SensorModel
@@ -130,19 +131,21 @@ class ClosedLoop:
         if self.lyapunov is not None:
             rows["lyapunov"] = np.zeros(n_rows)
         record = self.disturbance = DisturbanceRecorder(plant.model, controller, n_rows) if self._estimates else None
-        friction_on, load_on = self.friction_p.enabled, self.load_p.enabled
-        F_fric = np.array(self.friction.force_on_cart(plant.qd[:2])) if friction_on else np.zeros(2)
-        f_ee = np.zeros(2)
+        # the substeps between two samples or records run in the kernel (model/coupled.py)
+        coupled = CoupledPlant(plant, self.friction if self.friction_p.enabled else None,
+                               self.load_p if self.load_p.enabled else None)
+        F_fric, f_ee = coupled.F_fric, coupled.f_ee  # updated in place
+        per_sample, per_record = self.per_sample, self.per_record
         u = np.zeros(2)
-        row = 0
-        for i in range(n_sub + 1):
+        row = i = 0
+        while True:
             t = i * dt
-            if i % self.per_sample == 0:
+            if i % per_sample == 0:
                 y = self.sensors.read(t, plant.q, plant.qd) if self.sensors is not None else None
                 q, qd = one_mode_coordinates(plant.model, plant.q, plant.qd) if self._one_mode_view \
                     else (plant.q, plant.qd)
                 u = controller.sample(t, y, q, qd)
-            if i % self.per_record == 0:
+            if i % per_record == 0:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
                 if self.lyapunov is not None:
                     rows["lyapunov"][row] = self.lyapunov.value(t, plant.q, plant.qd, F_fric, f_ee)
@@ -153,10 +156,9 @@ class ClosedLoop:
                     progress(t / stop)
             if i == n_sub:
                 break
-            if friction_on:
-                F_fric = np.array(self.friction.step(plant.qd[:2], dt)[0])
-            f_ee = np.array(ee_force_average(t, dt, self.load_p)) if load_on else np.zeros(2)
-            plant.advance(dt, u + F_fric, f_ee)
+            following = min((i // per_sample + 1) * per_sample, (i // per_record + 1) * per_record, n_sub)
+            coupled.advance(i, following - i, dt, u)
+            i = following
         return rows
 
 

@@ -508,6 +508,19 @@ int lr_servo_batch(const double *p, int N, const double *qe, const double *qed, 
     return 0;
 }
 
+/* The EE (2 per point, into r) of the rigid mechanism (qe = 0) with the carts at s1[k], s2[k], k < N:
+ * lr_assemble, then lr_ee's position. -(1 + k) if the mechanism cannot close at point k. */
+int lr_rigid_ee_batch(const double *p, int N, const double *s1, const double *s2, double *r) {
+    double q[NQMAX] = {0.0}, qd[NQMAX] = {0.0}, J[2 * NQMAX], Jd_qd[2];
+    for (int k = 0; k < N; ++k) {
+        q[0] = s1[k];
+        q[1] = s2[k];
+        if (lr_assemble(p, s1[k], s2[k], q + 2)) return -(1 + k);
+        lr_ee(p, q, qd, r + 2 * k, J, Jd_qd);
+    }
+    return 0;
+}
+
 /* ---- control laws ------------------------------------------------------ */
 /*
  * The sampled controllers evaluate these once per sample; in numpy the same
