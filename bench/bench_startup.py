@@ -190,13 +190,13 @@ def timed_process(argv: list[str]) -> tuple[float, float]:
     return wall, usage.ru_utime + usage.ru_stime
 
 
-def machine_floor(repeat: int = 5) -> tuple[float, float]:
-    """Median wall of a bare interpreter and of one that imports numpy: what this machine charges any
-    Python FMU run before flexlambda does anything (where one run took 0.29 s, numpy's import was
-    55-100 ms of it; docs/cosim.md, Performance)."""
-    bare = [timed_process([sys.executable, "-c", "pass"])[0] for _ in range(repeat)]
-    numpy = [timed_process([sys.executable, "-c", "import numpy"])[0] for _ in range(repeat)]
-    return statistics.median(bare), statistics.median(numpy)
+def machine_floor(repeat: int = 5) -> tuple[float, float, float]:
+    """Median wall of a bare interpreter, of one that imports numpy and of one that imports numpy and
+    fmpy: what this machine charges any run with Python FMUs on the fmpy master before flexlambda does
+    anything (where one run took 0.29 s, numpy's import was 55-100 ms of it; docs/cosim.md, Performance)."""
+    walls = [[timed_process([sys.executable, "-c", code])[0] for _ in range(repeat)]
+             for code in ("pass", "import numpy", "import numpy, fmpy")]
+    return tuple(statistics.median(w) for w in walls)
 
 
 def whole_process(ssp: Path, out: Path) -> tuple[float, float]:
@@ -236,7 +236,7 @@ def main() -> int:
         if args.keep:
             shutil.copytree(out, Path(args.keep) / "run", dirs_exist_ok=True)
         files = fmu_files(ssp)  # before the scratch build goes
-        bare, numpy = machine_floor()
+        bare, numpy, fmpy = machine_floor()
     walls, cpus = [w for w, _ in wholes], [c for _, c in wholes]
     print(f"{ssp}: " + ", ".join(f"{name} {count} files" for name, count in files.items()))
     whole = statistics.median(walls)
@@ -246,7 +246,7 @@ def main() -> int:
           f"max {max(walls) * 1e3:.0f}), CPU {_ms(cpus)} ms; target <= {TARGET_S * 1e3:.0f} ms wall: "
           f"{'met' if whole <= TARGET_S else 'not met'}")
     print(f"this machine's floor: a bare interpreter {bare * 1e3:.0f} ms, one that imports numpy "
-          f"{numpy * 1e3:.0f} ms (wall, medians of 5)")
+          f"{numpy * 1e3:.0f} ms, numpy and fmpy {fmpy * 1e3:.0f} ms (wall, medians of 5)")
     driven = [statistics.median(r["whole"][i] for r in runs) for i in (0, 1)]
     print(f"by phase (medians of {args.repeat} driven runs, whole {driven[0] * 1e3:.0f} ms wall, "
           f"{driven[1] * 1e3:.0f} ms CPU):")

@@ -14,7 +14,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default out/paper)")
     parser.add_argument("--reference-only", action="store_true",
                         help="run the monolithic references only (no FMUs, no co-simulation)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="worker processes for the runs and the figures (default 2)")
     parser.add_argument("--ssp", type=Path, default=None,
                         help="co-simulate this system (default: the project's, built from its sources into "
                              "the cache on first use)")
