@@ -50,9 +50,11 @@ setup(
             "flexlambda.robot.model._robot_kernel",
             sources=["src/flexlambda/robot/model/kernel/" + name for name in (
                 "robot_kernel.c", "blob.c", "sensors.c", "loads.c", "estimator.c", "controller_block.c",
-                "disturbance_filter.c", "tracking_law.c", "coupled_span.c")] + [LUGRE + "/lugre.c"],
+                "disturbance_filter.c", "tracking_law.c", "friction_drives.c", "coupled_span.c")]
+            + [LUGRE + "/lugre.c"],
             include_dirs=[LUGRE],
-            depends=["src/flexlambda/robot/model/kernel/" + name for name in ("robot_blocks.h", "matvec.h")]
+            depends=["src/flexlambda/robot/model/kernel/" + name for name in ("robot_blocks.h", "matvec.h",
+                                                                               "friction_drives.h")]
             + [LUGRE + "/lugre.h"],
             extra_compile_args=["-O3", "-std=c99", "-fno-math-errno"],
         ),

@@ -173,3 +173,62 @@ def test_parameter_file_is_valid_ssp():
                                              / "SystemStructureParameterValues.xsd")))
     document = etree.parse(str(SSP / "friction.ssv"))
     assert schema.validate(document), schema.error_log
+
+
+# -- the kernel's update against a plain statement of it ---------------------------------------------
+
+def _stated_stribeck(v, p):
+    r = v / p.vs
+    return p.Fc + (p.Fs - p.Fc) * math.exp(-r * r)
+
+
+def _stated_step(z, v, h, p):
+    """lugre.c's update written out in Python floats, operation for operation."""
+    if not p.enabled:
+        return 0.0, z
+    if v == 0.0:
+        return p.sigma0 * z, z
+    g = _stated_stribeck(v, p)
+    ah = p.sigma0 * abs(v) / g * h
+    z_ss = math.copysign(g / p.sigma0, v)
+    phi = -math.expm1(-ah)
+    dz = (z_ss - z) * phi
+    z_mean = z_ss + (z - z_ss) * (phi / ah)
+    return p.sigma0 * z_mean + p.sigma1 * dz / h + p.sigma2 * v, z + dz
+
+
+def _stated_force(z, v, p):
+    if not p.enabled:
+        return 0.0
+    zdot = v - p.sigma0 * abs(v) / _stated_stribeck(v, p) * z
+    return p.sigma0 * z + p.sigma1 * zdot + p.sigma2 * v
+
+
+def test_the_kernels_update_is_its_statement_to_the_bit(p):
+    rng = np.random.default_rng(7)
+    off = LuGreParameters(**{**p.__dict__, "enabled": False})
+    for params in (p, off):
+        for _ in range(300):
+            z = float(rng.normal(0.0, 1e-4))
+            v = float(rng.choice([0.0, rng.normal(0.0, 1e-3), rng.normal(0.0, 0.1)]))
+            h = float(rng.choice([1e-4, 1e-3, 3e-2]))
+            assert lugre_step(z, v, h, params) == _stated_step(z, v, h, params)
+            assert lugre_force(z, v, params) == _stated_force(z, v, params)
+            assert stribeck(v, params) == _stated_stribeck(v, params)
+
+
+def test_two_drives_step_as_each_drive_alone(p):
+    other = LuGreParameters(**{**p.__dict__, "Fc": 4.0, "Fs": 6.0})
+    friction = LuGre((p, other), z0=[1e-5, -2e-5])
+    z = [1e-5, -2e-5]
+    for v in ([0.01, -0.02], [0.0, 0.3], [-1e-4, 1e-6]):
+        forces, states = friction.step(v, 1e-3)
+        expected = [_stated_step(z[i], v[i], 1e-3, (p, other)[i]) for i in (0, 1)]
+        assert forces == [-expected[0][0], -expected[1][0]] and states == [expected[0][1], expected[1][1]]
+        z = states
+    assert friction.z == z and friction.get_state() == tuple(z)
+    assert friction.force_on_cart([0.02, 0.0]) == [-_stated_force(z[0], 0.02, p), -_stated_force(z[1], 0.0, other)]
+    friction.set_state([0.0, 0.0])
+    assert friction.z == [0.0, 0.0]
+    with pytest.raises(ValueError, match="2 drives"):
+        friction.set_state([0.0])

@@ -1,5 +1,6 @@
-/* LuGre friction (Olsson et al. 1998) of one drive: the same update as
-   flexlambda.robot.model.friction, so that the two agree to rounding.
+/* LuGre friction (Olsson et al. 1998) of one drive. The one statement of its update: the robot kernel
+   compiles this file too (src/flexlambda/robot/model/kernel/friction_drives.c), and
+   flexlambda.robot.model.friction is its Python face.
 
      zdot = v - sigma0*|v|/g(v)*z,  g(v) = Fc + (Fs - Fc)*exp(-(v/vs)^2),
      F    = sigma0*z + sigma1*zdot + sigma2*v   (the force on the cart is -F). */

@@ -21,6 +21,7 @@ DOB_BLOCK = 10
 MDOB_BLOCK = 4 + 2 * NQMAX + 2 * (2 + NMAX) + NQMAX
 LOAD_BLOCK = 1 + NMAX * NMAX + 2 + NMAX
 KF_NMAX = 2  # LR_KF_NMAX
+DRIVES_MAX = 4  # LR_DRIVES_MAX
 KF_NZMAX = 2 * (2 + KF_NMAX) + 2 + KF_NMAX + 4
 
 KIND_CODES = {"ff": 0, "fl": 1, "nlc": 2, "nlc-dob": 3, "nlc-mdob": 4, "nlc-kf": 5, "lq-kf": 6}  # LR_KIND_*
@@ -42,6 +43,12 @@ class LoadSettings(ctypes.Structure):
 class LuGreDrive(ctypes.Structure):
     """LuGreParameters of fmus/c/LuGreFriction/sources/lugre.h (model/friction.py's LuGreParameters)."""
     _fields_ = [(name, _D) for name in ("sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs")] + [("enabled", ctypes.c_int)]
+
+
+class LuGreDrives(ctypes.Structure):
+    """lr_lugre_drives of kernel/friction_drives.h."""
+    _fields_ = [("n", ctypes.c_int), ("h", _D), ("p", LuGreDrive * DRIVES_MAX), ("z", _D * DRIVES_MAX),
+                ("v", _D * DRIVES_MAX), ("force", _D * DRIVES_MAX)]
 
 
 class ControllerSettings(ctypes.Structure):
@@ -71,7 +78,7 @@ class ControllerState(ctypes.Structure):
 _MIRRORS = {"controller_settings_size": ControllerSettings, "sensor_settings_size": SensorSettings,
             "load_settings_size": LoadSettings, "sensors_state_bytes": SensorsState,
             "estimator_state_bytes": EstimatorState, "controller_state_bytes": ControllerState,
-            "kf_state_bytes": KfState, "lugre_parameters_size": LuGreDrive}
+            "kf_state_bytes": KfState, "lugre_drives_size": LuGreDrives}
 _checked = False
 
 

@@ -18,7 +18,7 @@ import ctypes
 import numpy as np
 
 from . import native
-from .block_structs import LuGreDrive, check
+from .block_structs import check
 from .friction import LuGre
 from .loads import EEForceParameters, kernel_settings
 from .plant import Plant
@@ -38,17 +38,12 @@ class CoupledPlant:
         self.f_ee = np.zeros(2)
         self._u = np.zeros(2)
         self._time = (ctypes.c_double * 1)()
-        self._z = np.array(friction.z if friction is not None else (0.0, 0.0), float)
-        self._drives = None
-        if friction is not None:
-            self._drives = (LuGreDrive * 2)(*(LuGreDrive(p.sigma0, p.sigma1, p.sigma2, p.Fc, p.Fs, p.vs,
-                                                         int(p.enabled)) for p in friction.parameters))
         self._load = kernel_settings(load) if load is not None else None
         address = native.address
         self._fn = native.load().lr_coupled_span
-        self._args = (*plant.kernel_buffers, ctypes.addressof(self._drives) if self._drives is not None else None,
-                      address(self._z), ctypes.addressof(self._load) if self._load is not None else None,
-                      address(self._u))
+        # the friction's block is the LuGre object's own: the kernel advances its bristles there
+        self._args = (*plant.kernel_buffers, friction.kernel_block if friction is not None else None,
+                      ctypes.addressof(self._load) if self._load is not None else None, address(self._u))
         self._outs = (address(self.F_fric), address(self.f_ee), ctypes.addressof(self._time))
 
     def advance(self, start: int, count: int, dt: float, u) -> None:
@@ -58,8 +53,6 @@ class CoupledPlant:
         self._time[0] = plant.time
         status = self._fn(*self._args, start, count, dt, plant.substeps(dt), *self._outs)
         plant.time = self._time[0]
-        if self.friction is not None:
-            self.friction.z = self._z.tolist()
         if status > 0:
             raise RuntimeError(f"the mechanism cannot close at t = {plant.time + dt:.6g} s")
         if status < 0:

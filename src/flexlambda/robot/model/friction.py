@@ -20,18 +20,22 @@ after it: the step output has no direct feedthrough. Before the first step
 there is no interval to average over, and the instantaneous force
 :func:`lugre_force` (which does depend on v) is reported.
 
-Everything here is scalar ``math`` on plain floats: for the two drives a
-Python loop over floats is much faster than numpy on arrays of two (measured
-here: ``LuGre.step`` 3.8 µs for both drives, the same update written with
-numpy ufuncs on length-2 arrays 29 µs).
+The update is the C one of ``fmus/c/LuGreFriction/sources/lugre.c``, which
+the native FMUs link and the kernel carries (kernel/friction_drives.c: both
+drives in one call); this module is its Python face, as robot.py is the
+kernel's model's. The parameters' checks with their messages are here.
 """
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from ...cosim.errors import UserError
+from . import native
+from .block_structs import DRIVES_MAX, LuGreDrive, LuGreDrives, check
 
 _REAL_NAMES = ("sigma0", "sigma1", "sigma2", "Fc", "Fs", "vs")
 
@@ -87,18 +91,25 @@ def _as_bool(value: Any, name: str) -> bool:
     raise UserError(f"LuGre friction: parameter {name} must be a Boolean, got {value!r}")
 
 
+@functools.lru_cache(maxsize=64)
+def _drive(p: LuGreParameters) -> LuGreDrive:
+    """p as lugre.h's LuGreParameters (kept: the kernel reads it at its address)."""
+    check()
+    return LuGreDrive(p.sigma0, p.sigma1, p.sigma2, p.Fc, p.Fs, p.vs, int(p.enabled))
+
+
+_out = (ctypes.c_double * 2)()
+_out_addresses = (ctypes.addressof(_out), ctypes.addressof(_out) + ctypes.sizeof(ctypes.c_double))
+
+
 def stribeck(v: float, p: LuGreParameters) -> float:
     """g(v): the steady-state friction magnitude without the viscous part [N]."""
-    r = v / p.vs
-    return p.Fc + (p.Fs - p.Fc) * math.exp(-r * r)
+    return native.load().lugre_stribeck(float(v), ctypes.addressof(_drive(p)))
 
 
 def lugre_force(z: float, v: float, p: LuGreParameters) -> float:
     """The instantaneous friction force F(z, v) [N] (the force on the cart is −F)."""
-    if not p.enabled:
-        return 0.0
-    zdot = v - p.sigma0 * abs(v) / stribeck(v, p) * z
-    return p.sigma0 * z + p.sigma1 * zdot + p.sigma2 * v
+    return native.load().lugre_force(float(z), float(v), ctypes.addressof(_drive(p)))
 
 
 def lugre_advance(z: float, v: float, h: float, p: LuGreParameters) -> float:
@@ -113,17 +124,8 @@ def lugre_step(z: float, v: float, h: float, p: LuGreParameters) -> tuple[float,
     z_ss + (z0 − z_ss)·φ/(a·h) and the mean of ż is (z1 − z0)/h. expm1 keeps
     φ accurate when a·h is tiny (v near zero); v = 0 freezes z exactly.
     """
-    if not p.enabled:
-        return 0.0, z
-    if v == 0.0:
-        return p.sigma0 * z, z
-    g = stribeck(v, p)
-    ah = p.sigma0 * abs(v) / g * h
-    z_ss = math.copysign(g / p.sigma0, v)
-    phi = -math.expm1(-ah)
-    dz = (z_ss - z) * phi
-    z_mean = z_ss + (z - z_ss) * (phi / ah)
-    return p.sigma0 * z_mean + p.sigma1 * dz / h + p.sigma2 * v, z + dz
+    native.load().lugre_step(float(z), float(v), float(h), ctypes.addressof(_drive(p)), *_out_addresses)
+    return _out[0], _out[1]
 
 
 class LuGre:
@@ -143,22 +145,50 @@ class LuGre:
         self._any_enabled = any(p.enabled for p in self.parameters)
         if len(self.parameters) != n_drives:
             raise UserError(f"LuGre: {len(self.parameters)} parameter sets for {n_drives} drives")
-        self.z = [0.0] * n_drives if z0 is None else [float(value) for value in z0]
-        if len(self.z) != n_drives:
-            raise UserError(f"LuGre: {len(self.z)} initial states for {n_drives} drives")
+        z0 = [0.0] * n_drives if z0 is None else [float(value) for value in z0]
+        if len(z0) != n_drives:
+            raise UserError(f"LuGre: {len(z0)} initial states for {n_drives} drives")
+        if not 1 <= n_drives <= DRIVES_MAX:
+            raise UserError(f"LuGre: {n_drives} drives; the kernel takes 1 to {DRIVES_MAX}")
+        check()
+        self._n = n_drives
+        block = self._block = LuGreDrives()  # the kernel's lr_lugre_drives: parameters, states, velocities
+        block.n = n_drives
+        for i, p in enumerate(self.parameters):
+            block.p[i] = _drive(p)
+            block.z[i] = z0[i]
+        self._address = ctypes.addressof(block)
+        self._step = native.load().lr_lugre_drives_step
+
+    @property
+    def z(self) -> list[float]:
+        """The bristle states [m]."""
+        return self._block.z[:self._n]
+
+    @z.setter
+    def z(self, values: Sequence[float]) -> None:
+        if len(values) != self._n:
+            raise ValueError(f"LuGre: {len(values)} states for {self._n} drives")
+        for i, value in enumerate(values):
+            self._block.z[i] = float(value)
+
+    @property
+    def kernel_block(self) -> int:
+        """The address of the drives' kernel block (kernel/friction_drives.h's lr_lugre_drives), whose
+        states the kernel advances in place (model/coupled.py)."""
+        return self._address
 
     def step(self, v: Sequence[float], h: float) -> tuple[list[float], list[float]]:
         """Advance by h > 0 with v held: (step-average force on each cart [N], new z)."""
         if not h > 0.0:
             raise ValueError(f"LuGre.step: step size must be positive, got {h}")
-        z = self.z
-        if not self._any_enabled:  # what the loop below gives (-0.0 each), at every step of a disabled block
-            return [-0.0] * len(z), list(z)
-        forces = [0.0] * len(z)
-        for i, p in enumerate(self.parameters):
-            force, z[i] = lugre_step(z[i], float(v[i]), h, p)
-            forces[i] = -force
-        return forces, list(z)
+        block, n = self._block, self._n
+        if not self._any_enabled:  # what the kernel gives (-0.0 each), at every step of a disabled block
+            return [-0.0] * n, block.z[:n]
+        block.v[:n] = v
+        block.h = h
+        self._step(self._address)
+        return block.force[:n], block.z[:n]
 
     def force_on_cart(self, v: Sequence[float]) -> list[float]:
         """The instantaneous force on each cart for the current states [N]."""
@@ -168,6 +198,6 @@ class LuGre:
         return tuple(self.z)
 
     def set_state(self, state: Sequence[float]) -> None:
-        if len(state) != len(self.z):
-            raise ValueError(f"LuGre.set_state: {len(state)} values for {len(self.z)} drives")
-        self.z = [float(value) for value in state]
+        if len(state) != self._n:
+            raise ValueError(f"LuGre.set_state: {len(state)} values for {self._n} drives")
+        self.z = state

@@ -16,7 +16,7 @@ _lib = None
 # the blocks' struct sizes the kernel reports (kernel/robot_blocks.h), for buffers and the ctypes mirrors
 SIZES = ("controller_size", "controller_settings_size", "controller_state_bytes", "estimator_size",
          "estimator_state_bytes", "sensors_size", "sensors_state_bytes", "sensor_settings_size", "load_settings_size",
-         "kf_size", "kf_state_bytes", "lugre_parameters_size")
+         "kf_size", "kf_state_bytes", "lugre_drives_size")
 
 
 def kernel_path() -> Path:
@@ -65,7 +65,12 @@ def load() -> ctypes.CDLL:
             "lr_gaussian": ([ctypes.c_uint64, I, ctypes.c_int64], D),
             "lr_load_force": ([P, D, P], None),
             "lr_load_mean": ([P, D, D, P], I),
-            "lr_coupled_span": ([P, P, P, P, P, P, P, P, P, P, ctypes.c_long, I, D, I, P, P, P], I),
+            "lr_coupled_span": ([P, P, P, P, P, P, P, P, P, ctypes.c_long, I, D, I, P, P, P], I),
+            # the LuGre friction (fmus/c/LuGreFriction/sources/lugre.c, kernel/friction_drives.c)
+            "lugre_stribeck": ([D, P], D),
+            "lugre_force": ([D, D, P], D),
+            "lugre_step": ([D, D, D, P, P, P], None),
+            "lr_lugre_drives_step": ([P], None),
             "lr_estimator_init": ([P, P, P, P, P, I, D, I], I),
             "lr_estimator_estimate": ([P, P, P, P], I),
             "lr_estimator_commit": ([P, P], None),

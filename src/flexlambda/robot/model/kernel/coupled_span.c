@@ -2,32 +2,29 @@
  * held: what the monolithic reference (study/reference.py) does between two of its samples or records.
  * Each substep is the reference's Python step, call for call (model/coupled.py states it), so the
  * span gives its numbers to the bit, at a tenth of its cost per substep. */
-#include "lugre.h" /* fmus/c/LuGreFriction/sources: the one LuGre in C */
+#include "friction_drives.h"
 #include "robot_blocks.h"
 
-#include <stddef.h>
-
-size_t lr_lugre_parameters_size(void) { return sizeof(LuGreParameters); }
-
 /* `count` substeps of dt from substep index i0 (substep i starts at t = i dt):
- *   the friction's step on the carts' velocities (qd[0..1]) -> F_fric = -mean force (friction != NULL),
+ *   the friction's step on the carts' velocities (qd[0..1]) -> F_fric (friction != NULL: its two drives,
+ *   their bristles advanced in it),
  *   the load's mean over the substep -> fee (load != NULL, else 0),
  *   the plant's step with the cart forces u + F_fric and fee held (nsub Runge-Kutta substeps), time += dt,
  *   the plant's outputs q, qd, ree, strain.
  * F_fric keeps its value when friction is NULL. Returns 0; k + 1 if the plant's step k of the span failed
  * (time is that step's start); -(k + 1) if its outputs did. */
 int lr_coupled_span(const double *p, double *x, double *q, double *qd, double *ree, double *strain,
-                    const LuGreParameters *friction, double *z, const lr_load_settings *load, const double *u,
+                    lr_lugre_drives *friction, const lr_load_settings *load, const double *u,
                     long i0, int count, double dt, int nsub, double *F_fric, double *fee, double *time) {
     for (int k = 0; k < count; ++k) {
         const double t = (double)(i0 + k) * dt;
         if (friction) {
-            for (int j = 0; j < 2; ++j) {
-                double mean, z_end;
-                lugre_step(z[j], qd[j], dt, &friction[j], &mean, &z_end);
-                z[j] = z_end;
-                F_fric[j] = -mean;
-            }
+            friction->v[0] = qd[0];
+            friction->v[1] = qd[1];
+            friction->h = dt;
+            lr_lugre_drives_step(friction);
+            F_fric[0] = friction->force[0];
+            F_fric[1] = friction->force[1];
         }
         if (load) {
             lr_load_mean(load, t, dt, fee);
