@@ -29,3 +29,17 @@ def test_a_figure_that_fails_fails_the_drawing():
     with pytest.raises(ValueError, match="no data"):
         figures._draw([(_square_and_pid, 1), (_fail, "no data")], 2)
     assert figures._JOBS == []
+
+
+def _die(_):
+    os._exit(3)  # as a crash in native code would
+
+
+def test_a_worker_that_dies_is_one_clear_error():
+    if "fork" not in __import__("multiprocessing").get_all_start_methods():
+        pytest.skip("the figures draw in forked workers only where fork exists")
+    from flexlambda.cosim.errors import UserError
+
+    with pytest.raises(UserError, match="drawing the figures: a worker process died"):
+        figures._draw([(_square_and_pid, 1), (_die, None)], 2)
+    assert figures._JOBS == []

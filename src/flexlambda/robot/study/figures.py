@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ...cosim.errors import UserError
+
 # (e-abs figure, strain figure) of the paper per task
 PAPER_FIGURES = {"undisturbed": (6, 7), "friction": (8, 9), "ee_force": (10, 11), "combined": (12, 13)}
 TASK_TITLES = {"undisturbed": "undisturbed system", "friction": "friction in the prismatic joints",
@@ -406,10 +408,13 @@ def _draw(jobs: list[tuple], workers: int) -> list:
     if workers < 2 or len(jobs) < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return [function(*arguments) for function, *arguments in jobs]
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     _JOBS = jobs
     try:
         with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("fork")) as pool:
             return list(pool.map(_draw_job, range(len(jobs))))
+    except BrokenProcessPool as exc:  # a crash in native code (matplotlib's, say) took a worker down
+        raise UserError(f"drawing the figures: a worker process died ({exc})") from None
     finally:
         _JOBS = []
