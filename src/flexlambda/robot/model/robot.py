@@ -38,6 +38,7 @@ class RobotModel:
                                            params["xi_gauge"])
         self.p = self._parameter_vector(nmax, lib.lr_nparam())
         self._pa = native.address(self.p)
+        self._io = _Buffers(self.nq)
 
     def _parameter_vector(self, nmax: int, size: int) -> np.ndarray:
         prm, link, n = self.params, self.link, self.n
@@ -70,21 +71,15 @@ class RobotModel:
 
     def constraint(self, q, qd=None):
         """c(q), its Jacobian C (2 x nq) and gamma = -(dC/dt) qd."""
-        q = np.ascontiguousarray(q, float)
-        qd = np.zeros(self.nq) if qd is None else np.ascontiguousarray(qd, float)
-        c, C, g = np.empty(2), np.empty((2, self.nq)), np.empty(2)
-        self._lib.lr_constraint(self._pa, q.ctypes.data, qd.ctypes.data, c.ctypes.data, C.ctypes.data,
-                                g.ctypes.data)
-        return c, C, g
+        io = self._io
+        self._lib.lr_constraint(self._pa, io.put_q(q), io.put_qd(qd), *io.at("c", "C", "g"))
+        return io.get("c", "C", "g")
 
     def ee(self, q, qd=None):
         """EE position r (2), Jacobian J = dr/dq (2 x nq), and (dJ/dt) qd (2)."""
-        q = np.ascontiguousarray(q, float)
-        qd = np.zeros(self.nq) if qd is None else np.ascontiguousarray(qd, float)
-        r, J, jd = np.empty(2), np.empty((2, self.nq)), np.empty(2)
-        self._lib.lr_ee(self._pa, q.ctypes.data, qd.ctypes.data, r.ctypes.data, J.ctypes.data,
-                        jd.ctypes.data)
-        return r, J, jd
+        io = self._io
+        self._lib.lr_ee(self._pa, io.put_q(q), io.put_qd(qd), *io.at("r", "J", "jd"))
+        return io.get("r", "J", "jd")
 
     def rigid_ee(self, s1, s2) -> np.ndarray:
         """(N x 2) EE positions of the rigid mechanism (qe = 0) with the carts at s1, s2 (:meth:`assemble`,
@@ -109,30 +104,23 @@ class RobotModel:
     # -- dynamics -------------------------------------------------------------
     def mass_force(self, q, qd):
         """M(q) and f'(q, qd) of eq. (1)."""
-        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
-        M, fp = np.empty((self.nq, self.nq)), np.empty(self.nq)
-        self._lib.lr_mass_force(self._pa, q.ctypes.data, qd.ctypes.data, M.ctypes.data, fp.ctypes.data)
-        return M, fp
+        io = self._io
+        self._lib.lr_mass_force(self._pa, io.put_q(q), io.put_qd(qd), *io.at("M", "f"))
+        return io.get("M", "f")
 
     def reduced(self, q, qd, with_multipliers: bool = False):
         """M, f, B_u of eq. (4), lambda = lambda_q + lambda_u u eliminated (eq. 3)."""
-        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
-        M, f, Bu = np.empty((self.nq, self.nq)), np.empty(self.nq), np.empty((self.nq, 2))
-        lq, lu = np.empty(2), np.empty((2, 2))
-        if self._lib.lr_reduced(self._pa, q.ctypes.data, qd.ctypes.data, M.ctypes.data, f.ctypes.data,
-                                Bu.ctypes.data, lq.ctypes.data, lu.ctypes.data):
+        io = self._io
+        if self._lib.lr_reduced(self._pa, io.put_q(q), io.put_qd(qd), *io.at("M", "f", "Bu", "lq", "lu")):
             raise ValueError("singular configuration")
-        return (M, f, Bu, lq, lu) if with_multipliers else (M, f, Bu)
+        return io.get("M", "f", "Bu", "lq", "lu") if with_multipliers else io.get("M", "f", "Bu")
 
     def accel(self, q, qd, Q=None):
         """q'' under applied generalized forces Q besides f' (constraint forces included)."""
-        q, qd = np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float)
-        Q = np.zeros(self.nq) if Q is None else np.ascontiguousarray(Q, float)
-        qdd, lam = np.empty(self.nq), np.empty(2)
-        if self._lib.lr_accel(self._pa, q.ctypes.data, qd.ctypes.data, Q.ctypes.data, qdd.ctypes.data,
-                              lam.ctypes.data):
+        io = self._io
+        if self._lib.lr_accel(self._pa, io.put_q(q), io.put_qd(qd), io.put_Q(Q), *io.at("qdd", "lam")):
             raise ValueError("singular configuration")
-        return qdd
+        return io.get("qdd")[0]
 
     def applied_forces(self, q, u=(0.0, 0.0), f_ee=(0.0, 0.0)):
         """Generalized force of cart forces u (drive + friction) and an EE force: B u + J^T f_ee."""
@@ -366,3 +354,48 @@ class DynamicsBuffers:
         if err:
             raise ValueError(f"EE path point out of reach (servo inversion failed, code {err})")
         return self._load_row_a
+
+
+class _Buffers:
+    """The model's calls' arguments and results, in arrays of fixed addresses.
+
+    Taking a numpy array's address costs about 3 µs, more than most of the
+    kernel's calls: an input is copied into its buffer here, a result copied
+    out of its own, so a call takes a few microseconds and the values are
+    those the kernel gets and gives (the copies are exact).
+    """
+
+    _SHAPES = {"c": (2,), "C": (2, None), "g": (2,), "r": (2,), "J": (2, None), "jd": (2,), "M": (None, None),
+               "f": (None,), "Bu": (None, 2), "lq": (2,), "lu": (2, 2), "qdd": (None,), "lam": (2,)}
+
+    def __init__(self, nq: int):
+        self.q, self.qd, self.Q, self._zeros = (np.zeros(nq) for _ in range(4))
+        self._out = {name: np.empty(tuple(nq if n is None else n for n in shape))
+                     for name, shape in self._SHAPES.items()}
+        self._address = {name: native.address(a) for name, a in self._out.items()}
+        self._q, self._qd, self._Q, self._zero = (native.address(a) for a in (self.q, self.qd, self.Q, self._zeros))
+
+    def put_q(self, q) -> int:
+        self.q[:] = q
+        return self._q
+
+    def put_qd(self, qd) -> int:
+        """qd's buffer; None: zero velocities."""
+        if qd is None:
+            return self._zero
+        self.qd[:] = qd
+        return self._qd
+
+    def put_Q(self, Q) -> int:
+        """Q's buffer; None: no applied force."""
+        if Q is None:
+            return self._zero
+        self.Q[:] = Q
+        return self._Q
+
+    def at(self, *names: str) -> tuple[int, ...]:
+        return tuple(self._address[name] for name in names)
+
+    def get(self, *names: str) -> tuple[np.ndarray, ...]:
+        """Copies of the results (a caller may keep them)."""
+        return tuple(self._out[name].copy() for name in names)
