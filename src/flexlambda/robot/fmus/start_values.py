@@ -25,6 +25,25 @@ def signals_at_rest(params: Mapping) -> dict[str, float]:
 
 
 def controller_start_values(params: Mapping, n_modes: int) -> list[float]:
-    """The Controller FMU's input start values: its inputs as the plant at rest gives them."""
-    at_rest = signals_at_rest(params)
-    return [at_rest[name] for name, _ in controller_inputs(n_modes)]
+    """The Controller FMU's input start values: its inputs as the plant at rest gives them.
+
+    Kept per parameter set: fmi2Reset constructs the Controller anew before every run of a warm
+    worker, always with the same defaults, and the pose and the gauges' modes take milliseconds.
+    """
+    try:
+        key = (n_modes, tuple(sorted(params.items())))
+        hash(key)
+    except TypeError:  # a value that cannot be a key: computed every time
+        key = None
+    if key is None or key not in _START_VALUES:
+        at_rest = signals_at_rest(params)
+        values = [at_rest[name] for name, _ in controller_inputs(n_modes)]
+        if key is None:
+            return values
+        if len(_START_VALUES) >= 8:
+            _START_VALUES.clear()
+        _START_VALUES[key] = values
+    return list(_START_VALUES[key])
+
+
+_START_VALUES: dict[tuple, list[float]] = {}
