@@ -81,3 +81,10 @@ def test_the_rigid_ee_of_a_batch_is_that_of_each_configuration():
     assert np.array_equal(model.rigid_ee(s1, s2), expected)
     with pytest.raises(ValueError, match="cannot close for s1="):
         model.rigid_ee([0.0, 5.0], [0.0, -5.0])
+
+
+def test_the_friction_must_act_on_the_two_carts():
+    model, plant_p, friction_p, _ = _parts()
+    plant = Plant(model, start_state(model, plant_p), 5e-4)
+    with pytest.raises(ValueError, match="2 carts"):
+        CoupledPlant(plant, LuGre(friction_p, n_drives=3), None)

@@ -33,6 +33,8 @@ class CoupledPlant:
 
     def __init__(self, plant: Plant, friction: LuGre | None, load: EEForceParameters | None):
         check()
+        if friction is not None and len(friction.parameters) != 2:
+            raise ValueError(f"the coupled plant's friction acts on its 2 carts, not {len(friction.parameters)}")
         self.plant, self.friction = plant, friction
         self.F_fric = np.array(friction.force_on_cart(plant.qd[:2])) if friction is not None else np.zeros(2)
         self.f_ee = np.zeros(2)
