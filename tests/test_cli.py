@@ -78,3 +78,13 @@ def test_every_command_starts_with_one_blas_thread_unless_the_user_chose(monkeyp
     cli.start_process()
     assert os.environ["OPENBLAS_NUM_THREADS"] == "1" and os.environ["OMP_NUM_THREADS"] == "1"
     assert os.environ["MKL_NUM_THREADS"] == "4"
+
+
+def test_importing_the_package_sets_one_blas_thread_unless_the_user_chose():
+    code = ("import os, flexlambda; print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['MKL_NUM_THREADS'], "
+            "os.environ['OMP_NUM_THREADS'])")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                                                             "OMP_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], env={**env, "MKL_NUM_THREADS": "3"}, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == ["1", "3", "1"]
