@@ -24,9 +24,7 @@ import argparse
 import os
 from concurrent.futures import ProcessPoolExecutor
 
-from flexlambda import blas_environment
-
-os.environ.update(blas_environment())  # before numpy loads: the BLAS rounding of the command line and the study
+import flexlambda  # noqa: F401  first: it sets one BLAS thread before numpy loads, as the command line runs
 
 from bench_plant_modes import cell, one_run  # noqa: E402
 from flexlambda.robot.study.system import component_parameters  # noqa: E402

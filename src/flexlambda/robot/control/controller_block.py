@@ -10,7 +10,7 @@ import ctypes
 import numpy as np
 
 from ..model import native
-from ..model.block_structs import ControllerSettings, ControllerState, state_view
+from ..model.block_structs import ControllerSettings, ControllerState, FieldViews, state_view
 from .blob import aligned
 
 OFF_SAMPLE = -104  # LR_E_OFF_SAMPLE
@@ -31,7 +31,7 @@ class ControllerBlock:
             raise native.KernelError(err, "controller")
         self.state_address = lib.lr_controller_state_ptr(self.address)
         self.state = state_view(ControllerState, self.state_address)
-        self._views: dict[str, np.ndarray] = {}  # doubles(): the state's float arrays as numpy views
+        self._views = FieldViews(self.state)
         self.state_bytes = ctypes.sizeof(ControllerState)
         self.estimator_address = lib.lr_controller_estimator(self.address)
         # inputs and outputs, one buffer each: a sample copies into them and calls once
@@ -81,10 +81,7 @@ class ControllerBlock:
 
     def doubles(self, field: str, start: int = 0, stop: int | None = None) -> np.ndarray:
         """A numpy view of a float array in the state (the kernel updates it in place)."""
-        view = self._views.get(field)
-        if view is None:  # made once: as_array costs microseconds, and d_hat is read at every sample
-            view = self._views[field] = np.ctypeslib.as_array(getattr(self.state, field))
-        return view[start:stop]
+        return self._views[field][start:stop]
 
     def int32(self, field: str) -> np.ndarray:
         """A numpy view (1,) of an int32 in the state."""

@@ -45,7 +45,7 @@ import numpy as np
 
 from ...cosim.errors import UserError
 from ..model import native
-from ..model.block_structs import DELAY_MAX, EstimatorState, state_view
+from ..model.block_structs import DELAY_MAX, EstimatorState, FieldViews, state_view
 from ..model.linearize import hold_sampled, linearize
 from ..model.plant import equilibrium_state
 from ..model.robot import RobotModel
@@ -171,7 +171,7 @@ class StateEstimator:
         lib = native.load()
         self._address = estimator_address
         self._state = state_view(EstimatorState, lib.lr_estimator_state_ptr(estimator_address))
-        self._views: dict[str, np.ndarray] = {}  # _view(): the state's float arrays as numpy views
+        self._views = FieldViews(self._state)
         self._estimate_args = (estimator_address, native.address(self._y), native.address(self._q),
                                native.address(self._qd))
         self._estimate_fn, self._commit_fn = lib.lr_estimator_estimate, lib.lr_estimator_commit
@@ -180,28 +180,21 @@ class StateEstimator:
         """What the kernel's estimator reads ahead-computed (kernel/robot_blocks.h)."""
         return {"gauges": self.gauges, "est_gain": self.K, "est_c": self.C, "gauge_inv": self._gauge_inverse}
 
-    def _view(self, field: str) -> np.ndarray:
-        """The state's float array ``field`` as a numpy view, made once (as_array costs microseconds)."""
-        view = self._views.get(field)
-        if view is None:
-            view = self._views[field] = np.ctypeslib.as_array(getattr(self._state, field))
-        return view
-
     @property
     def z(self) -> np.ndarray | None:
         """[x, d] at the latest reading's instant (None before the first reading)."""
         if not self._state.has_z:
             return None
-        return self._view("z")[:self._nx + 2].copy()
+        return self._views["z"][:self._nx + 2].copy()
 
     @property
     def q_hat(self) -> np.ndarray | None:
         """The last estimate handed to the laws (None before the first reading)."""
-        return self._view("q_hat")[:self.model.nq].copy() if self._state.has_z else None
+        return self._views["q_hat"][:self.model.nq].copy() if self._state.has_z else None
 
     @property
     def qd_hat(self) -> np.ndarray | None:
-        return self._view("qd_hat")[:self.model.nq].copy() if self._state.has_z else None
+        return self._views["qd_hat"][:self.model.nq].copy() if self._state.has_z else None
 
     @property
     def disturbance(self) -> np.ndarray:

@@ -7,6 +7,7 @@ of every coordinate at zero (a singular configuration, where the laws command te
 """
 from __future__ import annotations
 
+import functools
 from typing import Mapping
 
 from ..model.plant import Plant, start_state
@@ -30,20 +31,15 @@ def controller_start_values(params: Mapping, n_modes: int) -> list[float]:
     Kept per parameter set: fmi2Reset constructs the Controller anew before every run of a warm
     worker, always with the same defaults, and the pose and the gauges' modes take milliseconds.
     """
+    key = (n_modes, tuple(sorted(params.items())))
     try:
-        key = (n_modes, tuple(sorted(params.items())))
-        hash(key)
+        return list(_start_values(key))
     except TypeError:  # a value that cannot be a key: computed every time
-        key = None
-    if key is None or key not in _START_VALUES:
-        at_rest = signals_at_rest(params)
-        values = [at_rest[name] for name, _ in controller_inputs(n_modes)]
-        if key is None:
-            return values
-        if len(_START_VALUES) >= 8:
-            _START_VALUES.clear()
-        _START_VALUES[key] = values
-    return list(_START_VALUES[key])
+        return _start_values.__wrapped__(key)
 
 
-_START_VALUES: dict[tuple, list[float]] = {}
+@functools.lru_cache(maxsize=8)
+def _start_values(key: tuple) -> list[float]:
+    n_modes, items = key
+    at_rest = signals_at_rest(dict(items))
+    return [at_rest[name] for name, _ in controller_inputs(n_modes)]

@@ -96,6 +96,22 @@ def check() -> None:
     _checked = True
 
 
+class FieldViews:
+    """The float arrays of a kernel struct as numpy views, each made once on first use
+    (np.ctypeslib.as_array costs microseconds, and some are read at every sample)."""
+
+    def __init__(self, struct: ctypes.Structure):
+        self._struct, self._views = struct, {}
+
+    def __getitem__(self, field: str):
+        view = self._views.get(field)
+        if view is None:
+            import numpy as np
+
+            view = self._views[field] = np.ctypeslib.as_array(getattr(self._struct, field))
+        return view
+
+
 def state_view(mirror, address: int):
     """The struct of type ``mirror`` at ``address`` (the caller keeps the memory alive)."""
     check()

@@ -196,12 +196,15 @@ void lr_trajectory_path(const double *tr, double t, double *out) {
     }
 }
 
+/* row k of a table of `rows` rows per sample, clamped to it (its first before, its last after) */
+static long clamped_row(long k, long rows) { return k < 0 ? 0 : (k > rows - 1 ? rows - 1 : k); }
+
 /* the reference row of sample k at t (ref, or the table's at a sample instant); NULL off the samples */
 static const double *reference(const lr_controller *c, long k, double t, const double *ref, int *on_sample) {
     *on_sample = k >= 0 && fabs(t - (double)k * c->h) < ON_SAMPLE * c->grid_dt;
     if (ref) return ref;
     if (!*on_sample) return NULL;
-    return c->sample_rows + (k < c->rows - 1 ? k : c->rows - 1) * 3 * c->nq;
+    return c->sample_rows + clamped_row(k, c->rows) * 3 * c->nq;
 }
 
 /* the EE's [pos, vel, acc] at t: the table's row at a sample instant, else the path evaluated into off */
@@ -218,7 +221,7 @@ static int tableless(int kind) { return kind == LR_KIND_FF || kind == LR_KIND_LQ
 static int law_step(lr_controller *c, long k, double t, const double *ref, int on_sample);
 
 /* lq-kf: the tables' row of sample k, clamped to them (their last after the motion) */
-static long lq_row(const lr_controller *c, long k) { return k < 0 ? 0 : (k > c->lq_rows - 1 ? c->lq_rows - 1 : k); }
+static long lq_row(const lr_controller *c, long k) { return clamped_row(k, c->lq_rows); }
 
 /* lq-kf: the change over the sample that ends at k of what the design's model takes for a
  * disturbance along the path (the lq_w_ff rows' [d, e]), which its filter predicts rather than
@@ -232,7 +235,7 @@ static const double *known_step(const lr_controller *c, long k, double *step) {
 
 /* the gains' schedule's weight w_k at sample k (clamped to its rows); 0 without a schedule */
 static double schedule_at(const lr_controller *c, long k) {
-    return c->gain_blend ? c->gain_blend[k < 0 ? 0 : (k < c->rows - 1 ? k : c->rows - 1)] : 0.0;
+    return c->gain_blend ? c->gain_blend[clamped_row(k, c->rows)] : 0.0;
 }
 
 /* nlc-kf on the sensors: the share of its filter's rest gain at sample k, the gains' schedule's */
