@@ -23,13 +23,10 @@ poles above 38 Hz (the third mode's).
 from __future__ import annotations
 
 import argparse
-import os
 
-import numpy as np
+import flexlambda  # noqa: F401  first: it sets one BLAS thread before numpy loads, as the command line runs
 
-from flexlambda import blas_environment
-
-os.environ.update(blas_environment())  # before numpy loads: the BLAS rounding of the command line and the study
+import numpy as np  # noqa: E402
 
 from flexlambda.cosim.errors import UserError  # noqa: E402
 from flexlambda.robot.control.kinds import KINDS  # noqa: E402
