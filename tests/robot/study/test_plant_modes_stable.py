@@ -11,12 +11,13 @@ from flexlambda.robot.study.stability import instability
 from flexlambda.robot.study.system import component_parameters
 
 
-def parameters(scenario: str, controller: str, n_modes: int) -> dict:
-    return component_parameters(scenario, controller, ["controller.measurement=sensors", f"plant.n_modes={n_modes}"])
+def parameters(scenario: str, controller: str, n_modes: int, seed: int = 1) -> dict:
+    return component_parameters(scenario, controller, ["controller.measurement=sensors", f"plant.n_modes={n_modes}",
+                                                       f"plant.noise_seed={seed}"])
 
 
-def summary(scenario: str, controller: str, n_modes: int) -> dict:
-    return run_reference(parameters(scenario, controller, n_modes), scenario=scenario, lyapunov=False).summary
+def summary(scenario: str, controller: str, n_modes: int, seed: int = 1) -> dict:
+    return run_reference(parameters(scenario, controller, n_modes, seed), scenario=scenario, lyapunov=False).summary
 
 
 @pytest.mark.slow
@@ -24,6 +25,16 @@ def summary(scenario: str, controller: str, n_modes: int) -> dict:
 @pytest.mark.parametrize("controller", KINDS)
 def test_every_controller_is_stable_on_a_three_mode_plant(controller, scenario):
     one, three = summary(scenario, controller, 1), summary(scenario, controller, 3)
+    assert instability(three, one) is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [2, 3, 4])
+@pytest.mark.parametrize("scenario", ["undisturbed", "friction", "combined"])
+def test_the_new_controller_is_stable_on_a_three_mode_plant_whatever_the_noise(scenario, seed):
+    """On the sensors a run is one draw of its noise (docs/results.md "The noise's share"): lq-kf's
+    three-mode verdict holds for other seeds than the shipped one, not only for it."""
+    one, three = summary(scenario, "lq-kf", 1, seed), summary(scenario, "lq-kf", 3, seed)
     assert instability(three, one) is None
 
 
