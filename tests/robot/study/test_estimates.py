@@ -49,6 +49,48 @@ def test_the_true_disturbance_does_the_work_of_the_applied_forces(model):
     assert Q_p @ dp == pytest.approx(work, rel=1e-5)
 
 
+def _states(model, rows: int, seed: int) -> np.ndarray:
+    """[q, qd] of ``rows`` closed-loop states near the equilibrium, with some bending and speed."""
+    rng = np.random.default_rng(seed)
+    x0 = equilibrium_state(model, -0.55, -0.52)
+    m = 2 + model.n
+    out = []
+    for _ in range(rows):
+        x = x0.copy()
+        x[:2] += rng.normal(size=2) * 0.01
+        x[2:m] += rng.normal(size=model.n) * 1e-3
+        x[m:] = rng.normal(size=m) * 0.1
+        out.append(np.concatenate(model.expand(x)))
+    return np.array(out)
+
+
+def test_the_kernels_true_disturbance_is_its_numpy_statement(model):
+    X = _states(model, 12, seed=4)
+    q = X[:, :model.nq]
+    rng = np.random.default_rng(5)
+    F, f = rng.normal(size=(12, 2)) * 10, rng.normal(size=(12, 2))
+    expected = [coordinate_map(model.constraint(q[k])[1]).T @ model.applied_forces(q[k], F[k], f[k])
+                for k in range(12)]
+    assert np.allclose(model.true_disturbance(q, F, f), expected, rtol=1e-13, atol=1e-13)
+    assert np.array_equal(true_disturbance(model, q[3], F[3], f[3]), model.true_disturbance(q, F, f)[3])
+
+
+def test_the_kernels_actuated_disturbance_is_eq_12_of_the_forces(model):
+    X = _states(model, 12, seed=6)
+    rng = np.random.default_rng(7)
+    F, f = rng.normal(size=(12, 2)) * 10, rng.normal(size=(12, 2))
+    expected = []
+    for k in range(12):
+        q, qd = X[k, :model.nq], X[k, model.nq:]
+        M, _, Bu = model.reduced(q, qd)
+        d = M @ (model.accel(q, qd, model.applied_forces(q, F[k], f[k])) - model.accel(q, qd))
+        expected.append(np.linalg.solve(Bu.T @ Bu, Bu.T @ d))
+    assert np.allclose(model.actuated_disturbance(X, F, f), expected, rtol=1e-12, atol=1e-12)
+    assert np.allclose(model.actuated_disturbance(X, F, 0 * f)[:, :2], F, rtol=1e-10)  # cart forces act on the drives
+    with pytest.raises(ValueError, match="12 states, 11 cart forces"):
+        model.actuated_disturbance(X, F[:11], f)
+
+
 def test_each_observer_reports_its_estimate_on_p():
     params = component_parameters("combined", "nlc-mdob")["controller"]
     mdob = build_controller(params)

@@ -18,7 +18,10 @@ import pytest
 
 from flexlambda import cli
 from flexlambda.robot.parameters import project_ssp_dir
-from flexlambda.robot.study.reference import run_reference
+from flexlambda.robot.control.controllers import build_controller
+from flexlambda.robot.model.plant import start_state
+from flexlambda.robot.model.robot import RobotModel
+from flexlambda.robot.study.reference import LyapunovProbe, run_reference
 from flexlambda.robot.study.system import component_parameters
 
 
@@ -67,6 +70,33 @@ def test_lyapunov_function_along_nlc_dob(run, scenario):
     assert np.all(np.isfinite(V))
     assert V.min() >= 0.0  # a sum of positive-definite quadratic forms, eq. (16)
     assert V.max() > 0.0
+
+
+def test_the_lyapunov_values_of_a_run_are_eq_16_row_by_row():
+    """LyapunovProbe computes V for all rows at once; here eq. (16) for each row on its own."""
+    params = component_parameters("combined", "nlc-dob")
+    model = RobotModel(params["plant"])
+    ctrl = build_controller(params["controller"], model=model)
+    rng = np.random.default_rng(2)
+    x0 = start_state(model, params["plant"])
+    times = np.array([0.0, 0.25, 0.4])
+    probe = LyapunovProbe(ctrl, model, len(times))
+    states = []
+    for k in range(len(times)):
+        x = x0 + np.r_[rng.normal(size=3) * [1e-3, 1e-3, 1e-4], rng.normal(size=3) * 0.05]
+        states.append(model.expand(x))
+        probe.record(k, *states[-1])
+    rows = {"time": times, **{name: rng.normal(size=len(times)) for name in
+                              ("F_fric1", "F_fric2", "f_ee_x", "f_ee_y", "d_hat1", "d_hat2")}}
+    P, A, H = probe.P, probe.A, probe.H
+    for k, (q, qd) in enumerate(states):
+        q_d, qd_d, _, _ = ctrl.table.sample(times[k])
+        e, ed = q[:2] - q_d[:2], qd[:2] - qd_d[:2]
+        M, _, Bu = model.reduced(q, qd)
+        Q = model.applied_forces(q, [rows["F_fric1"][k], rows["F_fric2"][k]], [rows["f_ee_x"][k], rows["f_ee_y"][k]])
+        d_a = np.linalg.solve(Bu.T @ Bu, Bu.T @ (M @ (model.accel(q, qd, Q) - model.accel(q, qd))))
+        e_d = d_a - [rows["d_hat1"][k], rows["d_hat2"][k]]
+        assert probe.values(rows)[k] == pytest.approx(ed @ P @ ed + e @ A @ e + e_d @ H @ e_d, rel=1e-12)
 
 
 # -- invalid input ----------------------------------------------------------------------

@@ -50,6 +50,8 @@ def load() -> ctypes.CDLL:
             "lr_servo": ([P, P, P, P, P, P, P, P, P, P, P], I),
             "lr_servo_batch": ([P, I, P, P, P, P, P, P, P, P, P], I),
             "lr_rigid_ee_batch": ([P, I, P, P, P], I),
+            "lr_true_disturbance_batch": ([P, I, P, P, P, P], I),
+            "lr_actuated_disturbance_batch": ([P, I, P, P, P, P], I),
             "lr_nlc_law": ([P, P, P, P, P, P], I),
             "lr_fl_law": ([P, P, P, D, D, P], I),
             "lr_nlc_dob_law": ([P, P, P, P, P, P], I),

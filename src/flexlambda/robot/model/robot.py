@@ -92,6 +92,32 @@ class RobotModel:
             raise ValueError(f"the mechanism cannot close for s1={s1[k]}, s2={s2[k]}")
         return out
 
+    def true_disturbance(self, q, F, f_ee) -> np.ndarray:
+        """(N x (2 + n)) the cart forces F and the EE forces f_ee (N x 2 each) at the configurations q
+        (N x nq) as the generalized force on the independent coordinates [s1, s2, qe]: T^T (B F + J^T f_ee),
+        T = dq/dp (one kernel call, lr_true_disturbance_batch)."""
+        q, F, f_ee = (np.ascontiguousarray(a, float) for a in (q, F, f_ee))
+        out = np.empty((len(q), 2 + self.n))
+        self._batch_call("lr_true_disturbance_batch", q, F, f_ee, out)
+        return out
+
+    def actuated_disturbance(self, x, F, f_ee) -> np.ndarray:
+        """(N x 2) what the cart forces F and EE forces f_ee (N x 2 each) add to eq. (10) at the states
+        x = [q, qd] (N x 2 nq), projected on the drives as eq. (12) does: M (q''(with) - q''(without))
+        through (B_u^T B_u)^-1 B_u^T (one kernel call, lr_actuated_disturbance_batch)."""
+        x, F, f_ee = (np.ascontiguousarray(a, float) for a in (x, F, f_ee))
+        out = np.empty((len(x), 2))
+        self._batch_call("lr_actuated_disturbance_batch", x, F, f_ee, out)
+        return out
+
+    def _batch_call(self, name: str, rows: np.ndarray, F: np.ndarray, f_ee: np.ndarray, out: np.ndarray) -> None:
+        if not len(rows) == len(F) == len(f_ee):
+            raise ValueError(f"{name}: {len(rows)} states, {len(F)} cart forces, {len(f_ee)} EE forces")
+        failed = getattr(self._lib, name)(self._pa, len(rows), rows.ctypes.data, F.ctypes.data, f_ee.ctypes.data,
+                                          out.ctypes.data)
+        if failed:
+            raise ValueError(f"singular configuration at row {-failed - 1}")
+
     def strain(self, q) -> float:
         q = np.ascontiguousarray(q, float)
         return float(self._lib.lr_strain(self._pa, q.ctypes.data))

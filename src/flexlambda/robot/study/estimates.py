@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from ...cosim.master.output import ResultFile
-from ..control.observers import coordinate_map
 
 FILE_NAME = "disturbance.csv"
 
@@ -31,11 +30,10 @@ def coordinate_names(n: int) -> list[str]:
     return ["s1", "s2", *(f"qe{i}" for i in range(1, n + 1))]
 
 
-def true_disturbance(model, q, F_fric, f_ee, T: np.ndarray | None = None, select=None) -> np.ndarray:
-    """Q_p (2 + n): the friction and the EE force as the generalized force on p at q (``T``,
-    ``select``: buffers for coordinate_map, as a recorder keeps them)."""
-    T = coordinate_map(model.constraint(q)[1], T, select)
-    return T.T @ model.applied_forces(q, F_fric, f_ee)
+def true_disturbance(model, q, F_fric, f_ee) -> np.ndarray:
+    """Q_p (2 + n): the friction and the EE force as the generalized force on p at q (the kernel's
+    RobotModel.true_disturbance, for one configuration)."""
+    return model.true_disturbance(np.atleast_2d(q), np.atleast_2d(F_fric), np.atleast_2d(f_ee))[0]
 
 
 def estimate_of(controller) -> np.ndarray | None:
@@ -45,7 +43,11 @@ def estimate_of(controller) -> np.ndarray | None:
 
 
 class DisturbanceRecorder:
-    """Q_p, the controller's estimate and the state estimator's d, one row per recorded instant."""
+    """Q_p, the controller's estimate and the state estimator's d, one row per recorded instant.
+
+    The estimates are the controller's state at the instant, so they are copied as the run goes; Q_p
+    needs only the configuration and the forces, and is computed for all rows in one kernel call
+    when the columns are asked for."""
 
     def __init__(self, plant_model, controller, n_rows: int):
         self.plant_model, self.controller = plant_model, controller
@@ -59,15 +61,16 @@ class DisturbanceRecorder:
             self.names += ["d_est1", "d_est2"]
         self.data = np.zeros((n_rows, len(self.names)))
         self._n_true = n_true
-        nq = plant_model.nq
-        self._select = np.r_[0, 1, 4:nq]
-        self._T = np.zeros((nq, n_true))
-        self._T[self._select, np.arange(n_true)] = 1.0
+        self._q = np.zeros((n_rows, plant_model.nq))
+        self._forces = np.zeros((n_rows, 4))  # F_fric, f_ee
+        self._rows = 0
 
     def record(self, k: int, t: float, q, F_fric, f_ee) -> None:
         row = self.data[k]
         row[0] = t
-        row[1:1 + self._n_true] = true_disturbance(self.plant_model, q, F_fric, f_ee, self._T, self._select)
+        self._q[k] = q
+        self._forces[k, :2], self._forces[k, 2:] = F_fric, f_ee
+        self._rows = max(self._rows, k + 1)
         at = 1 + self._n_true
         if self.has_estimate:
             est = estimate_of(self.controller)
@@ -78,6 +81,9 @@ class DisturbanceRecorder:
 
     @property
     def columns(self) -> dict[str, np.ndarray]:
+        k = self._rows
+        self.data[:k, 1:1 + self._n_true] = self.plant_model.true_disturbance(self._q[:k], self._forces[:k, :2],
+                                                                              self._forces[:k, 2:])
         return {name: self.data[:, i] for i, name in enumerate(self.names)}
 
 

@@ -114,7 +114,7 @@ class ClosedLoop:
         self.friction_p = LuGreParameters.from_mapping(parameters["friction"])
         self.load_p = EEForceParameters.from_mapping(parameters["load"])
         self.friction = LuGre(self.friction_p)
-        self.lyapunov = LyapunovProbe(self.controller, model) if lyapunov else None
+        self._lyapunov = lyapunov
         self._estimates = estimates
         self.disturbance: DisturbanceRecorder | None = None
         h_ctrl = self.controller.h
@@ -128,8 +128,7 @@ class ClosedLoop:
         n_sub = int(round(stop / dt))
         n_rows = n_sub // self.per_record + 1
         rows = {name: np.zeros(n_rows) for name in COLUMNS}
-        if self.lyapunov is not None:
-            rows["lyapunov"] = np.zeros(n_rows)
+        probe = LyapunovProbe(controller, plant.model, n_rows) if self._lyapunov else None
         record = self.disturbance = DisturbanceRecorder(plant.model, controller, n_rows) if self._estimates else None
         # the substeps between two samples or records run in the kernel (model/coupled.py)
         coupled = CoupledPlant(plant, self.friction if self.friction_p.enabled else None,
@@ -147,8 +146,8 @@ class ClosedLoop:
                 u = controller.sample(t, y, q, qd)
             if i % per_record == 0:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
-                if self.lyapunov is not None:
-                    rows["lyapunov"][row] = self.lyapunov.value(t, plant.q, plant.qd, F_fric, f_ee)
+                if probe is not None:
+                    probe.record(row, plant.q, plant.qd)
                 if record is not None:
                     record.record(row, t, plant.q, F_fric, f_ee)
                 row += 1
@@ -159,6 +158,8 @@ class ClosedLoop:
             following = min((i // per_sample + 1) * per_sample, (i // per_record + 1) * per_record, n_sub)
             coupled.advance(i, following - i, dt, u)
             i = following
+        if probe is not None:
+            rows["lyapunov"] = probe.values(rows)
         return rows
 
 
@@ -180,9 +181,11 @@ class LyapunovProbe:
     V = e_a'^T P e_a' + e_a^T A e_a (+ e_d^T H e_d), A = P K_Pa, e_d = d_a - d_hat_a
     with d_a the true disturbance projected on the actuated joints (eq. 12),
     known here because the simulation knows the friction and the EE force.
+    The run records the plant's state at each row; V follows for all rows at
+    once from them and the row's forces and d_hat (the run's columns).
     """
 
-    def __init__(self, controller, model: RobotModel):
+    def __init__(self, controller, model: RobotModel, n_rows: int):
         self.controller = controller
         self.model = model
         self.active = hasattr(controller, "K_P")
@@ -191,20 +194,25 @@ class LyapunovProbe:
             self.P = obs.P if isinstance(obs, PaperObserver) else np.eye(2)
             self.A = self.P @ controller.K_P[:2, :2]
             self.H = np.linalg.inv(obs.gain_matrix) if isinstance(obs, PaperObserver) else None
+            self._x = np.zeros((n_rows, 2 * model.nq))
 
-    def value(self, t, q, qd, F_fric, f_ee) -> float:
+    def record(self, k: int, q, qd) -> None:
+        if self.active:
+            nq = self.model.nq
+            self._x[k, :nq], self._x[k, nq:] = q, qd
+
+    def values(self, rows: dict[str, np.ndarray]) -> np.ndarray:
+        """V at every row of the run's columns ``rows`` (time, F_fric*, f_ee*, d_hat*)."""
         if not self.active:
-            return float("nan")
-        q_d, qd_d, _, _ = self.controller.table.sample(t)
-        e, ed = q[:2] - q_d[:2], qd[:2] - qd_d[:2]  # the drives: any plant's modes
-        V = ed @ self.P @ ed + e @ self.A @ e
+            return np.full(len(rows["time"]), np.nan)
+        nq = self.model.nq
+        desired = [self.controller.table.sample(t) for t in rows["time"]]
+        e = self._x[:, :2] - np.array([q_d[:2] for q_d, _, _, _ in desired])  # the drives: any plant's modes
+        ed = self._x[:, nq:nq + 2] - np.array([qd_d[:2] for _, qd_d, _, _ in desired])
+        V = np.einsum("ki,ij,kj->k", ed, self.P, ed) + np.einsum("ki,ij,kj->k", e, self.A, e)
         if self.H is not None:
-            model = self.model
-            M, _, Bu = model.reduced(q, qd)
-            # the disturbance as it enters eq. (10): M (q''(with d) - q''(without))
-            Q = model.applied_forces(q, F_fric, f_ee)
-            d = M @ (model.accel(q, qd, Q) - model.accel(q, qd))
-            d_a = np.linalg.solve(Bu.T @ Bu, Bu.T @ d)  # eq. (12): projected on the drives
-            e_d = d_a - self.controller.d_hat
-            V += e_d @ self.H @ e_d
-        return float(V)
+            pair = lambda a, b: np.column_stack([rows[a], rows[b]])  # noqa: E731
+            d_a = self.model.actuated_disturbance(self._x, pair("F_fric1", "F_fric2"), pair("f_ee_x", "f_ee_y"))
+            e_d = d_a - pair("d_hat1", "d_hat2")
+            V += np.einsum("ki,ij,kj->k", e_d, self.H, e_d)
+        return V

@@ -521,6 +521,82 @@ int lr_rigid_ee_batch(const double *p, int N, const double *s1, const double *s2
     return 0;
 }
 
+/* x = B_u^+ r = (B_u^T B_u)^-1 B_u^T r (2), B_u nq x 2 row-major: the drives' share of a generalized
+ * force r (nq); -2 where B_u has no full column rank. */
+static int drives_share(const double *Bu, int nq, const double *r, double *x) {
+    double BtB[4] = {0.0, 0.0, 0.0, 0.0}, Btr[2] = {0.0, 0.0};
+    for (int i = 0; i < nq; ++i) {
+        const double b0 = Bu[i * 2], b1 = Bu[i * 2 + 1];
+        BtB[0] += b0 * b0; BtB[1] += b0 * b1; BtB[3] += b1 * b1;
+        Btr[0] += b0 * r[i]; Btr[1] += b1 * r[i];
+    }
+    BtB[2] = BtB[1];
+    const double det = BtB[0] * BtB[3] - BtB[1] * BtB[2];
+    if (fabs(det) < 1e-300) return -2;
+    x[0] = (BtB[3] * Btr[0] - BtB[1] * Btr[1]) / det;
+    x[1] = (BtB[0] * Btr[1] - BtB[2] * Btr[0]) / det;
+    return 0;
+}
+
+/* B F + J^T f at q: the generalized force of the cart forces F (2) and the EE force f (2). */
+static void applied_force(const double *p, const double *q, const double *F, const double *f, double *Q) {
+    const int nq = 4 + (int)p[0];
+    double J[2 * NQMAX];
+    lr_ee(p, q, NULL, NULL, J, NULL);
+    for (int i = 0; i < nq; ++i) Q[i] = J[i] * f[0] + J[nq + i] * f[1];
+    Q[0] += F[0];
+    Q[1] += F[1];
+}
+
+/* The study's true disturbance (study/estimates.py) at N recorded configurations
+ * q (N x nq): the cart forces F and EE forces f (N x 2 each) as the generalized
+ * force on the independent coordinates p = [s1, s2, qe], Q_p = T^T (B F + J^T f)
+ * (N x (2 + n)), T = dq/dp the map with C T = 0: T's rows of the angles are
+ * -C_alpha^-1 C_p, those of p the identity. */
+int lr_true_disturbance_batch(const double *p, int N, const double *q, const double *F, const double *f,
+                              double *Qp) {
+    const int n = (int)p[0], nq = 4 + n, m = 2 + n;
+    double C[2 * NQMAX], Q[NQMAX];
+    for (int k = 0; k < N; ++k) {
+        const double *qk = q + (size_t)k * nq;
+        lr_constraint(p, qk, NULL, NULL, C, NULL);
+        applied_force(p, qk, F + 2 * k, f + 2 * k, Q);
+        const double a = C[2], b = C[3], c = C[nq + 2], d = C[nq + 3], det = a * d - b * c;
+        if (det == 0.0) return -(1 + k);
+        for (int j = 0; j < m; ++j) {
+            const int col = j < 2 ? j : j + 2; /* p's coordinate in q */
+            const double t_a1 = (b * C[nq + col] - d * C[col]) / det, t_a2 = (c * C[col] - a * C[nq + col]) / det;
+            Qp[(size_t)k * m + j] = Q[col] + t_a1 * Q[2] + t_a2 * Q[3];
+        }
+    }
+    return 0;
+}
+
+/* What eq. (10) sees of the cart forces F and the EE forces f (N x 2 each) at N
+ * states x = [q, qd] (N x 2 nq), projected on the drives as eq. (12) does:
+ * d = M (q''(with them) - q''(without)), d_a = (B_u^T B_u)^-1 B_u^T d (N x 2;
+ * study/reference.py's Lyapunov probe). */
+int lr_actuated_disturbance_batch(const double *p, int N, const double *x, const double *F, const double *f,
+                                  double *d_a) {
+    const int nq = 4 + (int)p[0];
+    double M[NQMAX * NQMAX], Bu[2 * NQMAX], Q[NQMAX], with_[NQMAX], without[NQMAX];
+    for (int k = 0; k < N; ++k) {
+        const double *q = x + (size_t)k * 2 * nq, *qd = q + nq;
+        if (lr_reduced(p, q, qd, M, NULL, Bu, NULL, NULL)) return -(1 + k);
+        applied_force(p, q, F + 2 * k, f + 2 * k, Q);
+        if (lr_accel(p, q, qd, Q, with_, NULL) || lr_accel(p, q, qd, NULL, without, NULL)) return -(1 + k);
+        double dq[NQMAX], d[NQMAX];
+        for (int i = 0; i < nq; ++i) dq[i] = with_[i] - without[i];
+        for (int i = 0; i < nq; ++i) {
+            double s = 0.0;
+            for (int j = 0; j < nq; ++j) s += M[i * nq + j] * dq[j];
+            d[i] = s;
+        }
+        if (drives_share(Bu, nq, d, d_a + 2 * k)) return -(1 + k);
+    }
+    return 0;
+}
+
 /* ---- control laws ------------------------------------------------------ */
 /*
  * The sampled controllers evaluate these once per sample; in numpy the same
@@ -564,17 +640,7 @@ int lr_nlc_law(const double *p, const double *x, const double *ref, const double
         if (multipliers(L, C, nq, NULL, MQ, MCt, l)) return -2;
         for (int i = 0; i < nq; ++i) rhs[i] -= Q[i] + C[i] * l[0] + C[nq + i] * l[1];
     }
-    double BtB[4] = {0.0, 0.0, 0.0, 0.0}, Btr[2] = {0.0, 0.0};
-    for (int i = 0; i < nq; ++i) {
-        const double b0 = Bu[i * 2], b1 = Bu[i * 2 + 1];
-        BtB[0] += b0 * b0; BtB[1] += b0 * b1; BtB[3] += b1 * b1;
-        Btr[0] += b0 * rhs[i]; Btr[1] += b1 * rhs[i];
-    }
-    BtB[2] = BtB[1];
-    const double det = BtB[0] * BtB[3] - BtB[1] * BtB[2];
-    if (fabs(det) < 1e-300) return -2;
-    out[0] = (BtB[3] * Btr[0] - BtB[1] * Btr[1]) / det;
-    out[1] = (BtB[0] * Btr[1] - BtB[2] * Btr[0]) / det;
+    if (drives_share(Bu, nq, rhs, out)) return -2;
     out[2] = M[0]; out[3] = M[1]; out[4] = M[nq]; out[5] = M[nq + 1];
     out[6] = ed[0]; out[7] = ed[1];
     return 0;
