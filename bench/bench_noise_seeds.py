@@ -9,11 +9,11 @@ the state to 1 µm, so a run is one draw of a random experiment: its max
 e-abs is the largest value of a noise-driven error, and a last-bit change
 anywhere upstream (another BLAS, another cache) turns into other readings
 and another draw. This table runs the monolithic reference with the seeds
-1..N and prints, per scenario x controller and plant (``plant.n_modes``,
-the controller keeps its one mode; a column when there are several), max e-abs [mm] with the shipped seed 1,
-the median, the smallest and the largest over the seeds, the peak drive
-force's range [N], the longest time at the drive limit [ms] and the runs
-that left the workspace. With more than one of ``--modes``, the last column
+1..N and prints, per scenario x controller (and plant, ``plant.n_modes``,
+when there are several; the controller keeps its one mode), max e-abs [mm]
+with the shipped seed 1, the median, the smallest and the largest over the
+seeds, the peak drive force's range [N], the longest time at the drive
+limit [ms] and the runs that left the workspace. With more than one of ``--modes``, the last column
 counts the seeds whose run is not stable next to the same seed's run on the
 first plant (study/stability.py, the rule of bench_plant_modes.py).
 docs/results.md ("The noise's share") quotes these tables.
