@@ -6,7 +6,10 @@ it, and prints the lateness figures of the paced loop and the EE error next to
 the same run with every FMU in-process. Run it on a quiet machine: it measures
 the machine as much as the code.
 
-    python bench/bench_hil.py [--scenario S] [--controller C] [--friction-inside]
+    python bench/bench_hil.py [--scenario S] [--controller C] [--friction-inside] [--param C.V=X ...]
+
+``--param`` goes to both runs, e.g. ``--controller lq-kf --param controller.measurement=sensors``:
+the controller on the emulator's encoders and strain gauges.
 """
 import argparse
 import json
@@ -31,8 +34,11 @@ def main() -> None:
     parser.add_argument("--controller", default="nlc-dob")
     parser.add_argument("--friction-inside", action="store_true",
                         help="LuGre inside the emulated drives (the system's friction component disabled)")
+    parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                        help="a parameter of both runs (repeatable)")
     args = parser.parse_args()
-    common = ["--scenario", args.scenario, "--controller", args.controller, "--step", "0.001", "--stop", "0.9"]
+    common = ["--scenario", args.scenario, "--controller", args.controller, "--step", "0.001", "--stop", "0.9",
+              *(item for text in args.param for item in ("--param", text))]
     # With friction inside the drives the system's friction component is off; the
     # in-process run keeps it, so both see the same friction.
     hil_only = ["--param", "friction.enabled=false"] if args.friction_inside else []
@@ -51,7 +57,7 @@ def main() -> None:
             emulator.wait(timeout=10)
     rt = hil["realtime"]
     print(f"{args.scenario} x {args.controller}, 1 ms, plant = hil-emulator"
-          + (" with friction inside" if args.friction_inside else ""))
+          + (" with friction inside" if args.friction_inside else "") + "".join(f", {p}" for p in args.param))
     print(f"  real-time factor of the loop   {hil['real_time_factor']:.3f}")
     print(f"  lateness mean / p99 / max      {rt['lateness_mean_s'] * 1e3:.3f} / {rt['lateness_p99_s'] * 1e3:.3f} / "
           f"{rt['lateness_max_s'] * 1e3:.3f} ms")
