@@ -307,3 +307,31 @@ def test_at_rest_the_filter_blends_into_its_slower_modal_load(params, model):
         hold = -3e4 * (plant.q[:2] - x0[:2]) - 600 * plant.qd[:2]
         plant.advance(H, hold, (1.0, -1.0) if k >= 100 else (0.0, 0.0))
     assert not np.allclose(twin.z, fast.z)  # the two gains differ once the load comes
+
+
+def test_with_a_delay_the_filter_predicts_through_the_forces_applied_since(params, model):
+    """A reading delayed by d samples: the filter corrects its estimate at the reading's instant and predicts
+    it to the present with the d forces applied since. Without corrections (K = 0) both filters are the
+    same open-loop prediction from the robot at rest, the delayed one d steps (of zero force) longer."""
+    from flexlambda.robot.control.nlc_kf import DisturbanceFilter
+
+    pose = DESIGN["pose"]
+    plain = DisturbanceFilter(model, H, params, pose)
+    late = DisturbanceFilter(model, H, {**params, "measurement_delay": 2 * H}, pose)
+    assert (plain.delay_samples, late.delay_samples) == (0, 2)
+    for f in (plain, late):
+        f._arrays[0][:] = 0.0  # the gain the kernel reads: no correction
+    x0 = equilibrium_state(model, *pose)
+    q0, qd0 = model.expand(x0)
+    y = np.r_[x0[:2], qd0[:2], plain.gauges @ q0[4:]]  # the robot at rest, read exactly
+    rng = np.random.default_rng(8)
+    u = rng.normal(size=(40, 2)) * 5.0
+    for k in range(40):
+        out_plain = plain.estimate(y, u[k - 1] if k else np.zeros(2))
+        out_late = late.estimate(y, u[k - 1] if k else np.zeros(2))
+        for a, b in zip(out_plain, out_late):
+            assert np.allclose(a, b, rtol=1e-9, atol=1e-12)
+    assert np.allclose(plain.z, late.z, rtol=1e-9, atol=1e-12)
+    assert abs(plain.z[0] - x0[0]) > 1e-6  # the forces moved it: the check is not at rest
+    with pytest.raises(UserError, match="whole number of samples"):
+        DisturbanceFilter(model, H, {**params, "measurement_delay": 1.5 * H}, pose)

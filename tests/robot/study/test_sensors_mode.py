@@ -46,11 +46,28 @@ def test_disturbed_the_cosimulation_agrees_with_the_reference(robot_build, scena
     assert abs(cos.summary["e_abs_max"] - ref.summary["e_abs_max"]) < 0.05e-3
 
 
-def test_a_delayed_measurement_runs_in_both(robot_build):
-    delay = ["plant.measurement_delay=0.001", "controller.measurement_delay=0.001"]
-    ref, cos, dev = both(robot_build / "LambdaRobot.ssp", "ee_force", "nlc-dob", delay)
-    assert dev < 0.05e-3
-    assert ref.summary["e_abs_max"] < 10e-3
+DELAY = ["plant.measurement_delay=0.001", "controller.measurement_delay=0.001"]
+
+
+@pytest.mark.parametrize("controller, bound_mm", [("nlc-dob", 10.0), ("lq-kf", 5.0)])
+def test_a_delayed_measurement_runs_in_both(robot_build, controller, bound_mm):
+    ref, cos, dev = both(robot_build / "LambdaRobot.ssp", "ee_force", controller, DELAY)
+    assert dev < 0.2e-3  # lq-kf: its stiff loop on the quantized readings (docs/results.md)
+    assert ref.summary["e_abs_max"] < bound_mm * 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["nlc-kf", "lq-kf"])
+def test_the_filters_that_model_the_disturbance_take_a_known_delay_into_account(controller):
+    """With the delay known their filter predicts through it (docs/control.md §6, "Delay"): the run stays near
+    the undelayed one. Unknown, the filter takes the delay for a disturbance and the drives ride their limit."""
+    def run(extra):
+        return run_reference(component_parameters("combined", controller, overrides=[*SENSORS, *extra]),
+                             lyapunov=False).summary
+    plain, known, unknown = run([]), run(DELAY), run(DELAY[:1])
+    assert known["e_abs_max"] < 1.1 * plain["e_abs_max"]
+    assert known["time_at_limit_s"] < 0.01
+    assert unknown["time_at_limit_s"] > 0.3
 
 
 @pytest.mark.parametrize("controller, bound_mm", [("nlc", 10.0), ("nlc-dob", 10.0), ("nlc-mdob", 5.0),

@@ -158,7 +158,8 @@ class SampledController:
         """What the kernel's controller reads ahead-computed (model/kernel/robot_blocks.h names them)."""
         model, flexible = self.model, self.flexible
         n, p = model.n, self.traj.parameters
-        delay = self.estimator.delay_samples if self.estimator is not None else 0
+        reader = self.estimator if self.estimator is not None else getattr(self, "filter", None)  # nlc-kf's reads
+        delay = reader.delay_samples if reader is not None else 0
         sections = {
             "meta": [1.0, KIND_CODES[self.kernel_kind], n, self.h, float(flexible.t[0]), flexible.dt, delay, 0.0],
             "model_p": model.p,

@@ -55,6 +55,18 @@ from ..model.sensors import SensorParameters
 _FLOOR = np.array([1e-14, 1e-14, 1e-10, 1e-10, 1e-18, 1e-18])
 
 
+def delay_samples(sensors: SensorParameters, h: float) -> int:
+    """The readings' delay (sensors.ssv's measurement_delay) in whole samples of h, at most the kernel's."""
+    delay = sensors.measurement_delay / h
+    samples = int(round(delay))
+    if abs(delay - samples) > 1e-6:
+        raise UserError(f"estimator: measurement_delay ({sensors.measurement_delay:g} s) must be a whole "
+                        f"number of samples ({h:g} s)")
+    if samples > DELAY_MAX:
+        raise UserError(f"estimator: a measurement delay of {samples} samples is more than the kernel's {DELAY_MAX}")
+    return samples
+
+
 def sensor_noise(sensors: SensorParameters, gauge_noise: float = 0.0) -> np.ndarray:
     """R: the sensors' noise variances (SensorParameters.reading_variances), the gauges' at least
     ``gauge_noise``'s, each at least _FLOOR's."""
@@ -132,11 +144,7 @@ class StateEstimator:
         self.h = h
         sensors = SensorParameters.from_mapping(params)
         self.gauges = sensors.gauges(model)
-        delay = sensors.measurement_delay / h
-        self.delay_samples = int(round(delay))
-        if abs(delay - self.delay_samples) > 1e-6:
-            raise UserError(f"estimator: measurement_delay ({sensors.measurement_delay:g} s) must be a whole "
-                            f"number of samples ({h:g} s)")
+        self.delay_samples = delay_samples(sensors, h)
         gauge_noise = float(params["estimator_gauge_noise"])
         if not (gauge_noise >= 0 and math.isfinite(gauge_noise)):
             raise UserError(f"estimator: estimator_gauge_noise must be a finite number >= 0, got {gauge_noise}")
@@ -150,9 +158,6 @@ class StateEstimator:
         self.K, self.P = kalman_gain(model, h, pose, self.C, R, force_rms, ee_rms, drift)
         self._nx = 2 * (2 + model.n)
         self._gauge_inverse = np.linalg.pinv(self.gauges)
-        if self.delay_samples > DELAY_MAX:
-            raise UserError(f"estimator: a measurement delay of {self.delay_samples} samples is more than the "
-                            f"kernel's {DELAY_MAX}")
         # the per-sample filter is the kernel's (kernel/estimator.c), on arrays it keeps pointers to
         self._arrays = [np.ascontiguousarray(a, float) for a in (self.K, self.C, self._gauge_inverse)]
         self._buffer = native.block_buffer("estimator_size")

@@ -14,6 +14,11 @@ sine as a vector at the EE (an oscillator at the load's frequency):
     z_k^- = [Phi(x; u + d, e, s), d, e, R(omega h) [s, s'/omega]]   one RK4 step of the plant model
     z_k = z_k^- + K (y_k - C x_k^-)                                  K: disturbance_model.filter_gain
 
+With a measurement delay of d samples (sensors.ssv's ``measurement_delay``, on the
+sensors) y_k is the state at t_k - d h: the filter corrects its estimate at that
+instant and predicts it to t_k through the d forces applied since, as the state
+estimator does (lr_kf_set_delay).
+
 The estimate enters nlc-mdob's law as its observer's does: as a known force
 in eq. (5) (d, the modal load low-passed with ``kf_load_tau``, the sine's
 generalized force), and the modal load, low-passed, in the desired
@@ -28,18 +33,20 @@ docs/control.md §8 derives it.
 """
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 
 from ...cosim.errors import UserError
 from ..model import native
-from ..model.block_structs import KfState, state_view
+from ..model.block_structs import DELAY_MAX, KfState, state_view
 from ..model.native import address
 from ..model.plant import equilibrium_state
 from ..model.sensors import SensorParameters
 from .controllers import NlcMomentumObserver
 from .design import DESIGN
 from .disturbance_model import filter_gain, oscillator, weights_from
-from .estimators import measurement_matrix, sensor_noise
+from .estimators import delay_samples, measurement_matrix, sensor_noise
 from .observers import coordinate_map_at
 
 
@@ -61,6 +68,8 @@ class DisturbanceFilter:
         weights = weights_from(params)
         sensors = SensorParameters.from_mapping(params)
         self.gauges = sensors.gauges(model)
+        # the readings' delay: on the sensors, as the state estimator takes it; the exact channels have none
+        self.delay_samples = delay_samples(sensors, h) if str(params["measurement"]) == "sensors" else 0
         C = measurement_matrix(model, self.gauges)
         R = sensor_noise(sensors, weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)
@@ -89,6 +98,8 @@ class DisturbanceFilter:
             raise native.KernelError(err, "controller: nlc-kf's filter")
         if self.K_rest is not None:
             lib.lr_kf_set_rest(address(self._buffer), address(self.K_rest))
+        if lib.lr_kf_set_delay(address(self._buffer), self.delay_samples):
+            raise UserError(f"controller: nlc-kf's filter takes a delay of at most {DELAY_MAX} samples")
         self._y, self._u, self._F, self._f = np.zeros(6), np.zeros(2), np.zeros(2), np.zeros(2)
         self._q, self._qd = np.zeros(model.nq), np.zeros(model.nq)
         self.bind(address(self._buffer))
@@ -170,12 +181,11 @@ class DisturbanceFilter:
         return self._q.copy(), self._qd.copy()
 
     def get_state(self) -> dict:
-        return {"z": self.z.copy(), "started": self.started, "map": self.map.copy()}
+        """The filter's state: the estimate, and with a delay what it keeps at the readings' instant."""
+        return {"bytes": ctypes.string_at(ctypes.addressof(self._state), ctypes.sizeof(self._state))}
 
     def set_state(self, state: dict) -> None:
-        self.z[:] = state["z"]
-        self.started = bool(state["started"])
-        self.map = state["map"]
+        ctypes.memmove(ctypes.addressof(self._state), state["bytes"], ctypes.sizeof(self._state))
 
 
 class NlcKalman(NlcMomentumObserver):

@@ -67,7 +67,9 @@ class EstimatorState(ctypes.Structure):
 
 
 class KfState(ctypes.Structure):
-    _fields_ = [("started", _I32), ("pad", _I32), ("z", _D * KF_NZMAX), ("map", _D * (2 * (2 + KF_NMAX)))]
+    _fields_ = [("started", _I32), ("pad", _I32), ("z", _D * KF_NZMAX), ("map", _D * (2 * (2 + KF_NMAX))),
+                ("z_meas", _D * KF_NZMAX), ("map_meas", _D * (2 * (2 + KF_NMAX))),
+                ("inputs", (_D * 2) * (DELAY_MAX + 1)), ("steps", (_D * (2 + KF_NMAX)) * (DELAY_MAX + 1))]
 
 
 class ControllerState(ctypes.Structure):

@@ -88,6 +88,7 @@ def load() -> ctypes.CDLL:
             "lr_kf_init": ([P, P, P, P, P, P, P, I, D], I),
             "lr_kf_reset": ([P], None),
             "lr_kf_set_rest": ([P, P], None),
+            "lr_kf_set_delay": ([P, I], I),
             "lr_kf_estimate": ([P, P, P, P, D, P, P], I),
             "lr_kf_map": ([P, P, P], I),
             "lr_kf_applied": ([I, P, P, P, P, P], I),

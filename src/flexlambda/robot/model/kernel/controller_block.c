@@ -39,8 +39,9 @@ static int inverse2(const double *A, double *out) {
     return 0;
 }
 
-/* nlc-kf's filter from the kf_* sections (nlc-kf, lq-kf), its state the controller's, and the gauges for ideal y */
-static int filter_init(lr_controller *c, const void *blob, size_t blob_size) {
+/* nlc-kf's filter from the kf_* sections (nlc-kf, lq-kf), its state the controller's, and the gauges for
+ * ideal y; delay: the readings' delay in samples (the blob's meta) */
+static int filter_init(lr_controller *c, const void *blob, size_t blob_size, int delay) {
     const int n = c->n, m = 2 + n, nx = 2 * m, nz = nx + 2 + n + 4;
     if (n > LR_KF_NMAX) return LR_E_SETTINGS;
     const double *K = section(blob, blob_size, "kf_gain", nz, LR_NY);
@@ -50,7 +51,8 @@ static int filter_init(lr_controller *c, const void *blob, size_t blob_size) {
     const double *map0 = section(blob, blob_size, "kf_map0", m, 2);
     c->gauges = section(blob, blob_size, "kf_gauges", 2, n);
     if (!K || !C || !sine || !gi || !map0 || !c->gauges) return LR_E_SECTION;
-    const int status = lr_kf_init(&c->kf, c->p, K, C, sine, gi, map0, n, c->h);
+    int status = lr_kf_init(&c->kf, c->p, K, C, sine, gi, map0, n, c->h);
+    if (!status) status = lr_kf_set_delay(&c->kf, delay);
     if (status) return status;
     if (section_rows(blob, blob_size, "kf_gain_rest") > 0) { /* nlc-kf on the sensors: its gain at rest */
         const double *K_rest = section(blob, blob_size, "kf_gain_rest", nz, LR_NY);
@@ -137,7 +139,7 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
         if (!kinv) return LR_E_SECTION;
         c->state.load[0] = h / s->load_tau;
         memcpy(c->state.load + 1, kinv, sizeof(double) * n * n);
-        return filter_init(c, blob, blob_size); /* its filter replaces the state estimator */
+        return filter_init(c, blob, blob_size, (int)meta[6]); /* its filter replaces the state estimator */
     }
     case LR_KIND_LQ_KF: { /* the law's tables, one row per sample; the filter and the gauges for ideal y */
         const int nx = 2 * (2 + n), nw = 2 + n + 4;
@@ -148,7 +150,7 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
         c->lq_u_ff = section(blob, blob_size, "lq_u_ff", c->lq_rows, 2);
         c->lq_w_ff = section(blob, blob_size, "lq_w_ff", c->lq_rows, nw);
         if (c->lq_rows < 1 || !c->lq_gains || !c->lq_x_ff || !c->lq_u_ff || !c->lq_w_ff) return LR_E_SECTION;
-        return filter_init(c, blob, blob_size); /* its filter replaces the state estimator */
+        return filter_init(c, blob, blob_size, (int)meta[6]); /* its filter replaces the state estimator */
     }
     default: /* ff, nlc: no constants of their own; a new kind sets up its own here */
         break;

@@ -116,36 +116,88 @@ int lr_kf_init(lr_kf *k, const double *p, const double *K, const double *C, cons
 
 void lr_kf_set_rest(lr_kf *k, const double *K_rest) { k->K_rest = K_rest; }
 
+int lr_kf_set_delay(lr_kf *k, int delay) {
+    if (delay < 0 || delay > LR_DELAY_MAX) return LR_E_SETTINGS;
+    k->delay = delay;
+    return 0;
+}
+
 void lr_kf_reset(lr_kf *k) {
     lr_kf_state *s = k->live;
     memset(s, 0, sizeof *s);
     memcpy(s->map, k->map0, sizeof(double) * 2 * (2 + k->n));
+    memcpy(s->map_meas, k->map0, sizeof(double) * 2 * (2 + k->n));
+}
+
+/* z over one sample under the drive force u with map (J T)^T of its last estimate: the plant's
+ * RK4 step under u + the disturbance, the oscillator advanced, w_step (or NULL) added to [d, e] */
+static int predict(const lr_kf *k, double *z, const double *map, const double *u, const double *w_step) {
+    const int n = k->n;
+    double *w = z + k->nx, F[2], f[2], sine[4];
+    int err = lr_kf_applied(n, map, w, u, F, f);
+    if (err) return err;
+    if (lr_plant_step(k->p, z, F, f, k->h, 1)) return LR_E_MODEL;
+    lr_matvec(k->sine, 4, 4, w + 2 + n, sine);
+    memcpy(w + 2 + n, sine, sizeof sine);
+    if (w_step)
+        for (int i = 0; i < 2 + n; ++i) w[i] += w_step[i];
+    return 0;
+}
+
+/* the correction's gain: K, blended into K_rest by its share rest (into out) */
+static const double *gain(const lr_kf *k, double rest, double *out) {
+    if (!k->K_rest || rest == 0.0) return k->K;
+    lr_blend(k->K, k->K_rest, rest, k->nz * LR_NY, out); /* at rest: the gain of the slower modal load */
+    return out;
+}
+
+/* A delayed reading: the estimate at its instant (z_meas) predicted over the sample with the force
+ * applied then and corrected, then predicted to the present through the forces applied since. */
+static int estimate_delayed(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest) {
+    lr_kf_state *st = k->live;
+    const int n = k->n, nz = k->nz, d = k->delay, m = 2 + n;
+    double blended[LR_KF_NZMAX * LR_NY], q[LR_NQMAX], qd[LR_NQMAX];
+    int err;
+    if (!st->started) {
+        lr_first_reading(y, k->gauge_inv, n, st->z_meas, nz);
+        st->started = 1;
+    } else {
+        memmove(st->inputs[0], st->inputs[1], sizeof(double) * 2 * d);
+        memmove(st->steps[0], st->steps[1], sizeof(double) * (2 + LR_KF_NMAX) * d);
+        memcpy(st->inputs[d], u_last, sizeof(double) * 2);
+        for (int i = 0; i < m; ++i) st->steps[d][i] = w_step ? w_step[i] : 0.0;
+        if ((err = predict(k, st->z_meas, st->map_meas, st->inputs[0], st->steps[0]))) return err;
+        correct(nz, LR_NY, k->nx, k->C, gain(k, rest, blended), y, st->z_meas);
+    }
+    if (lr_expand(k->p, st->z_meas, q, qd)) return LR_E_MODEL;
+    if ((err = lr_kf_map(k->p, q, st->map_meas))) return err;
+    memcpy(st->z, st->z_meas, sizeof(double) * nz);
+    memcpy(st->map, st->map_meas, sizeof(double) * 2 * m);
+    for (int j = 1; j <= d; ++j) {
+        if ((err = predict(k, st->z, st->map, st->inputs[j], st->steps[j]))) return err;
+        if (lr_expand(k->p, st->z, q, qd)) return LR_E_MODEL;
+        if ((err = lr_kf_map(k->p, q, st->map))) return err;
+    }
+    return 0;
 }
 
 int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest,
                    double *q, double *qd) {
     lr_kf_state *st = k->live;
-    const int n = k->n, nx = k->nx, nz = k->nz;
-    double *z = st->z, *w = z + nx;
+    double *z = st->z;
+    if (k->delay) {
+        int err = estimate_delayed(k, y, u_last, w_step, rest);
+        if (err) return err;
+        return lr_expand(k->p, z, q, qd) ? LR_E_MODEL : 0;
+    }
     if (!st->started) {
-        lr_first_reading(y, k->gauge_inv, n, z, nz);
+        lr_first_reading(y, k->gauge_inv, k->n, z, k->nz);
         st->started = 1;
     } else {
-        double F[2], f[2], sine[4];
-        int err = lr_kf_applied(n, st->map, w, u_last, F, f);
-        if (err) return err;
-        if (lr_plant_step(k->p, z, F, f, k->h, 1)) return LR_E_MODEL;
-        lr_matvec(k->sine, 4, 4, w + 2 + n, sine);
-        memcpy(w + 2 + n, sine, sizeof sine);
-        if (w_step)
-            for (int i = 0; i < 2 + n; ++i) w[i] += w_step[i];
-        const double *K = k->K;
         double blended[LR_KF_NZMAX * LR_NY];
-        if (k->K_rest && rest != 0.0) { /* at rest: the gain of the slower modal load */
-            lr_blend(k->K, k->K_rest, rest, nz * LR_NY, blended);
-            K = blended;
-        }
-        correct(nz, LR_NY, nx, k->C, K, y, z);
+        int err = predict(k, z, st->map, u_last, w_step);
+        if (err) return err;
+        correct(k->nz, LR_NY, k->nx, k->C, gain(k, rest, blended), y, z);
     }
     if (lr_expand(k->p, z, q, qd)) return LR_E_MODEL;
     return lr_kf_map(k->p, q, st->map);

@@ -234,14 +234,21 @@ void lr_estimator_commit(lr_estimator *e, const double *u);
 typedef struct lr_kf_state {
     int32_t started;                  /* a reading was taken */
     int32_t pad;
-    double z[LR_KF_NZMAX];            /* [x, d (2), e (n), s (2), s'/omega (2)] at the latest reading */
+    double z[LR_KF_NZMAX];            /* [x, d (2), e (n), s (2), s'/omega (2)] at the latest sample */
     double map[2 * (2 + LR_KF_NMAX)]; /* (J T)^T (m x 2, row-major) at the latest estimate */
+    /* with a measurement delay of d samples: z and map at the latest reading's instant t_k - d h,
+     * and what acted since, oldest first (the drive forces, the known changes of [d, e]) */
+    double z_meas[LR_KF_NZMAX];
+    double map_meas[2 * (2 + LR_KF_NMAX)];
+    double inputs[LR_DELAY_MAX + 1][2];
+    double steps[LR_DELAY_MAX + 1][2 + LR_KF_NMAX];
 } lr_kf_state;
 
 typedef struct lr_kf {
     const double *p, *K, *C, *sine, *gauge_inv, *map0; /* the blob's model_p and kf_* sections */
     const double *K_rest; /* kf_gain_rest, or NULL: the gain the filter blends into at rest */
     int n, nx, nz;
+    int delay;          /* the readings' delay [samples] (lr_kf_set_delay) */
     double h;
     lr_kf_state state;  /* a stand-alone filter's state */
     lr_kf_state *live;  /* the state it works on: &state, or the controller's (do not copy the struct) */
@@ -254,6 +261,10 @@ int lr_kf_init(lr_kf *k, const double *p, const double *K, const double *C, cons
 void lr_kf_reset(lr_kf *k);
 /* The gain (nz x 6, kept by pointer) the correction blends into at rest, or NULL for none. */
 void lr_kf_set_rest(lr_kf *k, const double *K_rest);
+/* Readings delayed by delay samples (y_k is the state at t_k - delay h, 0 <= delay <= LR_DELAY_MAX):
+ * the filter corrects its estimate at that instant and predicts it to t_k through the drive forces
+ * applied since, as the state estimator does (docs/control.md §6). LR_E_SETTINGS beyond the range. */
+int lr_kf_set_delay(lr_kf *k, int delay);
 /* q, qd (nq each) at this sample from its reading y (6); u_last (2) the drive force applied
  * over the last sample; w_step (2 + n), or NULL, the known change of [d, e] over it (added to
  * the prediction of the random walk); rest in [0, 1] the share of K_rest in the gain
