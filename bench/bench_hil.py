@@ -23,9 +23,13 @@ FLEXLAMBDA = [sys.executable, "-m", "flexlambda.cli"]
 
 
 def run(args: list[str], out: Path) -> dict:
-    subprocess.run([*FLEXLAMBDA, "run", *args, "--out", str(out)], check=True, capture_output=True, text=True,
-                   timeout=300)
-    return json.loads((out / "summary.json").read_text())
+    """summary.json of the run (written also when the run fails: ``completed`` false, ``error``)."""
+    done = subprocess.run([*FLEXLAMBDA, "run", *args, "--out", str(out)], capture_output=True, text=True,
+                          timeout=300)
+    summary = out / "summary.json"
+    if not summary.is_file():
+        sys.exit(f"bench_hil: flexlambda run wrote no summary: {done.stderr.strip().splitlines()[-1:]}")
+    return json.loads(summary.read_text())
 
 
 def main() -> None:
@@ -63,6 +67,8 @@ def main() -> None:
           f"{rt['lateness_max_s'] * 1e3:.3f} ms")
     print(f"  missed deadlines               {rt['missed_deadlines']} of {rt['paced_steps']} "
           f"(start-up overrun {rt.get('startup_overrun_s', 0.0) * 1e3:.2f} ms, not counted)")
+    if not hil.get("completed", True):
+        print(f"  the run against the emulator failed: {hil.get('error')}")
     print(f"  max e-abs against the emulator {hil['e_abs_max'] * 1e3:.4f} mm")
     print(f"  max e-abs in-process           {local['e_abs_max'] * 1e3:.4f} mm")
 

@@ -11,6 +11,8 @@
 import numpy as np
 import pytest
 
+from flexlambda.cosim.errors import UserError
+
 from flexlambda.robot.study.cosim_profile import robot_cosimulate
 from flexlambda.robot.study.reference import run_reference
 from flexlambda.robot.study.system import component_parameters
@@ -86,3 +88,38 @@ def test_nlc_kf_rejects_the_ee_force_better_than_nlc_mdob_on_the_sensors():
     e = {c: run_reference(component_parameters("ee_force", c, overrides=SENSORS), lyapunov=False).summary["e_abs_max"]
          for c in ("nlc-mdob", "nlc-kf")}
     assert e["nlc-kf"] < 0.9 * e["nlc-mdob"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["nlc-kf", "lq-kf"])
+def test_a_known_actuation_delay_is_computed_ahead_for(controller):
+    """Drives that apply each command a sample late (``drive_delay``, as behind a link): told so
+    (``actuation_delay``), the controller computes for the instant its command takes effect and stays near
+    the undelayed run; not told, its filter takes the lag for a disturbance and the drives ride their limit."""
+    def run(extra, drive_delay):
+        return run_reference(component_parameters("combined", controller, overrides=[*SENSORS, *extra]),
+                             lyapunov=False, drive_delay=drive_delay).summary
+    plain = run([], 0.0)
+    known, unknown = run(["controller.actuation_delay=0.001"], 1e-3), run([], 1e-3)
+    assert known["e_abs_max"] < 1.1 * plain["e_abs_max"]
+    assert known["time_at_limit_s"] < 0.01
+    assert unknown["time_at_limit_s"] > 0.3
+
+
+def test_an_actuation_delay_needs_the_sensors_and_whole_samples():
+    with pytest.raises(UserError, match="needs measurement = sensors"):
+        run_reference(component_parameters("undisturbed", "nlc", overrides=["controller.actuation_delay=0.001"]))
+    with pytest.raises(UserError, match="whole number of samples"):
+        run_reference(component_parameters("undisturbed", "lq-kf",
+                                           overrides=[*SENSORS, "controller.actuation_delay=0.0015"]))
+    with pytest.raises(UserError, match="drive_delay"):
+        run_reference(component_parameters("undisturbed", "nlc"), drive_delay=5e-4)
+
+
+def test_the_controller_fmu_takes_the_actuation_delay(robot_build):
+    """The Controller FMU computes ahead as the reference's controller does: undisturbed, where the two
+    couple alike, bit for bit (on this immediate plant the mismatch costs tracking; it only shows the path)."""
+    ref, cos, dev = both(robot_build / "LambdaRobot.ssp", "undisturbed", "lq-kf", ["controller.actuation_delay=0.001"])
+    plain = run_reference(component_parameters("undisturbed", "lq-kf", overrides=SENSORS), lyapunov=False)
+    assert dev == 0.0
+    assert abs(ref.summary["e_abs_max"] - plain.summary["e_abs_max"]) > 1e-5  # the parameter did something

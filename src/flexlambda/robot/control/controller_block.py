@@ -19,6 +19,8 @@ OFF_SAMPLE = -104  # LR_E_OFF_SAMPLE
 class ControllerBlock:
     """An lr_controller on its settings and blob (both kept alive here)."""
 
+    ahead_time = 0.0  # [s] the actuation delay: the block computes for t + ahead_time (the blob's meta)
+
     def __init__(self, settings: ControllerSettings, blob: bytes, nq: int):
         self._lib = lib = native.load()
         self.settings = settings
@@ -69,7 +71,7 @@ class ControllerBlock:
         sample instants); u (2)."""
         err = fn(self.address, k, t, None, *args)
         if err == OFF_SAMPLE:
-            self._ref[:] = reference(t)
+            self._ref[:] = reference(t + self.ahead_time)  # the instant the block computes for (its actuation delay)
             err = fn(self.address, k, t, self._ref_address, *args)
         if err:
             raise native.KernelError(err, f"controller at t = {t:.6g} s")

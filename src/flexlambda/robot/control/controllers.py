@@ -47,7 +47,7 @@ from ..model.native import address
 from ..model.robot import DynamicsBuffers, RobotModel
 from .blob import write_blob
 from .controller_block import ControllerBlock
-from .estimators import StateEstimator
+from .estimators import StateEstimator, actuation_samples
 from .feedforward import FeedforwardTable, feedforward
 from .design import DESIGN
 from .observers import MomentumObserver, PaperObserver
@@ -111,12 +111,19 @@ class SampledController:
         if self.measurement not in MEASUREMENTS:
             raise UserError(f"controller: unknown measurement '{self.measurement}' "
                             f"(choose from {', '.join(MEASUREMENTS)})")
+        # samples from a command's computation to its effect: the block computes for that instant and its
+        # estimator predicts the state to it (docs/control.md §6, "Delay"); the exact state has no prediction
+        self.ahead = actuation_samples(params, self.h)
+        if self.ahead and self.measurement != "sensors":
+            raise UserError("controller: an actuation_delay needs measurement = sensors (the estimator predicts "
+                            "the state to the instant the command takes effect)")
         self.estimator = (StateEstimator(model, self.h, params, DESIGN["pose"])
                           if self.measurement == "sensors" else None)
         self._settings = ControllerSettings(kind=KIND_CODES[self.kernel_kind],
                                             measurement=MEASUREMENT_CODES[self.measurement], u_max=self.u_max)
         self._configure(params)
         self.block = ControllerBlock(self._settings, write_blob(self.blob_sections()), model.nq)
+        self.block.ahead_time = self.ahead * self.h
         self._attach()
 
     # -- design (Python) -------------------------------------------------------
@@ -161,7 +168,8 @@ class SampledController:
         reader = self.estimator if self.estimator is not None else getattr(self, "filter", None)  # nlc-kf's reads
         delay = reader.delay_samples if reader is not None else 0
         sections = {
-            "meta": [1.0, KIND_CODES[self.kernel_kind], n, self.h, float(flexible.t[0]), flexible.dt, delay, 0.0],
+            "meta": [1.0, KIND_CODES[self.kernel_kind], n, self.h, float(flexible.t[0]), flexible.dt, delay,
+                     float(self.ahead)],
             "model_p": model.p,
             "sample_rows": self._sample_rows,
             "hold_means": self._hold_means,

@@ -55,15 +55,29 @@ from ..model.sensors import SensorParameters
 _FLOOR = np.array([1e-14, 1e-14, 1e-10, 1e-10, 1e-18, 1e-18])
 
 
-def delay_samples(sensors: SensorParameters, h: float) -> int:
-    """The readings' delay (sensors.ssv's measurement_delay) in whole samples of h, at most the kernel's."""
-    delay = sensors.measurement_delay / h
-    samples = int(round(delay))
-    if abs(delay - samples) > 1e-6:
-        raise UserError(f"estimator: measurement_delay ({sensors.measurement_delay:g} s) must be a whole "
-                        f"number of samples ({h:g} s)")
+def whole_samples(name: str, seconds: float, h: float) -> int:
+    """``seconds`` of the parameter ``name`` as a whole number of samples of h (UserError otherwise)."""
+    samples = int(round(seconds / h))
+    if not (math.isfinite(seconds) and seconds >= 0) or abs(seconds / h - samples) > 1e-6:
+        raise UserError(f"estimator: {name} ({seconds:g} s) must be 0 or a whole number of samples ({h:g} s)")
+    return samples
+
+
+def actuation_samples(params: dict, h: float) -> int:
+    """controller.ssv's actuation_delay in samples: how long a command takes to reach the drives."""
+    return whole_samples("actuation_delay", float(params.get("actuation_delay", 0.0)), h)
+
+
+def delay_samples(sensors: SensorParameters, h: float, params: dict | None = None) -> int:
+    """What an estimate must be predicted through, in samples of h: the readings' delay (sensors.ssv's
+    measurement_delay) and, with the controller's ``params``, its actuation_delay (the controller computes
+    for the instant its command takes effect), together at most the kernel's."""
+    samples = whole_samples("measurement_delay", sensors.measurement_delay, h)
+    if params is not None:
+        samples += actuation_samples(params, h)
     if samples > DELAY_MAX:
-        raise UserError(f"estimator: a measurement delay of {samples} samples is more than the kernel's {DELAY_MAX}")
+        raise UserError(f"estimator: a delay of {samples} samples (measurement and actuation) is more than "
+                        f"the kernel's {DELAY_MAX}")
     return samples
 
 
@@ -144,7 +158,7 @@ class StateEstimator:
         self.h = h
         sensors = SensorParameters.from_mapping(params)
         self.gauges = sensors.gauges(model)
-        self.delay_samples = delay_samples(sensors, h)
+        self.delay_samples = delay_samples(sensors, h, params)
         gauge_noise = float(params["estimator_gauge_noise"])
         if not (gauge_noise >= 0 and math.isfinite(gauge_noise)):
             raise UserError(f"estimator: estimator_gauge_noise must be a finite number >= 0, got {gauge_noise}")

@@ -104,8 +104,9 @@ class LqKalman(NlcKalman):
         return self.w_ff[min(k, last), :m] - self.w_ff[min(k - 1, last), :m]
 
     def sample(self, t, y=None, q=None, qd=None):
-        """One call of the block (kind LR_KIND_LQ_KF): the filter's step, then the law of the sample's row."""
-        self._row(int(round(t / self.h)))
+        """One call of the block (kind LR_KIND_LQ_KF): the filter's step, then the law of the sample's row
+        (with an actuation delay, the row of the sample its command takes effect at)."""
+        self._row(int(round(t / self.h)) + self.ahead)
         return super().sample(t, y, q, qd)
 
     def law(self, k: int, x: np.ndarray | None = None) -> np.ndarray:
@@ -113,12 +114,12 @@ class LqKalman(NlcKalman):
         disturbance still the filter's) and the force applied over the last sample, limited: the
         block's law alone (lr_controller_update)."""
         x = self.filter.z[:self.filter.nx] if x is None else x
-        self._row(k)
+        self._row(k + self.ahead)
         return self.block.update(k, k * self.h, *self.model.expand(x), self._table_reference)
 
     def update(self, t, q, qd):
         """The law at sample instant t on (q, qd) as given, with the filter's disturbance."""
-        self._row(int(round(t / self.h)))
+        self._row(int(round(t / self.h)) + self.ahead)
         return super().update(t, q, qd)
 
     def disturbance_estimate(self) -> np.ndarray:

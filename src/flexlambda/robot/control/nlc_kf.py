@@ -69,7 +69,7 @@ class DisturbanceFilter:
         sensors = SensorParameters.from_mapping(params)
         self.gauges = sensors.gauges(model)
         # the readings' delay: on the sensors, as the state estimator takes it; the exact channels have none
-        self.delay_samples = delay_samples(sensors, h) if str(params["measurement"]) == "sensors" else 0
+        self.delay_samples = delay_samples(sensors, h, params) if str(params["measurement"]) == "sensors" else 0
         C = measurement_matrix(model, self.gauges)
         R = sensor_noise(sensors, weights["gauge_noise"])
         x0 = equilibrium_state(model, *pose)

@@ -21,6 +21,7 @@ FMUs wrap, stepped in one loop without any FMU in between:
 """
 from __future__ import annotations
 
+import collections
 import math
 import time
 from dataclasses import dataclass, field
@@ -28,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control.controllers import build_controller
+from ..control.estimators import whole_samples
 from ..control.observers import PaperObserver
 from ...cosim.errors import UserError
 from ..model.friction import LuGre, LuGreParameters
@@ -69,18 +71,22 @@ def _common_substep(step: float, sample: float, limit: float) -> float:
 
 def run_reference(parameters: dict[str, dict], *, step: float = 1e-3, stop: float = 0.9,
                   coupling_step: float = 1e-4, scenario: str = "", progress=None,
-                  lyapunov: bool = True, estimates: bool = False) -> RunResult:
+                  lyapunov: bool = True, estimates: bool = False, drive_delay: float = 0.0) -> RunResult:
     """Simulate the closed loop; ``parameters`` maps component names (plant,
     friction, load, controller) to their parameter dicts. ``lyapunov=False``
     leaves out the Lyapunov column (a diagnostic that costs about as much as
     the controller); ``estimates=True`` records the true disturbance and the
-    observers' estimates (study/estimates.py: the study's runs)."""
+    observers' estimates (study/estimates.py: the study's runs). ``drive_delay``
+    [s], a whole number of the controller's samples, makes the drives apply each
+    command that much later, as drives behind a link do (the hil-emulator's: one
+    sample); the recorded u is the command, as the co-simulation records it."""
     if not (step > 0 and math.isfinite(step)):
         raise UserError(f"the step must be a positive number, got {step}")
     if not (stop > 0 and math.isfinite(stop)):
         raise UserError(f"the stop time must be a positive number, got {stop}")
     wall0 = time.perf_counter()
-    loop = ClosedLoop(parameters, step=step, coupling_step=coupling_step, lyapunov=lyapunov, estimates=estimates)
+    loop = ClosedLoop(parameters, step=step, coupling_step=coupling_step, lyapunov=lyapunov, estimates=estimates,
+                      drive_delay=drive_delay)
     setup = time.perf_counter() - wall0
     try:
         rows = loop.run(stop, progress)
@@ -98,7 +104,7 @@ class ClosedLoop:
     """Plant, friction, load and controller of one run, stepped together."""
 
     def __init__(self, parameters: dict[str, dict], *, step: float, coupling_step: float, lyapunov: bool,
-                 estimates: bool = False):
+                 estimates: bool = False, drive_delay: float = 0.0):
         plant_p, ctrl_p = parameters["plant"], parameters["controller"]
         model = RobotModel(plant_p)
         n_ctrl = int(ctrl_p["n_modes"])
@@ -115,6 +121,7 @@ class ClosedLoop:
         self.load_p = EEForceParameters.from_mapping(parameters["load"])
         self.friction = LuGre(self.friction_p)
         self._lyapunov = lyapunov
+        self.drive_delay = whole_samples("drive_delay", float(drive_delay), self.controller.h)
         self._estimates = estimates
         self.disturbance: DisturbanceRecorder | None = None
         h_ctrl = self.controller.h
@@ -136,6 +143,8 @@ class ClosedLoop:
         F_fric, f_ee = coupled.F_fric, coupled.f_ee  # updated in place
         per_sample, per_record = self.per_sample, self.per_record
         u = np.zeros(2)
+        commands = collections.deque(np.zeros(2) for _ in range(self.drive_delay))  # on their way to the drives
+        applied = u
         row = i = 0
         while True:
             t = i * dt
@@ -144,6 +153,11 @@ class ClosedLoop:
                 q, qd = one_mode_coordinates(plant.model, plant.q, plant.qd) if self._one_mode_view \
                     else (plant.q, plant.qd)
                 u = controller.sample(t, y, q, qd)
+                if commands:
+                    commands.append(np.array(u, float))
+                    applied = commands.popleft()
+                else:
+                    applied = u
             if i % per_record == 0:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
                 if probe is not None:
@@ -156,7 +170,7 @@ class ClosedLoop:
             if i == n_sub:
                 break
             following = min((i // per_sample + 1) * per_sample, (i // per_record + 1) * per_record, n_sub)
-            coupled.advance(i, following - i, dt, u)
+            coupled.advance(i, following - i, dt, applied)
             i = following
         if probe is not None:
             rows["lyapunov"] = probe.values(rows)

@@ -17,12 +17,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stop", type=float, default=0.9, help="stop time [s]")
     parser.add_argument("--param", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                         help="override a parameter (repeatable)")
+    parser.add_argument("--drive-delay", type=float, default=0.0, metavar="S",
+                        help="the drives apply each command S later (whole samples), as drives behind a link do")
     parser.add_argument("--out", type=Path, default=Path("out/reference"), help="output folder")
 
 
 def run(args) -> int:
     params = component_parameters(args.scenario, args.controller, args.param)
-    result = run_reference(params, step=args.step, stop=args.stop, scenario=args.scenario)
+    result = run_reference(params, step=args.step, stop=args.stop, scenario=args.scenario, drive_delay=args.drive_delay)
     write_results(args.out, *as_table(result.columns), result.summary)
     s = result.summary
     print(f"{args.scenario} / {s['controller']}: e_abs max {s['e_abs_max'] * 1e3:.4f} mm, "

@@ -87,6 +87,9 @@ int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const 
     c->n = n;
     c->nq = nq;
     c->h = meta[3];
+    c->ahead = (int)meta[7];
+    if (c->ahead < 0 || c->ahead > LR_DELAY_MAX || (c->ahead && s->measurement != LR_MEAS_SENSORS))
+        return LR_E_SETTINGS;
     c->grid_t0 = meta[4];
     c->grid_dt = meta[5];
     if (!(c->h > 0.0) || !(c->grid_dt > 0.0)) return LR_E_SECTION;
@@ -247,6 +250,10 @@ int lr_controller_sample(lr_controller *c, long k, double t, const double *ref, 
                          const double *qd, double *u, double *d_hat) {
     const int nq = c->nq;
     int on_sample;
+    if (c->ahead) { /* the command takes effect ahead samples from now: computed for then */
+        k += c->ahead;
+        t += c->ahead * c->h;
+    }
     ref = reference(c, k, t, ref, &on_sample);
     if (!ref && !tableless(c->settings.kind)) return LR_E_OFF_SAMPLE; /* before any state moves */
     double *x = c->scratch;
@@ -281,6 +288,10 @@ int lr_controller_update(lr_controller *c, long k, double t, const double *ref, 
                          double *u, double *d_hat) {
     const int nq = c->nq;
     int on_sample;
+    if (c->ahead) { /* as lr_controller_sample: the law of the instant the command takes effect */
+        k += c->ahead;
+        t += c->ahead * c->h;
+    }
     ref = reference(c, k, t, ref, &on_sample);
     if (!ref && !tableless(c->settings.kind)) return LR_E_OFF_SAMPLE;
     memcpy(c->scratch, q, sizeof(double) * nq);

@@ -327,6 +327,7 @@ typedef struct lr_controller_state {
 typedef struct lr_controller {
     lr_controller_settings settings;
     int n, nq, rows, holds, grid_size;
+    int ahead;                        /* the actuation delay [samples] (the blob's meta): sample k computes k + ahead */
     double h, grid_t0, grid_dt, kp, kd;
     const double *p, *sample_rows, *hold_means, *hold_corr, *path_rows, *desired, *trajectory;
     const double *gauges;             /* nlc-kf, lq-kf, measurement = ideal: kf_gauges (2 x n) */
@@ -347,7 +348,9 @@ typedef struct lr_controller {
  * starts at rest: u = d_hat = 0, observers empty. */
 int lr_controller_init(lr_controller *c, const lr_controller_settings *s, const void *blob, size_t blob_size);
 /* One sample k at time t = k h: the law on what `measurement` reads, the
- * command limited to u_max; u (2) is applied from now on, d_hat (2) the
+ * command limited to u_max; u (2) is applied from now on (with an actuation
+ * delay of `ahead` samples: from sample k + ahead on, for which the block
+ * computes it, with t + ahead h and its estimate predicted there), d_hat (2) the
  * estimate it used (zeros without an observer).  y (6) is needed with
  * sensors, q and qd (nq each) with ideal (the other may be NULL).
  * ref (3 nq) is [q_d, qd_d, qdd_d] at t when t is not a sample instant
