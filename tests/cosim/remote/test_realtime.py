@@ -143,3 +143,27 @@ def test_emulator_watchdog_latches_a_fault_and_zeroes_the_drive():
 def test_emulator_limits_name_known_connectors():
     with pytest.raises(ValueError, match="not an input or output"):
         HilEmulator(MASS_PLANT, limits=[Limit("torque", -1, 1)])
+
+
+def test_emulator_with_a_latency_applies_a_steps_commands_that_many_cycles_after_it():
+    """--latency 2: the force sent with the step at t acts from t + 2 cycles, not at once; a command sent
+    without a step (a safe command) acts within latency + 1 cycles."""
+    emulator, vr = _emulator(watchdog=None, latency=2)
+    try:
+        emulator.set_real([vr["u"]], [4.0])  # 2 m/s² on the 2 kg mass
+        v = []
+        for k in range(5):
+            emulator.do_step(k * 1e-3, 1e-3)
+            v.append(emulator.get_real([vr["v"]])[0])  # at (k + 1) ms
+        assert v[0] == v[1] == 0.0  # cycles 0 and 1: the initial zero force
+        assert v[2] == pytest.approx(2e-3) and v[4] == pytest.approx(6e-3)  # from cycle 2 on
+        emulator.set_real([vr["u"]], [0.0])  # no step follows it
+        time.sleep(0.03)  # more than latency + 1 cycles
+        emulator.do_step(5e-3, 0.02)
+        first = emulator.get_real([vr["v"]])[0]  # at 25 ms
+        emulator.do_step(25e-3, 0.01)
+        assert emulator.get_real([vr["v"]])[0] == first > 6e-3  # the safe command acted: the mass coasts
+    finally:
+        emulator.free()
+    with pytest.raises(ValueError, match="latency"):
+        HilEmulator(MASS_PLANT, limits=FORCE_LIMITS, latency=-1)

@@ -10,7 +10,11 @@ protocol, but it behaves as a real machine behind a real-time target does:
   is reported when the run ends.
 - ``set_real`` on an input takes effect from the next internal step on; the
   plant always applies the last inputs it received (held, as a drive holds its
-  last command).
+  last command). With ``latency`` = L cycles the inputs sent with
+  ``do_step(t, h)`` act from the cycle L cycles after t instead, whenever within
+  those L cycles they arrive (a target that applies commands at a fixed latency,
+  which a controller can compute ahead for); inputs sent without a step act
+  after L + 1 cycles at the latest (a safe command must arrive).
 - ``get_real`` reports the measurement the plant latched at the cycle
   boundary the last ``do_step`` asked for (a real-time target samples its
   sensors at every cycle and keeps the samples), so a master that arrives
@@ -54,6 +58,7 @@ from .server import HardwareFault
 
 EXTRA_OUTPUTS = {"hil_time": "s", "hil_fault": None}
 MAX_AHEAD = 10.0  # s of plant time a do_step may wait for
+MAX_LATENCY = 16  # cycles: a fixed command latency longer than this is a typo
 
 
 class RealTimePlant(Protocol):
@@ -102,10 +107,13 @@ class Limit:
 
 class HilEmulator(Component):
     def __init__(self, spec: PlantSpec, *, name: str = "hil", period: float = 1e-3,
-                 limits: Sequence[Limit] = (), watchdog: float | None = 1.0,
+                 limits: Sequence[Limit] = (), watchdog: float | None = 1.0, latency: int = 0,
                  clock: Callable[[], float] = time.perf_counter, log: TextIO | None = None):
         if not period > 0:
             raise ValueError("the internal step must be positive")
+        if not (isinstance(latency, int) and 0 <= latency <= MAX_LATENCY):
+            raise ValueError(f"the latency must be a whole number of cycles in [0, {MAX_LATENCY}]")
+        self.latency = latency
         self.name = name
         self.spec = spec
         self.period = period
@@ -141,6 +149,10 @@ class HilEmulator(Component):
                                          can_handle_variable_step=True, fmi_version="2.0",
                                          output_dependencies={n: [] for n in spec.outputs})
         self._inputs = {n: 0.0 for n in spec.inputs}
+        # with a latency: inputs received since the last step, and those due at a cycle (its index)
+        self._pending: dict[str, float] = {}
+        self._pending_since = 0.0
+        self._due: dict[int, dict[str, float]] = {}
         self._parameters = {n: default for n, (default, _) in spec.parameters.items()}
         self._outputs: dict[str, float] = {n: 0.0 for n in spec.outputs}
         self._lock = threading.Condition()
@@ -178,6 +190,8 @@ class HilEmulator(Component):
                 self.max_lag = max(self.max_lag, lag)
             t = self._t0 + (steps + 1) * dt
             with self._lock:
+                if self.latency:
+                    self._apply_due(steps)
                 inputs = dict(self._inputs)
                 # checked before they act: a force beyond its limit never reaches the plant
                 fault = self._check_inputs(inputs, t) if self.fault is None else None
@@ -200,6 +214,15 @@ class HilEmulator(Component):
                     self._say(f"FAULT at t = {self._time:.4f} s: {fault}; held at zero: "
                               f"{', '.join(self.spec.zeroed_on_fault) or 'nothing'}")
                 self._lock.notify_all()
+
+    def _apply_due(self, step: int) -> None:
+        """With a latency: the inputs due at cycle ``step`` (or before) take effect, and so do inputs
+        sent without a step once they have waited latency + 1 cycles (under the lock)."""
+        for index in sorted(k for k in self._due if k <= step):
+            self._inputs.update(self._due.pop(index))
+        if self._pending and self._time - self._pending_since >= (self.latency + 1) * self.period - 1e-12:
+            self._inputs.update(self._pending)
+            self._pending = {}
 
     def _check_inputs(self, inputs: Mapping[str, float], t: float) -> str | None:
         for limit in self.limits:
@@ -268,6 +291,11 @@ class HilEmulator(Component):
         self._touch()
         if self._thread is None and self._plant is not None and self.fault is None:
             self._start()
+        if self.latency and self._pending:  # this step's commands: due latency cycles after t
+            index = int(round((current_time - self._t0) / self.period)) + self.latency
+            with self._lock:
+                self._due.setdefault(index, {}).update(self._pending)
+                self._pending = {}
         target = current_time + step_size - 1e-9 * max(1.0, abs(current_time))
         if target - self._time > MAX_AHEAD:  # the wait would hold the server (and the plant) hostage
             raise ComponentError(f"{self.name}: do_step to t = {current_time + step_size:g} s, but the plant is at "
@@ -335,7 +363,11 @@ class HilEmulator(Component):
         with self._lock:
             for vr, value in zip(vrs, values):
                 variable = self._variable(vr)
-                if variable.causality == "input":
+                if variable.causality == "input" and self.latency:
+                    if not self._pending:
+                        self._pending_since = self._time
+                    self._pending[variable.name] = float(value)
+                elif variable.causality == "input":
                     self._inputs[variable.name] = float(value)
                 elif variable.causality == "parameter" and self._thread is None:
                     self._parameters[variable.name] = value

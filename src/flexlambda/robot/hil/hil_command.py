@@ -25,7 +25,7 @@ import sys
 from typing import Any, Mapping
 
 from ...cosim.errors import UserError
-from ...cosim.remote.emulator import MASS_LIMITS, MASS_PLANT, HilEmulator, Limit, PlantSpec
+from ...cosim.remote.emulator import MASS_LIMITS, MASS_PLANT, MAX_LATENCY, HilEmulator, Limit, PlantSpec
 from ...cosim.remote.serve_command import add_server_options, check_seconds, serve, start_server
 
 DEFAULT_LIMITS = ("u1:-300:300", "u2:-300:300", "F_fric1:-300:300", "F_fric2:-300:300",
@@ -125,6 +125,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="a drive limit on an input or output; a violation latches a fault "
                              f"(defaults: {' '.join(DEFAULT_LIMITS)})")
     parser.add_argument("--no-default-limits", action="store_true", help="only the --limit ones")
+    parser.add_argument("--latency", type=int, default=0, metavar="N",
+                        help="the drives apply the commands sent with a step N cycles after it, whenever within "
+                             "them they arrive (a fixed latency a controller can compute ahead for: its "
+                             "actuation_delay = N periods; default 0: a command acts as soon as it arrives)")
     parser.add_argument("--watchdog", type=float, default=1.0, metavar="S",
                         help="fault when the master is silent for S seconds while running (0: off; default 1)")
     parser.add_argument("--plant", choices=("robot", "mass"), default="robot",
@@ -136,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.period) and MIN_PERIOD <= args.period <= 1.0):
         raise UserError(f"--period {args.period:g}: expected a plant step in [{MIN_PERIOD:g}, 1] s")
     check_seconds("--watchdog", args.watchdog, most=3600.0, zero=True)
+    if not 0 <= args.latency <= MAX_LATENCY:
+        raise UserError(f"--latency {args.latency}: expected a whole number of cycles in [0, {MAX_LATENCY}]")
     if args.plant == "robot":
         spec = robot_spec(args.friction)
         defaults = () if args.no_default_limits else DEFAULT_LIMITS
@@ -153,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
 
     def factory() -> HilEmulator:
         return HilEmulator(spec, name=args.plant, period=args.period, limits=list(limits.values()),
-                           watchdog=args.watchdog or None, log=sys.stderr)
+                           watchdog=args.watchdog or None, latency=args.latency, log=sys.stderr)
 
     server = start_server(factory, args, describe_extra={"source": f"hil-emulator ({args.plant})",
                                                           "realtime": True})
