@@ -158,11 +158,13 @@ def test_emulator_with_a_latency_applies_a_steps_commands_that_many_cycles_after
         assert v[0] == v[1] == 0.0  # cycles 0 and 1: the initial zero force
         assert v[2] == pytest.approx(2e-3) and v[4] == pytest.approx(6e-3)  # from cycle 2 on
         emulator.set_real([vr["u"]], [0.0])  # no step follows it
+        sent = emulator._pending_since  # the plant's time when it was sent
         time.sleep(0.03)  # more than latency + 1 cycles
-        emulator.do_step(5e-3, 0.02)
-        first = emulator.get_real([vr["v"]])[0]  # at 25 ms
-        emulator.do_step(25e-3, 0.01)
-        assert emulator.get_real([vr["v"]])[0] == first > 6e-3  # the safe command acted: the mass coasts
+        # the samples (kept per cycle) 4 and 14 cycles after it was sent: the mass coasts in between
+        emulator.do_step(sent + 3e-3, 1e-3)
+        first = emulator.get_real([vr["v"]])[0]
+        emulator.do_step(sent + 13e-3, 1e-3)
+        assert emulator.get_real([vr["v"]])[0] == first > 6e-3  # the safe command acted
     finally:
         emulator.free()
     with pytest.raises(ValueError, match="latency"):
