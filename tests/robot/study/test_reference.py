@@ -80,14 +80,16 @@ def test_the_lyapunov_values_of_a_run_are_eq_16_row_by_row():
     rng = np.random.default_rng(2)
     x0 = start_state(model, params["plant"])
     times = np.array([0.0, 0.25, 0.4])
-    probe = LyapunovProbe(ctrl, model, len(times))
+    probe = LyapunovProbe(ctrl, model)
     states = []
     for k in range(len(times)):
         x = x0 + np.r_[rng.normal(size=3) * [1e-3, 1e-3, 1e-4], rng.normal(size=3) * 0.05]
         states.append(model.expand(x))
-        probe.record(k, *states[-1])
     rows = {"time": times, **{name: rng.normal(size=len(times)) for name in
                               ("F_fric1", "F_fric2", "f_ee_x", "f_ee_y", "d_hat1", "d_hat2")}}
+    pair = lambda a, b: np.column_stack([rows[a], rows[b]])  # noqa: E731
+    V = probe.values(times, np.array([np.r_[q, qd] for q, qd in states]), pair("F_fric1", "F_fric2"),
+                     pair("f_ee_x", "f_ee_y"), pair("d_hat1", "d_hat2"))
     P, A, H = probe.P, probe.A, probe.H
     for k, (q, qd) in enumerate(states):
         q_d, qd_d, _, _ = ctrl.table.sample(times[k])
@@ -96,7 +98,7 @@ def test_the_lyapunov_values_of_a_run_are_eq_16_row_by_row():
         Q = model.applied_forces(q, [rows["F_fric1"][k], rows["F_fric2"][k]], [rows["f_ee_x"][k], rows["f_ee_y"][k]])
         d_a = np.linalg.solve(Bu.T @ Bu, Bu.T @ (M @ (model.accel(q, qd, Q) - model.accel(q, qd))))
         e_d = d_a - [rows["d_hat1"][k], rows["d_hat2"][k]]
-        assert probe.values(rows)[k] == pytest.approx(ed @ P @ ed + e @ A @ e + e_d @ H @ e_d, rel=1e-12)
+        assert V[k] == pytest.approx(ed @ P @ ed + e @ A @ e + e_d @ H @ e_d, rel=1e-12)
 
 
 # -- invalid input ----------------------------------------------------------------------

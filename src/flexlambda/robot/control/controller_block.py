@@ -19,10 +19,11 @@ OFF_SAMPLE = -104  # LR_E_OFF_SAMPLE
 class ControllerBlock:
     """An lr_controller on its settings and blob (both kept alive here)."""
 
-    ahead_time = 0.0  # [s] the actuation delay: the block computes for t + ahead_time (the blob's meta)
-
-    def __init__(self, settings: ControllerSettings, blob: bytes, nq: int):
+    def __init__(self, settings: ControllerSettings, blob: bytes, nq: int, ahead_time: float = 0.0):
+        """``ahead_time`` [s]: the actuation delay the blob's meta gives, for which the block computes
+        t + ahead_time (where the caller interpolates the reference)."""
         self._lib = lib = native.load()
+        self.ahead_time = ahead_time
         self.settings = settings
         self.blob = blob
         self._blob = aligned(blob)

@@ -122,8 +122,8 @@ class SampledController:
         self._settings = ControllerSettings(kind=KIND_CODES[self.kernel_kind],
                                             measurement=MEASUREMENT_CODES[self.measurement], u_max=self.u_max)
         self._configure(params)
-        self.block = ControllerBlock(self._settings, write_blob(self.blob_sections()), model.nq)
-        self.block.ahead_time = self.ahead * self.h
+        self.block = ControllerBlock(self._settings, write_blob(self.blob_sections()), model.nq,
+                                     ahead_time=self.ahead * self.h)
         self._attach()
 
     # -- design (Python) -------------------------------------------------------

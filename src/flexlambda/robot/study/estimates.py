@@ -46,8 +46,8 @@ class DisturbanceRecorder:
     """Q_p, the controller's estimate and the state estimator's d, one row per recorded instant.
 
     The estimates are the controller's state at the instant, so they are copied as the run goes; Q_p
-    needs only the configuration and the forces, and is computed for all rows in one kernel call
-    when the columns are asked for."""
+    needs only the configuration and the forces, and :meth:`finish` computes it for all rows in one
+    kernel call."""
 
     def __init__(self, plant_model, controller, n_rows: int):
         self.plant_model, self.controller = plant_model, controller
@@ -61,16 +61,11 @@ class DisturbanceRecorder:
             self.names += ["d_est1", "d_est2"]
         self.data = np.zeros((n_rows, len(self.names)))
         self._n_true = n_true
-        self._q = np.zeros((n_rows, plant_model.nq))
-        self._forces = np.zeros((n_rows, 4))  # F_fric, f_ee
-        self._rows = 0
 
-    def record(self, k: int, t: float, q, F_fric, f_ee) -> None:
+    def record(self, k: int, t: float) -> None:
+        """The estimates at row k (time t)."""
         row = self.data[k]
         row[0] = t
-        self._q[k] = q
-        self._forces[k, :2], self._forces[k, 2:] = F_fric, f_ee
-        self._rows = max(self._rows, k + 1)
         at = 1 + self._n_true
         if self.has_estimate:
             est = estimate_of(self.controller)
@@ -79,11 +74,12 @@ class DisturbanceRecorder:
         if self.has_estimator:
             row[at:at + 2] = self.controller.estimator.disturbance
 
+    def finish(self, q, F_fric, f_ee) -> None:
+        """Q_p of every row from the plant's configuration q (N x nq), the friction and the EE force there."""
+        self.data[:, 1:1 + self._n_true] = self.plant_model.true_disturbance(q, F_fric, f_ee)
+
     @property
     def columns(self) -> dict[str, np.ndarray]:
-        k = self._rows
-        self.data[:k, 1:1 + self._n_true] = self.plant_model.true_disturbance(self._q[:k], self._forces[:k, :2],
-                                                                              self._forces[:k, 2:])
         return {name: self.data[:, i] for i, name in enumerate(self.names)}
 
 

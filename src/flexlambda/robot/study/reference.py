@@ -135,8 +135,11 @@ class ClosedLoop:
         n_sub = int(round(stop / dt))
         n_rows = n_sub // self.per_record + 1
         rows = {name: np.zeros(n_rows) for name in COLUMNS}
-        probe = LyapunovProbe(controller, plant.model, n_rows) if self._lyapunov else None
+        probe = LyapunovProbe(controller, plant.model) if self._lyapunov else None
         record = self.disturbance = DisturbanceRecorder(plant.model, controller, n_rows) if self._estimates else None
+        # the plant's state at each row, from which both compute their columns after the run
+        nq = plant.model.nq
+        states = np.zeros((n_rows, 2 * nq)) if probe is not None or record is not None else None
         # the substeps between two samples or records run in the kernel (model/coupled.py)
         coupled = CoupledPlant(plant, self.friction if self.friction_p.enabled else None,
                                self.load_p if self.load_p.enabled else None)
@@ -160,10 +163,10 @@ class ClosedLoop:
                     applied = u
             if i % per_record == 0:
                 _record(rows, row, t, plant, controller, u, F_fric, f_ee)
-                if probe is not None:
-                    probe.record(row, plant.q, plant.qd)
+                if states is not None:
+                    states[row, :nq], states[row, nq:] = plant.q, plant.qd
                 if record is not None:
-                    record.record(row, t, plant.q, F_fric, f_ee)
+                    record.record(row, t)
                 row += 1
                 if progress is not None:
                     progress(t / stop)
@@ -172,8 +175,13 @@ class ClosedLoop:
             following = min((i // per_sample + 1) * per_sample, (i // per_record + 1) * per_record, n_sub)
             coupled.advance(i, following - i, dt, applied)
             i = following
-        if probe is not None:
-            rows["lyapunov"] = probe.values(rows)
+        if states is not None:
+            pair = lambda a, b: np.column_stack([rows[a], rows[b]])  # noqa: E731
+            F, f = pair("F_fric1", "F_fric2"), pair("f_ee_x", "f_ee_y")
+            if probe is not None:
+                rows["lyapunov"] = probe.values(rows["time"], states, F, f, pair("d_hat1", "d_hat2"))
+            if record is not None:
+                record.finish(states[:, :nq], F, f)
         return rows
 
 
@@ -195,11 +203,11 @@ class LyapunovProbe:
     V = e_a'^T P e_a' + e_a^T A e_a (+ e_d^T H e_d), A = P K_Pa, e_d = d_a - d_hat_a
     with d_a the true disturbance projected on the actuated joints (eq. 12),
     known here because the simulation knows the friction and the EE force.
-    The run records the plant's state at each row; V follows for all rows at
-    once from them and the row's forces and d_hat (the run's columns).
+    V follows for all rows of a run at once, from the plant's state at each row
+    and the row's forces and d_hat.
     """
 
-    def __init__(self, controller, model: RobotModel, n_rows: int):
+    def __init__(self, controller, model: RobotModel):
         self.controller = controller
         self.model = model
         self.active = hasattr(controller, "K_P")
@@ -208,25 +216,18 @@ class LyapunovProbe:
             self.P = obs.P if isinstance(obs, PaperObserver) else np.eye(2)
             self.A = self.P @ controller.K_P[:2, :2]
             self.H = np.linalg.inv(obs.gain_matrix) if isinstance(obs, PaperObserver) else None
-            self._x = np.zeros((n_rows, 2 * model.nq))
 
-    def record(self, k: int, q, qd) -> None:
-        if self.active:
-            nq = self.model.nq
-            self._x[k, :nq], self._x[k, nq:] = q, qd
-
-    def values(self, rows: dict[str, np.ndarray]) -> np.ndarray:
-        """V at every row of the run's columns ``rows`` (time, F_fric*, f_ee*, d_hat*)."""
+    def values(self, times, states, F, f_ee, d_hat) -> np.ndarray:
+        """V at each row: its time, the plant's state [q, qd] (N x 2 nq), the friction F and the EE force
+        f_ee (N x 2 each), the controller's d_hat (N x 2)."""
         if not self.active:
-            return np.full(len(rows["time"]), np.nan)
+            return np.full(len(times), np.nan)
         nq = self.model.nq
-        desired = [self.controller.table.sample(t) for t in rows["time"]]
-        e = self._x[:, :2] - np.array([q_d[:2] for q_d, _, _, _ in desired])  # the drives: any plant's modes
-        ed = self._x[:, nq:nq + 2] - np.array([qd_d[:2] for _, qd_d, _, _ in desired])
+        desired = [self.controller.table.sample(t) for t in times]
+        e = states[:, :2] - np.array([q_d[:2] for q_d, _, _, _ in desired])  # the drives: any plant's modes
+        ed = states[:, nq:nq + 2] - np.array([qd_d[:2] for _, qd_d, _, _ in desired])
         V = np.einsum("ki,ij,kj->k", ed, self.P, ed) + np.einsum("ki,ij,kj->k", e, self.A, e)
         if self.H is not None:
-            pair = lambda a, b: np.column_stack([rows[a], rows[b]])  # noqa: E731
-            d_a = self.model.actuated_disturbance(self._x, pair("F_fric1", "F_fric2"), pair("f_ee_x", "f_ee_y"))
-            e_d = d_a - pair("d_hat1", "d_hat2")
+            e_d = self.model.actuated_disturbance(states, F, f_ee) - d_hat
             V += np.einsum("ki,ij,kj->k", e_d, self.H, e_d)
         return V

@@ -49,16 +49,10 @@ int lr_kf_map(const double *p, const double *q, double *map) {
     if (n < 1 || n > LR_KF_NMAX) return LR_E_SETTINGS;
     lr_ee(p, q, zero, NULL, J, NULL);
     lr_constraint(p, q, zero, NULL, C, NULL);
-    /* T = dq/dp: identity rows for s and qe, the angles' rows -C_alpha^-1 C[:, (s, qe)] by
-     * Cramer's rule (MomentumObserver.coordinate_map) */
-    const double a = C[2], b = C[3], c = C[nq + 2], d = C[nq + 3], det = a * d - b * c;
+    /* T = dq/dp: identity rows for s and qe, the angles' rows lr_angle_rows' (MomentumObserver.coordinate_map) */
     memset(T, 0, sizeof(double) * nq * m);
-    for (int j = 0; j < m; ++j) {
-        const int col = j < 2 ? j : j + 2; /* p's coordinate j in q */
-        T[col * m + j] = 1.0;
-        T[2 * m + j] = (b * C[nq + col] - d * C[col]) / det;
-        T[3 * m + j] = (c * C[col] - a * C[nq + col]) / det;
-    }
+    for (int j = 0; j < m; ++j) T[(j < 2 ? j : j + 2) * m + j] = 1.0; /* p's coordinate j in q */
+    lr_angle_rows(C, nq, T + 2 * m); /* rows 2 and 3 of T, row-major */
     /* (J T)^T: J @ T's order, each entry an FMA chain over q in turn */
     for (int r = 0; r < 2; ++r)
         for (int j = 0; j < m; ++j) {
@@ -151,56 +145,40 @@ static const double *gain(const lr_kf *k, double rest, double *out) {
     return out;
 }
 
-/* A delayed reading: the estimate at its instant (z_meas) predicted over the sample with the force
- * applied then and corrected, then predicted to the present through the forces applied since. */
-static int estimate_delayed(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest) {
+/* With a delay of d samples the reading is the state at t_k - d h: the estimate at its instant
+ * (z_meas, map_meas) is predicted over the sample with the force applied then and corrected, then
+ * predicted to the present through the d forces applied since. Without one z_meas is z itself. */
+int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest,
+                   double *q, double *qd) {
     lr_kf_state *st = k->live;
     const int n = k->n, nz = k->nz, d = k->delay, m = 2 + n;
-    double blended[LR_KF_NZMAX * LR_NY], q[LR_NQMAX], qd[LR_NQMAX];
+    double *z = d ? st->z_meas : st->z, *map = d ? st->map_meas : st->map;
     int err;
     if (!st->started) {
-        lr_first_reading(y, k->gauge_inv, n, st->z_meas, nz);
+        lr_first_reading(y, k->gauge_inv, n, z, nz);
         st->started = 1;
     } else {
-        memmove(st->inputs[0], st->inputs[1], sizeof(double) * 2 * d);
-        memmove(st->steps[0], st->steps[1], sizeof(double) * (2 + LR_KF_NMAX) * d);
-        memcpy(st->inputs[d], u_last, sizeof(double) * 2);
-        for (int i = 0; i < m; ++i) st->steps[d][i] = w_step ? w_step[i] : 0.0;
-        if ((err = predict(k, st->z_meas, st->map_meas, st->inputs[0], st->steps[0]))) return err;
-        correct(nz, LR_NY, k->nx, k->C, gain(k, rest, blended), y, st->z_meas);
+        if (d) { /* what acted since the reading's instant, oldest first */
+            memmove(st->inputs[0], st->inputs[1], sizeof(double) * 2 * d);
+            memmove(st->steps[0], st->steps[1], sizeof(double) * (2 + LR_KF_NMAX) * d);
+            memcpy(st->inputs[d], u_last, sizeof(double) * 2);
+            for (int i = 0; i < m; ++i) st->steps[d][i] = w_step ? w_step[i] : 0.0;
+        }
+        double blended[LR_KF_NZMAX * LR_NY];
+        if ((err = predict(k, z, map, d ? st->inputs[0] : u_last, d ? st->steps[0] : w_step))) return err;
+        correct(nz, LR_NY, k->nx, k->C, gain(k, rest, blended), y, z);
     }
-    if (lr_expand(k->p, st->z_meas, q, qd)) return LR_E_MODEL;
-    if ((err = lr_kf_map(k->p, q, st->map_meas))) return err;
-    memcpy(st->z, st->z_meas, sizeof(double) * nz);
-    memcpy(st->map, st->map_meas, sizeof(double) * 2 * m);
+    if (lr_expand(k->p, z, q, qd)) return LR_E_MODEL;
+    if ((err = lr_kf_map(k->p, q, map))) return err;
+    if (!d) return 0;
+    memcpy(st->z, z, sizeof(double) * nz);
+    memcpy(st->map, map, sizeof(double) * 2 * m);
     for (int j = 1; j <= d; ++j) {
         if ((err = predict(k, st->z, st->map, st->inputs[j], st->steps[j]))) return err;
         if (lr_expand(k->p, st->z, q, qd)) return LR_E_MODEL;
         if ((err = lr_kf_map(k->p, q, st->map))) return err;
     }
     return 0;
-}
-
-int lr_kf_estimate(lr_kf *k, const double *y, const double *u_last, const double *w_step, double rest,
-                   double *q, double *qd) {
-    lr_kf_state *st = k->live;
-    double *z = st->z;
-    if (k->delay) {
-        int err = estimate_delayed(k, y, u_last, w_step, rest);
-        if (err) return err;
-        return lr_expand(k->p, z, q, qd) ? LR_E_MODEL : 0;
-    }
-    if (!st->started) {
-        lr_first_reading(y, k->gauge_inv, k->n, z, k->nz);
-        st->started = 1;
-    } else {
-        double blended[LR_KF_NZMAX * LR_NY];
-        int err = predict(k, z, st->map, u_last, w_step);
-        if (err) return err;
-        correct(k->nz, LR_NY, k->nx, k->C, gain(k, rest, blended), y, z);
-    }
-    if (lr_expand(k->p, z, q, qd)) return LR_E_MODEL;
-    return lr_kf_map(k->p, q, st->map);
 }
 
 size_t lr_kf_size(void) { return sizeof(lr_kf); }

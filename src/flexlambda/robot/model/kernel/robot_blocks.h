@@ -60,6 +60,10 @@ int lr_plant_step(const double *p, double *x, const double *F, const double *fee
 int lr_plant_outputs(const double *p, const double *x, double *q, double *qd, double *ree, double *strain);
 int lr_ee(const double *p, const double *q, const double *qd, double *r, double *J, double *Jd_qd);
 int lr_constraint(const double *p, const double *q, const double *qd, double *c, double *C, double *gamma);
+/* The angle rows of T = dq/dp (C T = 0, T's other rows the identity on p = [s1, s2, qe]) from the
+ * constraint Jacobian C (2 x nq): Ta (2 x (nq - 2), row-major) = -C_alpha^-1 C[:, p] by Cramer's rule;
+ * -1 where C_alpha is singular (Ta then holds the quotients as computed). */
+int lr_angle_rows(const double *C, int nq, double *Ta);
 int lr_nlc_law(const double *p, const double *x, const double *ref, const double *gains, const double *Q,
                double *out);
 int lr_fl_law(const double *p, const double *x, const double *ref, double kp, double kd, double *u);

@@ -538,6 +538,17 @@ static int drives_share(const double *Bu, int nq, const double *r, double *x) {
     return 0;
 }
 
+int lr_angle_rows(const double *C, int nq, double *Ta) {
+    const int m = nq - 2;
+    const double a = C[2], b = C[3], c = C[nq + 2], d = C[nq + 3], det = a * d - b * c;
+    for (int j = 0; j < m; ++j) {
+        const int col = j < 2 ? j : j + 2; /* p's coordinate j in q */
+        Ta[j] = (b * C[nq + col] - d * C[col]) / det;
+        Ta[m + j] = (c * C[col] - a * C[nq + col]) / det;
+    }
+    return fabs(det) < 1e-300 ? -1 : 0;
+}
+
 /* B F + J^T f at q: the generalized force of the cart forces F (2) and the EE force f (2). */
 static void applied_force(const double *p, const double *q, const double *F, const double *f, double *Q) {
     const int nq = 4 + (int)p[0];
@@ -556,17 +567,15 @@ static void applied_force(const double *p, const double *q, const double *F, con
 int lr_true_disturbance_batch(const double *p, int N, const double *q, const double *F, const double *f,
                               double *Qp) {
     const int n = (int)p[0], nq = 4 + n, m = 2 + n;
-    double C[2 * NQMAX], Q[NQMAX];
+    double C[2 * NQMAX], Q[NQMAX], Ta[2 * NQMAX];
     for (int k = 0; k < N; ++k) {
         const double *qk = q + (size_t)k * nq;
         lr_constraint(p, qk, NULL, NULL, C, NULL);
         applied_force(p, qk, F + 2 * k, f + 2 * k, Q);
-        const double a = C[2], b = C[3], c = C[nq + 2], d = C[nq + 3], det = a * d - b * c;
-        if (det == 0.0) return -(1 + k);
+        if (lr_angle_rows(C, nq, Ta)) return -(1 + k);
         for (int j = 0; j < m; ++j) {
             const int col = j < 2 ? j : j + 2; /* p's coordinate in q */
-            const double t_a1 = (b * C[nq + col] - d * C[col]) / det, t_a2 = (c * C[col] - a * C[nq + col]) / det;
-            Qp[(size_t)k * m + j] = Q[col] + t_a1 * Q[2] + t_a2 * Q[3];
+            Qp[(size_t)k * m + j] = Q[col] + Ta[j] * Q[2] + Ta[m + j] * Q[3];
         }
     }
     return 0;
@@ -759,17 +768,12 @@ int lr_momentum_correct(const double *p, const double *x, double *observer) {
     double a1[NQMAX], mis[NQMAX];
     if (momentum_acceleration(p, x, Q, u, a1)) return -1;
     for (int j = 0; j < m; ++j) mis[j] = qd[sel[j]] - (qd0[sel[j]] + 0.5 * h * (a0[j] + a1[j]));
-    /* T's angle rows -C_alpha^-1 C[:, sel] by Cramer's rule (C T = 0); its other rows the identity */
-    double M[NQMAX * NQMAX], C[2 * NQMAX], Ta[2][NQMAX];
+    /* T's angle rows (C T = 0; its other rows the identity) */
+    double M[NQMAX * NQMAX], C[2 * NQMAX], T[2 * NQMAX];
     lr_mass_force(p, x, qd, M, NULL);
     lr_constraint(p, x, NULL, NULL, C, NULL);
-    const double ca = C[2], cb = C[3], cc = C[nq + 2], cd = C[nq + 3], det = ca * cd - cb * cc;
-    if (fabs(det) < 1e-300) return -2;
-    for (int j = 0; j < m; ++j) {
-        const double c0 = C[sel[j]], c1 = C[nq + sel[j]];
-        Ta[0][j] = (cb * c1 - cd * c0) / det;
-        Ta[1][j] = (cc * c0 - ca * c1) / det;
-    }
+    if (lr_angle_rows(C, nq, T)) return -2;
+    const double *Ta[2] = {T, T + m};
     double w[NQMAX], Mw[NQMAX];
     for (int j = 0; j < m; ++j) w[sel[j]] = mis[j];
     for (int r = 0; r < 2; ++r) {
